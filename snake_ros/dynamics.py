@@ -532,6 +532,11 @@ def default_dt(omega: float, dt_max: float = 2.0e-3, steps_per_cycle: int = 400)
     return min(dt_max, 2.0 * math.pi / omega / steps_per_cycle)
 
 
+class NonFiniteStep(ValueError):
+    """A call of SnakeSimulation.advance that would have made the state non-finite (or
+    whose kernel divided by zero); the simulation was left in its state before the call."""
+
+
 @dataclass
 class Record:
     """States after each step of one ``advance`` call."""
@@ -550,6 +555,7 @@ class SnakeSimulation:
         self.set_robot(robot)
         self.set_zones(zones or FrictionZones())
         self.reset(np.zeros(robot.num_joints), np.zeros(robot.num_joints))
+        self.refused_steps = 0        # steps of advance calls refused as non-finite
 
     # -- configuration
     def set_robot(self, robot: RobotParams) -> None:
@@ -612,7 +618,12 @@ class SnakeSimulation:
 
     # -- stepping
     def advance(self, q, qd, qdd) -> Record:
-        """Step once per row of q, q̇, q̈ (N, p-1), sampled at t+dt, ..., t+N dt."""
+        """Step once per row of q, q̇, q̈ (N, p-1), sampled at t+dt, ..., t+N dt.
+
+        Last line of defence: if any of the N steps would give a non-finite state
+        (or the kernel divides by zero), none is taken: the state stays that before
+        the call, ``refused_steps`` grows by N and NonFiniteStep is raised.
+        """
         n = self.robot.num_joints
         arrays = [np.ascontiguousarray(np.atleast_2d(x), dtype=float) for x in (q, qd, qdd)]
         for name, array in zip(("q", "qd", "qdd"), arrays):
@@ -624,9 +635,24 @@ class SnakeSimulation:
         steps = arrays[0].shape[0]
         out_eta, out_pose = np.empty((steps, 3)), np.empty((steps, 3))
         first = self._steps + 1
-        _advance(arrays[0], arrays[1], self.q, self.dt, self._state, self._regime,
-                 self._consts, self._zone_bounds, self._zone_mu_s, self._zone_mu_k,
-                 out_eta, out_pose)
+        saved_state, saved_regime = self._state.copy(), self._regime.copy()
+        failure = None
+        try:
+            _advance(arrays[0], arrays[1], self.q, self.dt, self._state, self._regime,
+                     self._consts, self._zone_bounds, self._zone_mu_s, self._zone_mu_k,
+                     out_eta, out_pose)
+        except (ZeroDivisionError, OverflowError, FloatingPointError) as error:
+            failure = f"{type(error).__name__} in the step ({error})"
+        if failure is None and not (np.isfinite(self._state).all()
+                                    and np.isfinite(out_eta).all()
+                                    and np.isfinite(out_pose).all()):
+            failure = "the state would become non-finite"
+        if failure is not None:
+            self._state[:] = saved_state
+            self._regime[:] = saved_regime
+            self.refused_steps += steps
+            raise NonFiniteStep(f"{steps} steps from t = {self.t:.6f} s refused: {failure}; "
+                                "the state before them is kept")
         if steps:
             self.q, self.qd, self.qdd = (a[-1].copy() for a in arrays)
         self._steps += steps

@@ -17,6 +17,16 @@ import yaml
 # Node names whose parameter sections the sweep and the adapt tool merge, in order.
 NODE_SECTIONS = ("snake_simulator", "snake_gait", "snake_adaptation")
 
+# Ranges the integrator can take (dynamics._advance). The stick regime of Eq. 1 is a
+# spring of stiffness mu_s m g / eps per wheel inside an implicit step; with mu up to
+# MU_MAX and eps down to FRICTION_EPS_MIN the 3x3 system of a step stays well
+# conditioned (stiffness / (mass / dt) < 1e8 for any robot the nodes accept), while
+# 1e-20 m/s made it singular (ZeroDivisionError) and mu ~ 1e300 overflowed to inf.
+# A ground with mu above 10 (ten times rubber on concrete) is not a ground.
+MU_MAX = 10.0
+FRICTION_EPS_MIN = 1.0e-6        # m/s
+FRICTION_EPS_MAX = 1.0           # m/s
+
 
 def check_finite(name: str, value: float, units: str = "") -> float:
     """Return ``value`` as a float, or raise ValueError if it is not a finite number."""
@@ -81,10 +91,10 @@ class RobotParams:
         check_range("module_inertia", self.module_inertia, inertia_floor, low_open=True,
                     units="kg m^2 about the frame origin, above m*L_c^2")
         check_range("gravity", self.gravity, 0.0, low_open=True, units="m/s^2")
-        check_range("mu_s", self.mu_s, 0.0)
+        check_range("mu_s", self.mu_s, 0.0, MU_MAX)
         check_range("mu_k", self.mu_k, 0.0, self.mu_s, units="at most mu_s")
-        check_range("friction_velocity_eps", self.friction_velocity_eps, 0.0, low_open=True,
-                    units="m/s")
+        check_range("friction_velocity_eps", self.friction_velocity_eps, FRICTION_EPS_MIN,
+                    FRICTION_EPS_MAX, units="m/s")
 
     def replace(self, **changes) -> "RobotParams":
         """A validated copy with ``changes`` applied."""
@@ -138,9 +148,9 @@ class FrictionZones:
     mu_k: tuple = field(default_factory=tuple)
 
     def __post_init__(self):
-        object.__setattr__(self, "x_bounds", tuple(float(v) for v in self.x_bounds))
-        object.__setattr__(self, "mu_s", tuple(float(v) for v in self.mu_s))
-        object.__setattr__(self, "mu_k", tuple(float(v) for v in self.mu_k))
+        for name in ("x_bounds", "mu_s", "mu_k"):
+            object.__setattr__(self, name, zone_array(f"friction_zones.{name}",
+                                                      getattr(self, name)))
         if not (self.x_bounds or self.mu_s or self.mu_k):
             return
         zones = len(self.x_bounds) + 1
@@ -155,7 +165,7 @@ class FrictionZones:
                 raise ValueError(f"friction_zones.x_bounds = {list(self.x_bounds)} is not "
                                  "allowed: must be strictly increasing (m)")
         for i, (mu_s, mu_k) in enumerate(zip(self.mu_s, self.mu_k)):
-            check_range(f"friction_zones.mu_s[{i}]", mu_s, 0.0)
+            check_range(f"friction_zones.mu_s[{i}]", mu_s, 0.0, MU_MAX)
             check_range(f"friction_zones.mu_k[{i}]", mu_k, 0.0, mu_s,
                         units=f"at most friction_zones.mu_s[{i}]")
 
@@ -169,6 +179,31 @@ class FrictionZones:
             raise ValueError("friction_zones is empty: the robot's uniform mu_s/mu_k apply")
         index = sum(1 for bound in self.x_bounds if x >= bound)
         return self.mu_s[index], self.mu_k[index]
+
+
+def zone_array(name: str, value) -> tuple:
+    """A friction_zones.* value as a tuple of floats; None or any empty array -> ().
+
+    The one check of what a zone array may be, used by the simulator node (parameter
+    values), the parameter files of the sweep and adapt tools and FrictionZones
+    itself: a list or tuple of numbers (integers count as numbers); a string, a bool
+    or a scalar is refused with a ValueError naming the parameter.
+    """
+    if value is None:
+        return ()
+    if isinstance(value, (str, bytes, bool, int, float)) or not hasattr(value, "__len__"):
+        raise ValueError(f"{name} = {value!r} is not allowed: must be an array of numbers")
+    items = list(value)
+    if not items:
+        return ()
+    if any(isinstance(v, (bool, str, bytes)) or not isinstance(v, (int, float))
+           and not hasattr(v, "__float__") for v in items):
+        raise ValueError(f"{name} = {items!r} is not allowed: must be an array of numbers")
+    numbers = tuple(float(v) for v in items)
+    for i, number in enumerate(numbers):
+        if not math.isfinite(number):
+            raise ValueError(f"{name}[{i}] = {number!r} is not allowed: must be a finite number")
+    return numbers
 
 
 def _from_dict(cls, values: Mapping, prefix: str = ""):
@@ -240,6 +275,11 @@ def load_param_file(path: str) -> dict:
             node = document.get(key)
             if isinstance(node, Mapping) and isinstance(node.get("ros__parameters"), Mapping):
                 merged.update(_flatten(node["ros__parameters"]))
+    if any(key.startswith("friction_zones.") for key in merged):
+        try:   # the simulator's own check, so a file it would refuse is refused here too
+            zones_from(merged)
+        except ValueError as error:
+            raise ValueError(f"params file {path!r}: {error}") from None
     return merged
 
 

@@ -10,12 +10,27 @@ from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
 
 # Robot state at publish_rate: joint_states, odom, com, module_poses, markers.
-# Reliable with a short queue, the default of robot_state_publisher and
-# joint_state_publisher, so a reliable or best-effort subscriber both match and
-# a slow subscriber sees the newest samples.
+# Reliable, so a reliable or best-effort subscriber both match. The history keeps
+# STATE_HISTORY_DEPTH samples (10 s at the default 100 Hz): at real_time_factor 0
+# the simulator publishes in bursts of up to STATE_HISTORY_DEPTH / 4 samples per
+# tick of its timer (1 s of sim time at 100 Hz), and with only 10 kept a reliable
+# reader that keeps up on average still lost whatever a burst pushed out before it
+# was acknowledged. What a subscriber can rely on: a reliable one whose own queue
+# is at least as deep (STATE_RECORDER_QOS) and that takes its samples within a few
+# ticks receives every sample; one that falls further behind loses the oldest.
+STATE_HISTORY_DEPTH = 1000
 STATE_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=10,
+    depth=STATE_HISTORY_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+# What a subscriber that must not lose a sample (a recorder) uses on the state
+# topics: reliable, with a queue as deep as the publisher's history.
+STATE_RECORDER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=STATE_HISTORY_DEPTH,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
@@ -72,5 +87,5 @@ CLOCK_SUBSCRIBER_QOS = QoSProfile(
 )
 
 __all__ = [
-    'STATE_QOS', 'STATE_SUBSCRIBER_QOS', 'TRAJECTORY_QOS', 'COMMAND_QOS', 'CLOCK_QOS', 'CLOCK_SUBSCRIBER_QOS',
+    'STATE_HISTORY_DEPTH', 'STATE_QOS', 'STATE_RECORDER_QOS', 'STATE_SUBSCRIBER_QOS', 'TRAJECTORY_QOS', 'COMMAND_QOS', 'CLOCK_QOS', 'CLOCK_SUBSCRIBER_QOS',
 ]

@@ -62,15 +62,24 @@ from visualization_msgs.msg import MarkerArray
 
 from snake_ros.dynamics import joint_torques
 from snake_ros.dynamics import module_frames
+from snake_ros.dynamics import NonFiniteStep
 from snake_ros.dynamics import SnakeSimulation
+from snake_ros.params import FRICTION_EPS_MAX
+from snake_ros.params import FRICTION_EPS_MIN
 from snake_ros.params import FrictionZones
+from snake_ros.params import MU_MAX
 from snake_ros.params import RobotParams
+from snake_ros.params import zone_array
 from snake_ros.qos import CLOCK_QOS
+from snake_ros.qos import STATE_HISTORY_DEPTH
 from snake_ros.qos import STATE_QOS
 from snake_ros.qos import TRAJECTORY_QOS
 from snake_ros.ros_common import SerializedTemplate
 from snake_ros.trajectory import check_not_stale
+from snake_ros.trajectory import DEFAULT_ACCELERATION_LIMIT
 from snake_ros.trajectory import DEFAULT_JOINT_LIMIT
+from snake_ros.trajectory import DEFAULT_VELOCITY_LIMIT
+from snake_ros.trajectory import hold
 from snake_ros.trajectory import resolve_start_time
 from snake_ros.trajectory import Trajectory
 from snake_ros.trajectory import validate_trajectory
@@ -99,6 +108,10 @@ WARN_THROTTLE_S = 1.0
 # inside the adaptation's queue.
 TICK_BUDGET_S = 0.005
 MAX_TICK_SIM_S = 1.0
+# ... and at most this many publish periods, so that one tick's burst of state
+# messages fits four times in the state topics' history (qos.STATE_HISTORY_DEPTH):
+# a reliable subscriber that keeps up then loses nothing.
+MAX_TICK_PERIODS = STATE_HISTORY_DEPTH // 4
 # Wall period of the physics timer while it waits for a joint_trajectory.
 WAIT_POLL_S = 0.001
 # /clock goes out with every publish period, but no more often than this in wall
@@ -111,19 +124,15 @@ CLOCK_MIN_WALL_S = 0.005
 # The joint motion is sampled from the trajectory for this many publish periods at
 # once (0.1 s of sim time at 100 Hz, the gait's default publish period).
 MOTION_BLOCK_PERIODS = 10
+# A trajectory that starts more than its own duration, and at least this long (s),
+# after the simulator's clock gets a warning: it was probably stamped with another
+# clock (a publisher without use_sim_time stamps wall time, ~1.7e9 s).
+FUTURE_WARN_MIN_S = 1.0
 
 
 def _zone_array(name: str, value) -> tuple:
     """A friction_zones.* parameter value as floats; unset or any empty array -> ()."""
-    if value is None:
-        return ()
-    if isinstance(value, (str, bytes, bool, int, float)):
-        raise ValueError(f'{name} = {value!r} is not allowed: must be an array of numbers')
-    if len(value) == 0:
-        return ()
-    if any(isinstance(v, (bool, str, bytes)) for v in value):
-        raise ValueError(f'{name} = {list(value)!r} is not allowed: must be an array of numbers')
-    return ros_common.double_array_value(value)
+    return zone_array(name, value)
 
 
 def _zones_from_values(values: dict) -> FrictionZones:
@@ -156,6 +165,9 @@ class SimulatorNode(Node):
         self._visualization_every = self._visualization_every_from(get('visualization_rate'))
         self._joint_names = robot.joint_names
         self._joint_limit = get('joint_limit')
+        self._velocity_limit = get('max_joint_velocity')
+        self._acceleration_limit = get('max_joint_acceleration')
+        self._refusing = False           # the last advance was refused as non-finite
         self._real_time_factor = get('real_time_factor')
         self._publish_clock = get('publish_clock')
         self._trajectory_wait = get('trajectory_wait')
@@ -185,6 +197,8 @@ class SimulatorNode(Node):
         self._build_messages()
         self._refresh_subscribers()
 
+        self._fit_visualization_rate()
+        self.add_pre_set_parameters_callback(self._complete_parameters)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
@@ -231,14 +245,15 @@ class SimulatorNode(Node):
             'gravitational acceleration g (normal load m g per wheel)', 'm/s^2',
             from_value=1e-3, to_value=100.0, read_only=True))
         self.declare_parameter('mu_s', d.mu_s, fd(
-            'static lateral friction coefficient (Eq. 1), live', '-',
-            from_value=0.0, to_value=10.0, constraints='>= mu_k'))
+            'static lateral friction coefficient (Eq. 1), live; set alone below mu_k, '
+            'mu_k is scaled with it (mu_k/mu_s kept)', '-',
+            from_value=0.0, to_value=MU_MAX, constraints='>= mu_k'))
         self.declare_parameter('mu_k', d.mu_k, fd(
             'kinetic lateral friction coefficient (Eq. 1), live', '-',
-            from_value=0.0, to_value=10.0, constraints='<= mu_s'))
+            from_value=0.0, to_value=MU_MAX, constraints='<= mu_s'))
         self.declare_parameter('friction_velocity_eps', d.friction_velocity_eps, fd(
             'lateral speed below which a wheel sticks (epsilon of Eq. 1), live', 'm/s',
-            from_value=0.0, to_value=1.0, constraints='> 0'))
+            from_value=FRICTION_EPS_MIN, to_value=FRICTION_EPS_MAX))
         zone_text = {
             'friction_zones.x_bounds': ('world-x boundaries of the friction zones, strictly '
                                         'increasing; empty = uniform mu_s/mu_k', 'm'),
@@ -280,6 +295,14 @@ class SimulatorNode(Node):
         self.declare_parameter('joint_limit', DEFAULT_JOINT_LIMIT, fd(
             'largest |position| a joint_trajectory may command; larger ones are rejected, '
             'live', 'rad', from_value=1e-3, to_value=math.pi))
+        self.declare_parameter('max_joint_velocity', DEFAULT_VELOCITY_LIMIT, fd(
+            'largest |velocity| a joint_trajectory point may command (and 1.5 times it '
+            'between points); larger ones are rejected, live', 'rad/s',
+            from_value=1e-3, to_value=1e3))
+        self.declare_parameter('max_joint_acceleration', DEFAULT_ACCELERATION_LIMIT, fd(
+            'largest |acceleration| a joint_trajectory point may command (and 1.5 times '
+            'it between points); larger ones are rejected, live', 'rad/s^2',
+            from_value=1e-3, to_value=1e6))
         self.declare_parameter('initial_x', 0.0, fd(
             'nose (head_link) x in odom after start and reset_simulation, live', 'm',
             from_value=-1e6, to_value=1e6))
@@ -295,6 +318,98 @@ class SimulatorNode(Node):
         """Publish periods between two module_poses/markers messages."""
         return max(1, int(round(1.0 / (rate * self._period))))
 
+    def _visualization_reason(self, rate):
+        """Why ``rate`` (Hz) cannot be the visualization_rate in effect, or None.
+
+        In effect are the publish rate divided by a whole number, so that the value
+        read back is the rate the topics go out at.
+        """
+        publish_rate = 1.0 / self._period
+        if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0.0):
+            return f'visualization_rate = {rate!r} Hz is not allowed: must be a number > 0'
+        every = self._visualization_every_from(rate)
+        if rate > publish_rate * (1.0 + 1e-9):
+            return (f'visualization_rate = {rate!r} Hz is not allowed: must be at most the '
+                    f'publish rate in effect, {publish_rate:g} Hz')
+        if abs(publish_rate / every - rate) > 1e-6 * rate:
+            lower, higher = publish_rate / (every + 1), publish_rate / max(1, every - 1)
+            nearest = sorted({publish_rate / every, lower, higher}, key=lambda r: abs(r - rate))
+            return (f'visualization_rate = {rate!r} Hz is not allowed: must be the publish '
+                    f'rate {publish_rate:g} Hz divided by a whole number, e.g. '
+                    + ' or '.join(f'{r:.10g}' for r in nearest[:2]) + ' Hz')
+        return None
+
+    def _fit_visualization_rate(self):
+        """At start: put the visualization_rate in effect into the parameter (warned)."""
+        rate = self._value('visualization_rate')
+        reason = self._visualization_reason(rate)
+        if reason is None:
+            return
+        effective = 1.0 / (self._period * self._visualization_every)
+        self.set_parameters([Parameter('visualization_rate', value=effective)])
+        self.get_logger().warning(f'{reason}; using {effective:.10g} Hz')
+
+    def _complete_parameters(self, parameters):
+        """Pre-set callback: complete a lone mu_s or friction_zones.* set so that it can
+        be valid (``ros2 param set`` sends one parameter per request).
+
+        - mu_s alone below the mu_k in force: mu_k is scaled with it, keeping the ratio
+          mu_k/mu_s in force (0.6/0.48 -> 0.3/0.24).
+        - friction_zones.x_bounds alone: zone lists that no longer have one more entry
+          are refitted (empty ones take the uniform mu_s/mu_k, longer ones are cut,
+          shorter ones repeat their last entry); x_bounds [] empties them.
+        - friction_zones.mu_s alone: each zone's mu_k above its new mu_s is scaled
+          with it, and a mu_k list of the wrong length becomes mu_s times the robot's
+          mu_k/mu_s.
+        Anything invalid is left as it is, for the on-set callback to refuse.
+        """
+        names = {p.name for p in parameters}
+        extra = []
+        robot = self._sim.robot
+        ratio = robot.mu_k / robot.mu_s if robot.mu_s > 0.0 else 0.0
+        if 'mu_s' in names and 'mu_k' not in names:
+            new = next(p.value for p in parameters if p.name == 'mu_s')
+            if isinstance(new, (int, float)) and not isinstance(new, bool) \
+                    and math.isfinite(new) and 0.0 <= new < robot.mu_k:
+                extra.append(Parameter('mu_k', value=float(new) * ratio))
+        zone_names = names & set(ZONE_PARAMETERS)
+        try:
+            current = {n: zone_array(n, self._value(n)) for n in ZONE_PARAMETERS}
+            given = {p.name: zone_array(p.name, p.value) for p in parameters
+                     if p.name in ZONE_PARAMETERS and p.type_ != Parameter.Type.NOT_SET}
+        except ValueError:
+            given = None
+        if given is not None and zone_names == {'friction_zones.x_bounds'} and given:
+            count = len(given['friction_zones.x_bounds']) + 1 \
+                if given['friction_zones.x_bounds'] else 0
+            for name, uniform in (('friction_zones.mu_s', robot.mu_s),
+                                  ('friction_zones.mu_k', robot.mu_k)):
+                values = list(current[name])
+                if len(values) == count:
+                    continue
+                if count == 0:
+                    values = []
+                elif not values:
+                    values = [uniform] * count
+                else:
+                    values = (values + [values[-1]] * count)[:count]
+                extra.append(Parameter(name, Parameter.Type.DOUBLE_ARRAY, values))
+        elif given is not None and zone_names == {'friction_zones.mu_s'} and given:
+            mu_s = given['friction_zones.mu_s']
+            old_s, old_k = current['friction_zones.mu_s'], current['friction_zones.mu_k']
+            if len(old_k) != len(mu_s):
+                new_k = [v * ratio for v in mu_s]
+            else:
+                new_k = [k if k <= s else (s * k / o if len(old_s) == len(mu_s) and o > 0.0
+                                           else s * ratio)
+                         for s, k, o in zip(mu_s, old_k, old_s + (0.0,) * len(mu_s))]
+            if tuple(new_k) != old_k:
+                extra.append(Parameter('friction_zones.mu_k', Parameter.Type.DOUBLE_ARRAY,
+                                       new_k))
+        if not extra:
+            return parameters
+        return list(parameters) + extra
+
     @staticmethod
     def _initial_pose_from(get):
         # head_link is F_1 turned by pi about z: theta_1 = yaw - pi.
@@ -303,6 +418,10 @@ class SimulatorNode(Node):
     def _validate_parameters(self, parameters):
         """On-set callback: refuse a change that the model would refuse, with its reason."""
         changes = {p.name: p.value for p in parameters}
+        if 'visualization_rate' in changes:
+            reason = self._visualization_reason(changes['visualization_rate'])
+            if reason:
+                return ros_common.reject(reason)
         robot_changes = {n: v for n, v in changes.items() if n in ROBOT_PARAMETERS}
         if robot_changes:
             try:
@@ -340,6 +459,10 @@ class SimulatorNode(Node):
                 self._trajectory_wait = get('trajectory_wait')
             if 'joint_limit' in names:
                 self._joint_limit = get('joint_limit')
+            if 'max_joint_velocity' in names:
+                self._velocity_limit = get('max_joint_velocity')
+            if 'max_joint_acceleration' in names:
+                self._acceleration_limit = get('max_joint_acceleration')
             if 'publish_clock' in names:
                 self._publish_clock = get('publish_clock')
             if names & {'initial_x', 'initial_y', 'initial_yaw'}:
@@ -356,11 +479,17 @@ class SimulatorNode(Node):
             now = self._sim.t
             try:
                 points = validate_trajectory(
-                    msg.joint_names, msg.points, self._joint_names, self._joint_limit)
+                    msg.joint_names, msg.points, self._joint_names, self._joint_limit,
+                    self._velocity_limit, self._acceleration_limit)
                 stamp = ros_common.to_seconds(msg.header.stamp)
                 start = resolve_start_time(stamp, now)
                 if stamp != 0.0:
                     check_not_stale(points, start, now)
+                self._warn_if_far_ahead(start, points.duration, now)
+                trajectory = Trajectory(points, start, state_time=now,
+                                        state=(self._sim.q, self._sim.qd, self._sim.qdd))
+                trajectory.check_interpolated(self._joint_limit, self._velocity_limit,
+                                              self._acceleration_limit)
             except ValueError as error:
                 self.rejected_trajectories += 1
                 self.get_logger().warning(
@@ -368,9 +497,21 @@ class SimulatorNode(Node):
                     'the last valid trajectory stays in force',
                     throttle_duration_sec=WARN_THROTTLE_S)
                 return
-            self._trajectory = Trajectory(
-                points, start, state_time=now, state=(self._sim.q, self._sim.qd, self._sim.qdd))
+            self._trajectory = trajectory
+            if trajectory.end_time < now + self._period - 1e-9:
+                # No horizon (e.g. one point at time_from_start 0): nothing to wait for;
+                # waiting would let a stream of such messages stall the physics.
+                self._waited_out = trajectory
             self.accepted_trajectories += 1
+
+    def _warn_if_far_ahead(self, start, duration, now):
+        ahead = start - now
+        if ahead > max(duration, FUTURE_WARN_MIN_S):
+            self.get_logger().warning(
+                f'joint_trajectory starts {ahead:.6g} s after the simulator clock ({now:.3f} s '
+                f'of sim time), more than its own {duration:g} s: the joints wait until then. '
+                'Probable cause: its publisher does not use sim time (set use_sim_time true '
+                'on it; the simulator publishes /clock)', throttle_duration_sec=WARN_THROTTLE_S)
 
     def _on_reset(self, request, response):
         """Robot back to its initial pose at rest; sim time goes on (monotonic)."""
@@ -424,8 +565,12 @@ class SimulatorNode(Node):
                 self._take_trajectories()
                 deadline = time.monotonic() + TICK_BUDGET_S
                 sim_deadline = self._sim.t + MAX_TICK_SIM_S - 1e-9
+                periods = 0
                 while self._ready_to_step():
-                    self._run_periods(MOTION_BLOCK_PERIODS)
+                    done = self._run_periods(min(MOTION_BLOCK_PERIODS, MAX_TICK_PERIODS - periods))
+                    periods += done
+                    if not done or periods >= MAX_TICK_PERIODS:
+                        break
                     if time.monotonic() >= deadline or self._sim.t >= sim_deadline:
                         break
                 # The time reached goes out now, so that the command source, which runs
@@ -440,6 +585,9 @@ class SimulatorNode(Node):
                 if not self._ready_to_step():
                     return
                 done = self._run_periods(due)
+                if not done:          # refused (non-finite): try again next tick
+                    self._restart_pacing()
+                    return
                 self._periods_done += done
                 due -= done
             if lagging:       # drop the rest of the lag: the real-time factor falls short
@@ -517,13 +665,40 @@ class SimulatorNode(Node):
             count = 1
         count = max(1, count)
         q, qd, qdd = self._joint_motion(count)
-        record = self._sim.advance(q, qd, qdd)
+        try:
+            record = self._sim.advance(q, qd, qdd)
+        except NonFiniteStep as error:
+            self._on_refused_step(error)
+            return 0
+        if self._refusing:
+            self._refusing = False
+            self.get_logger().info(
+                f'stepping again at sim time {self._sim.t:.3f} s '
+                f'({self._sim.refused_steps} steps refused in all)')
         substeps = self._substeps
         for index in range(count):
             last = (index + 1) * substeps - 1
             self._publish_state(record.t[last], record.pose[last], record.eta[last],
                                 q[last], qd[last], qdd[last], current=index == count - 1)
         return count
+
+    def _on_refused_step(self, error):
+        """A step would have made the state non-finite: keep the state, hold the joints
+        at their last finite position, log once (until stepping works again)."""
+        self._trajectory = hold(self._sim.q, self._sim.t)
+        self._waited_out = self._trajectory
+        self._motion_block = None
+        if not self._refusing:
+            self._refusing = True
+            self.get_logger().error(
+                f'{error}. The joints hold at their last finite position; the state steps '
+                'again once the inputs allow it (check mu_s, mu_k, friction_zones, '
+                'friction_velocity_eps and the joint_trajectory)')
+
+    @property
+    def refused_steps(self) -> int:
+        """Integration steps refused because they would have made the state non-finite."""
+        return self._sim.refused_steps
 
     def _step_period(self):
         """Advance one publish period and publish its state."""

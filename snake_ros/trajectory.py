@@ -31,6 +31,21 @@ import numpy as np
 # it the model, which has no self-collision, stops being physical.
 DEFAULT_JOINT_LIMIT = math.pi / 2
 
+# Default bounds of |velocity| (rad/s) and |acceleration| (rad/s^2) in a trajectory,
+# like joint_trajectory_controller's per-joint velocity limits. The fastest gait the
+# gait node accepts (omega_max = 3000 deg/s = 52.4 rad/s, default winding angle,
+# A = 0.32 rad) needs |q̇| = A omega = 17 rad/s and |q̈| = A (omega^2 + ω̇) <= 1.2e3
+# rad/s^2 during its default 0.1 s ramp; these limits leave a factor 3 to 4 above
+# that (50 rad/s is 480 rpm, several times any snake robot's servo).
+DEFAULT_VELOCITY_LIMIT = 50.0
+DEFAULT_ACCELERATION_LIMIT = 5000.0
+# The motion interpolated between two points may exceed the limits of the points by
+# this factor (a quintic through points at the limits overshoots a little); beyond
+# it the trajectory is refused: the spline, not only its points, reaches the model.
+INTERPOLATION_MARGIN = 1.5
+# Samples per segment of that check (interior points of each polynomial).
+_CHECK_SAMPLES = 16
+
 # Segments shorter than this (s) are not interpolated (the first point replaces the
 # state at receipt): a polynomial over a vanishing interval has no meaning.
 MIN_SEGMENT = 1e-9
@@ -109,6 +124,8 @@ def validate_trajectory(
     points: Iterable,
     expected_names: Sequence[str],
     joint_limit: float = DEFAULT_JOINT_LIMIT,
+    velocity_limit: float = math.inf,
+    acceleration_limit: float = math.inf,
 ) -> TrajectoryPoints:
     """Check a JointTrajectory and return its points reordered to ``expected_names``.
 
@@ -120,7 +137,8 @@ def validate_trajectory(
     (velocities, accelerations, effort) zero; fields present in some points and not
     in others; accelerations without velocities; a non-finite value;
     time_from_start negative or not strictly increasing; |position| >
-    ``joint_limit`` (rad).
+    ``joint_limit`` (rad); |velocity| > ``velocity_limit`` (rad/s); |acceleration| >
+    ``acceleration_limit`` (rad/s^2).
     """
     names = list(joint_names)
     expected = list(expected_names)
@@ -200,6 +218,21 @@ def validate_trajectory(
         raise ValueError(f'points[{row}].positions[{expected[column]}] = '
                          f'{float(positions[row, column])!r} rad is not allowed: |position| '
                          f'must be <= joint_limit = {joint_limit:g} rad')
+    for name, what, limit, units in (('velocities', 'velocity', velocity_limit, 'rad/s'),
+                                     ('accelerations', 'acceleration', acceleration_limit,
+                                      'rad/s^2')):
+        values = columns.get(name)
+        if values is None:
+            continue
+        if not (limit > 0.0):
+            raise ValueError(f'{name} limit = {limit!r} is not allowed: must be > 0')
+        if float(np.max(np.abs(values))) > limit:
+            row, column = np.unravel_index(np.argmax(np.abs(values)), values.shape)
+            parameter = 'max_joint_velocity' if name == 'velocities' else \
+                'max_joint_acceleration'
+            raise ValueError(f'points[{row}].{name}[{expected[column]}] = '
+                             f'{float(values[row, column])!r} {units} is not allowed: '
+                             f'|{what}| must be <= {parameter} = {limit:g} {units}')
     return TrajectoryPoints(
         times=times,
         positions=positions,
@@ -296,6 +329,37 @@ class Trajectory:
                 segment_order)
         self._by_segment = np.ascontiguousarray(np.moveaxis(coefficients, 0, 1))  # (S, 6, n)
 
+    def check_interpolated(self, joint_limit: float, velocity_limit: float = math.inf,
+                           acceleration_limit: float = math.inf,
+                           margin: float = INTERPOLATION_MARGIN) -> None:
+        """Raise ValueError if the motion between the points leaves ``margin`` times
+        the limits (rad, rad/s, rad/s^2), e.g. a quintic that swings far out between
+        two points whose own values are inside them, or the segment from the state at
+        receipt to a first point far in the future. Sampled at _CHECK_SAMPLES
+        interior points of each segment."""
+        segments = self._by_segment.shape[0]
+        if segments == 0:
+            return
+        fractions = (np.arange(_CHECK_SAMPLES) + 0.5) / _CHECK_SAMPLES
+        starts = self.knot_times[:-1]
+        times = (starts[:, None] + np.diff(self.knot_times)[:, None] * fractions).ravel()
+        with np.errstate(over='ignore', invalid='ignore'):
+            samples = self.sample(times)
+        for values, limit, what, units in zip(
+                samples, (joint_limit, velocity_limit, acceleration_limit),
+                ('position', 'velocity', 'acceleration'), ('rad', 'rad/s', 'rad/s^2')):
+            bound = margin * limit
+            peak = np.abs(values).max(axis=1)
+            bad = ~(peak <= bound)
+            if bad.any():
+                index = int(np.argmax(bad))
+                segment = index // _CHECK_SAMPLES
+                raise ValueError(
+                    f'the motion interpolated between t = {starts[segment]:.6g} s and '
+                    f'{self.knot_times[segment + 1]:.6g} s reaches |{what}| = '
+                    f'{float(peak[index]):.3g} {units}: must stay <= {margin:g} x its limit '
+                    f'{limit:g} {units}')
+
     @property
     def end_time(self) -> float:
         """Absolute time of the last point, s; afterwards the joints hold."""
@@ -349,6 +413,7 @@ def hold(q, time: float = 0.0) -> Trajectory:
 
 
 __all__ = [
-    'DEFAULT_JOINT_LIMIT', 'TrajectoryPoints', 'Trajectory', 'validate_trajectory',
+    'DEFAULT_JOINT_LIMIT', 'DEFAULT_VELOCITY_LIMIT', 'DEFAULT_ACCELERATION_LIMIT',
+    'INTERPOLATION_MARGIN', 'TrajectoryPoints', 'Trajectory', 'validate_trajectory',
     'resolve_start_time', 'check_not_stale', 'hold',
 ]

@@ -98,7 +98,12 @@ def test_live_mu_changes_the_model(make_node):
 
 @pytest.mark.parametrize('name, bad, words', [
     ('mu_k', 0.7, 'mu_k'),                    # mu_k > mu_s
-    ('mu_s', 0.3, 'mu_k'),                    # would leave mu_k = 0.48 > mu_s
+    ('mu_s', 11.0, 'mu_s'),                   # above the largest mu the model takes
+    ('friction_velocity_eps', 1e-20, 'friction_velocity_eps'),   # made a step singular
+    ('friction_velocity_eps', 1e-300, 'friction_velocity_eps'),
+    ('max_joint_velocity', 0.0, 'max_joint_velocity'),
+    ('visualization_rate', 150.0, 'publish rate'),             # above publish_rate
+    ('visualization_rate', 30.0, 'divided by a whole number'),  # not in effect as such
     ('mu_s', -0.1, 'mu_s'),
     ('mu_s', math.nan, 'mu_s'),
     ('mu_k', math.inf, 'mu_k'),
