@@ -47,6 +47,12 @@ from .strategy import make_strategy
 
 OMEGA_MAX_DEFAULT = math.radians(3000.0)   # rad/s
 MAX_ODOM_GAP = 0.5                         # s of sim time; a longer gap restarts the cycle
+# s of the node clock. At real_time_factor 0 one simulator tick covers up to 1 s of
+# sim time and the gait answers each tick's /clock, so two gait/omega can be more
+# than 1 s of sim time apart; 0.5 s dropped ~70 % of the cycles in some runs. The
+# simulator cannot run more than the gait's horizon (3 s) past its last trajectory
+# without waiting, so 5 s of silence means the gait is gone.
+GAIT_TIMEOUT_DEFAULT = 5.0
 
 # odom as STATE_QOS, with 5 s of 100 Hz samples of queue: the cycle mean needs every
 # sample, and at real_time_factor 0 the simulator publishes up to 1 s of sim time in
@@ -135,6 +141,8 @@ class AdaptationNode(Node):
 
         self._monitor = CycleMonitor(max_gap=MAX_ODOM_GAP)
         self._omega = None          # ω in use, from gait/omega
+        self._measure_omega = None  # ω of the cycle being measured (odom timeline)
+        self._pending = []          # (node clock s, ω): announced, not yet reached by odom
         self._celerity = None       # c in use, from gait/celerity
         self._gait_seen = None      # node clock (s) of the last gait/omega
         self._commanded = None      # ω this node wants, while enabled
@@ -182,9 +190,11 @@ class AdaptationNode(Node):
         self.declare_parameter('omega_min', math.radians(20.0), float_descriptor(
             'Live. Smallest omega the strategy may command', 'rad/s',
             from_value=0.0, to_value=1000.0, constraints='> 0, <= omega_start'))
-        self.declare_parameter('gait_timeout', 0.5, float_descriptor(
+        self.declare_parameter('gait_timeout', GAIT_TIMEOUT_DEFAULT, float_descriptor(
             'Live. Without gait/omega for this long (node clock), the cycle in progress is '
-            'dropped and measuring pauses; keep it above the gait\'s publish_period', 's',
+            'dropped and measuring pauses; keep it above the sim time between two '
+            'gait/omega: the gait\'s publish_period, and at real_time_factor 0 one '
+            'simulator tick (up to 1 s) plus the gait\'s reaction', 's',
             from_value=0.0, to_value=60.0, constraints='> 0'))
 
     def _strategy_reason(self, values):
@@ -263,13 +273,25 @@ class AdaptationNode(Node):
             self._warn_sample(f'gait/omega = {omega!r} ignored: must be in (0, inf) rad/s')
             return
         if omega != self._omega:
-            # A new ω: the cycle in progress mixes two; start afresh.
-            self._monitor.reset()
+            # A new ω: the cycle in progress mixes two; start afresh. On sim time the
+            # odom samples stamped before this moment are still at the old ω (at
+            # real_time_factor 0 they can arrive later than this message), so the
+            # new ω starts at the first sample stamped at or after now.
             self._omega = omega
+            if self._measure_omega is None or not self.get_clock().ros_time_is_active:
+                self._use_omega(omega)
+            else:
+                self._pending.append((self._now(), omega))
         self._gait_seen = self._now()
         if self._enabled and self._commanded is not None and omega != self._commanded:
             # The gait is not at our ω (it restarted, or is ramping): say it again.
             self._cmd_pub.publish(Float64(data=self._commanded))
+
+    def _use_omega(self, omega):
+        """Measure from now on at ``omega``: the cycle in progress is dropped."""
+        self._monitor.reset()
+        self._measure_omega = omega
+        self._pending.clear()
 
     def _on_celerity(self, msg: Float64) -> None:
         if not (math.isfinite(msg.data) and msg.data > 0.0):
@@ -328,11 +350,14 @@ class AdaptationNode(Node):
     def _on_odom_samples(self, samples) -> None:
         if not self._gait_alive():
             # No gait: the joints hold, no undulation to measure.
-            self._monitor.reset()
+            self._use_omega(self._omega)
             return
         for t, v_forward in samples:
+            while self._pending and self._pending[0][0] <= t:
+                self._monitor.reset()
+                self._measure_omega = self._pending.pop(0)[1]
             try:
-                cycles = self._monitor.add_sample(t, v_forward, self._omega)
+                cycles = self._monitor.add_sample(t, v_forward, self._measure_omega)
             except ValueError as error:
                 self._warn_sample(f'odom ignored: {error}')
                 continue
@@ -348,7 +373,11 @@ class AdaptationNode(Node):
                                   throttle_duration_sec=2.0)
 
     def _on_cycle(self, cycle) -> None:
-        celerity = self._celerity
+        # c = ω / k (Eq. 13) with the gait's fixed k: the celerity of the cycle's ω,
+        # not the newest one (after a drop of ω that one is smaller, and the slip of
+        # the last fast cycle came out at -50 %).
+        omega = self._measure_omega
+        celerity = self._celerity * omega / self._omega
         slip = slip_factor(celerity, cycle.mean_forward_speed)                 # Eq. 21
         self.cycles += 1
         self._slip_pub.publish(Float64(data=slip))
@@ -356,10 +385,10 @@ class AdaptationNode(Node):
         if not self._enabled:
             return
         decision = self._strategy.update(CycleMeasurement(
-            time=cycle.t_end, omega=self._omega, celerity=celerity,
+            time=cycle.t_end, omega=omega, celerity=celerity,
             v1x=cycle.mean_forward_speed))
         self.get_logger().debug(
-            f'cycle at omega={self._omega:.4g} rad/s: slip={slip:.3g} % (odom gap up to '
+            f'cycle at omega={omega:.4g} rad/s: slip={slip:.3g} % (odom gap up to '
             f'{gap * 1e3:.0f} ms) -> omega={decision.omega:.4g} rad/s ({decision.state})')
         self._command(decision.omega)
 

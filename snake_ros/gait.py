@@ -93,23 +93,30 @@ class PhaseIntegrator:
         return phases, omegas, np.full(count, omega_dot)
 
 
-def _ramp_integral(tau: np.ndarray, duration: float, omega_from: float, omega_to: float):
+def _ramp_integral(tau, duration, omega_from, omega_to):
     """∫_0^τ ω dt, ω and ω̇ of a smoothstep ramp ω_from → ω_to over ``duration``,
-    constant before (τ < 0: ω_from) and after (τ > duration: ω_to)."""
+    constant before (τ < 0: ω_from) and after (τ > duration: ω_to); a duration of 0
+    is a step at τ = 0.  Every argument may be a scalar or an array (broadcast)."""
+    tau = np.asarray(tau, dtype=float)
+    duration = np.asarray(duration, dtype=float)
+    omega_from = np.asarray(omega_from, dtype=float)
+    omega_to = np.asarray(omega_to, dtype=float)
     delta = omega_to - omega_from
-    if duration <= 0.0:
-        inside = np.zeros_like(tau)
-        after = np.maximum(tau, 0.0)
-        return omega_from * np.minimum(tau, 0.0) + omega_to * after, \
-            np.where(tau > 0.0, omega_to, omega_from), inside
-    s = np.clip(tau / duration, 0.0, 1.0)
+    step = duration <= 0.0
+    safe = np.where(step, 1.0, duration)
+    s = np.clip(tau / safe, 0.0, 1.0)
     shape = 3.0 * s ** 2 - 2.0 * s ** 3                      # smoothstep: ω̇ = 0 at both ends
     omega = omega_from + delta * shape
     omega_dot = np.where((tau > 0.0) & (tau < duration),
-                         delta * 6.0 * s * (1.0 - s) / duration, 0.0)
+                         delta * 6.0 * s * (1.0 - s) / safe, 0.0)
     integral = (omega_from * np.minimum(tau, 0.0)                       # before the ramp
-                + omega_from * s * duration + delta * duration * (s ** 3 - 0.5 * s ** 4)
-                + omega_to * np.maximum(tau - duration, 0.0))            # after the ramp
+                + omega_from * s * safe + delta * safe * (s ** 3 - 0.5 * s ** 4)
+                + omega_to * np.maximum(tau - safe, 0.0))                # after the ramp
+    # A step: ω_from before τ = 0, ω_to after.
+    step_integral = omega_from * np.minimum(tau, 0.0) + omega_to * np.maximum(tau, 0.0)
+    integral = np.where(step, step_integral, integral)
+    omega = np.where(step, np.where(tau > 0.0, omega_to, omega_from), omega)
+    omega_dot = np.where(step, 0.0, omega_dot)
     return integral, omega, omega_dot
 
 
@@ -121,53 +128,83 @@ class OmegaSchedule:
     trajectory published before the command says about times up to t + lead stays
     true, so a consumer that switches to the new trajectory late sees no jump.
     Sampling is exact (closed form) and the same instant always gives the same φ.
+
+    The schedule is a list of segments, each a constant ω followed by a ramp from
+    its start.  A command never changes the schedule before its own start: one that
+    arrives while earlier ramps are still pending keeps them (they are in the
+    trajectories already published) and starts after them, at ``now + lead``;
+    only pending segments that would start later than that are replaced.
     """
 
     def __init__(self, omega: float, t0: float = 0.0, phase: float = 0.0):
         check_range("omega", omega, 0.0, low_open=True, units="rad/s")
-        # One segment: from time ``start`` with phase ``phase``; ω = ω_from until
-        # ``ramp_start``, then the ramp of ``ramp_time`` to ω_to, then ω_to.
-        self._start = float(t0)
-        self._phase = float(phase)
-        self._ramp_start = float(t0)
-        self._ramp_time = 0.0
-        self._from = float(omega)
-        self._to = float(omega)
+        # Segment i from time starts[i] with phase phases[i]: a smoothstep ramp of
+        # ramp_times[i] from froms[i] to tos[i] that begins at starts[i].
+        self._starts = [float(t0)]
+        self._phases = [float(phase)]
+        self._ramp_times = [0.0]
+        self._froms = [float(omega)]
+        self._tos = [float(omega)]
 
     @property
     def target(self) -> float:
         """The ω the schedule ends at (rad/s)."""
-        return self._to
+        return self._tos[-1]
+
+    @property
+    def segments(self) -> int:
+        """Segments kept (one per command not yet forgotten)."""
+        return len(self._starts)
 
     def sample(self, times):
         """φ (rad), ω (rad/s), ω̇ (rad/s²) at absolute times (s) >= the schedule start."""
         times = np.asarray(times, dtype=float)
-        offset = self._ramp_start - self._start
-        integral, omega, omega_dot = _ramp_integral(times - self._ramp_start, self._ramp_time,
-                                                    self._from, self._to)
-        base, _, _ = _ramp_integral(np.asarray(-offset), self._ramp_time, self._from, self._to)
-        return self._phase + integral - base, omega, omega_dot
+        if len(self._starts) == 1:
+            index = np.zeros(times.shape, dtype=int)
+        else:
+            index = np.clip(np.searchsorted(np.asarray(self._starts), times, side="right") - 1,
+                            0, len(self._starts) - 1)
+        start = np.asarray(self._starts)[index]
+        integral, omega, omega_dot = _ramp_integral(
+            times - start, np.asarray(self._ramp_times)[index],
+            np.asarray(self._froms)[index], np.asarray(self._tos)[index])
+        return np.asarray(self._phases)[index] + integral, omega, omega_dot
 
     def command(self, now: float, omega: float, ramp_time: float, lead: float = 0.0) -> None:
         """Go to ``omega`` by a ramp of ``ramp_time`` s starting at ``now + lead``."""
         check_range("omega", omega, 0.0, low_open=True, units="rad/s")
         check_range("ramp_time", ramp_time, 0.0, units="s")
         check_range("lead", lead, 0.0, units="s")
-        begin = max(float(now) + float(lead), self._start)
-        phase, omega_now, _ = self.sample(begin)
-        self._start = begin
-        self._phase = float(phase)
-        self._ramp_start = begin
-        self._ramp_time = float(ramp_time)
-        self._from = float(omega_now)
-        self._to = float(omega)
+        begin = max(float(now) + float(lead), self._starts[0])
+        phase, omega_begin, _ = self.sample(begin)
+        # Segments starting after ``begin`` are superseded; the rest stay as they are.
+        keep = int(np.searchsorted(np.asarray(self._starts), begin, side="right"))
+        if keep and self._starts[keep - 1] == begin:
+            keep -= 1                      # replaced by the new segment at the same time
+        keep = max(keep, 0)
+        for values in (self._starts, self._phases, self._ramp_times, self._froms, self._tos):
+            del values[keep:]
+        self._starts.append(begin)
+        self._phases.append(float(phase))
+        self._ramp_times.append(float(ramp_time))
+        self._froms.append(float(omega_begin))
+        self._tos.append(float(omega))
+        self.forget_before(now)
+
+    def forget_before(self, t: float) -> None:
+        """Drop segments that end before time ``t`` (s): nothing samples there again."""
+        drop = int(np.searchsorted(np.asarray(self._starts), float(t), side="right")) - 1
+        if drop > 0:
+            for values in (self._starts, self._phases, self._ramp_times, self._froms,
+                           self._tos):
+                del values[:drop]
 
     def rebase(self, last: float, now: float, ramp_time: float = 0.0) -> None:
         """Move the schedule from time ``last`` to clock time ``now`` (e.g. after sim
         time went back on a simulator restart), keeping φ and ω of ``last``; a ramp in
         progress restarts from there toward the same target."""
         phase, omega, _ = self.sample(last)
-        target = self._to
+        target = self.target
         self.__init__(float(omega), now, float(phase))
         if target != float(omega):
             self.command(now, target, ramp_time)

@@ -48,6 +48,10 @@ from .ros_common import spin_node
 
 OMEGA_MAX_DEFAULT = math.radians(3000.0)   # rad/s, the top of the paper's sweep
 MAX_POINTS = 5000                          # hard cap on points per message
+# Smallest max_phase_step (rad): below it MAX_POINTS caps the points of any horizon
+# anyway (60 s at omega_max = 1000 rad/s needs 12 rad per point), and 5e-324 made
+# the point count overflow.
+MIN_PHASE_STEP = 1e-3
 
 
 class GaitNode(Node):
@@ -133,7 +137,7 @@ class GaitNode(Node):
             from_value=2, to_value=1000))
         self.declare_parameter('max_phase_step', 0.5, float_descriptor(
             'Largest phase advance between two trajectory points, live', 'rad',
-            from_value=0.0, to_value=math.pi, constraints='> 0'))
+            from_value=MIN_PHASE_STEP, to_value=math.pi))
         self.declare_parameter('publish_period', 0.1, float_descriptor(
             'Period of joint_trajectory, gait/omega and gait/celerity, in the node clock',
             's', from_value=0.0, to_value=10.0, read_only=True, constraints='> 0'))
@@ -158,8 +162,9 @@ class GaitNode(Node):
                                 low_inclusive=False)
         if name == 'omega_max':
             return range_reason('omega_max', value, 0.0, 1000.0, low_inclusive=False)
-        if name in ('module_length', 'wave_number', 'publish_period', 'max_phase_step',
-                    'winding_angle'):
+        if name == 'max_phase_step':
+            return range_reason(name, value, MIN_PHASE_STEP, math.pi)
+        if name in ('module_length', 'wave_number', 'publish_period', 'winding_angle'):
             return range_reason(name, value, 0.0, low_inclusive=False)
         return None
 
@@ -252,7 +257,8 @@ class GaitNode(Node):
         horizon = self._horizon
         fastest = max(omega_now, self._schedule.target)
         spacing = min(horizon / (self._num_points - 1), self._max_phase_step / fastest)
-        count = min(MAX_POINTS - 1, math.ceil(horizon / spacing - 1e-9))
+        wanted = horizon / spacing - 1e-9
+        count = MAX_POINTS - 1 if not wanted < MAX_POINTS - 1 else max(1, math.ceil(wanted))
         return np.linspace(0.0, horizon, count + 1)
 
     # ------------------------------------------------------------ publishing
@@ -263,6 +269,7 @@ class GaitNode(Node):
             return   # sim time has not started: nothing to stamp against
         now = now_time.nanoseconds * 1e-9
         self._sync_clock(now)
+        self._schedule.forget_before(now)
         _, omega, _ = self._schedule.sample(now)
         times = self._horizon_times(now, float(omega))
         phases, omegas, omega_dots = self._schedule.sample(now + times)

@@ -118,6 +118,8 @@ def test_a_change_of_omega_starts_a_new_cycle(harness):
 
 
 def test_no_cycles_without_the_gait(harness):
+    # (The default gait_timeout is 5 s, for real_time_factor 0; the mechanism is the same.)
+    assert harness.node.set_parameters([Parameter('gait_timeout', value=0.5)])[0].successful
     harness.play(1.5)
     cycles = harness.node.cycles
     # The gait dies at 1.5 s: with gait_timeout = 0.5 s the cycle that would end at
@@ -168,3 +170,38 @@ def test_strategy_can_be_switched_live(harness):
     for name in ('ground_adaptive', 'fixed', 'ramp_and_hold'):
         assert harness.node.set_parameters([Parameter('strategy', value=name)])[0].successful
         assert harness.node.get_parameter('strategy').value == name
+
+
+def test_slip_after_a_drop_of_omega_uses_the_odom_timeline(harness):
+    """At real_time_factor 0 odom stamped before a change of ω can arrive after the new
+    gait/omega. Those samples belong to the old ω (and its celerity): the first cycle
+    at the new ω must not contain them (it came out at -43 % to -52 %)."""
+    harness.play(2.55)
+    assert harness.node.cycles == 2
+    # The gait halves ω (and c); the robot's speed halves with it from t_change on.
+    start = harness.t
+    t_change = round(start + 0.5, 9)
+    harness.omega, harness.celerity = OMEGA / 2.0, CELERITY / 2.0
+    harness.clock_pub.publish(Clock(clock=time_msg(t_change)))
+    assert harness.run_until(
+        lambda: abs(harness.node.get_clock().now().nanoseconds * 1e-9 - t_change) < 1e-9)
+    harness.omega_pub.publish(Float64(data=harness.omega))
+    harness.celerity_pub.publish(Float64(data=harness.celerity))
+    assert harness.run_until(lambda: harness.node._omega == harness.omega)
+    # Now the late odom of (start, t_change], at the old ω and speed.
+    t = start
+    while t < t_change - 1e-9:
+        t = round(t + 0.01, 9)
+        odom = Odometry()
+        odom.header.stamp = time_msg(t)
+        odom.twist.twist.linear.x = MEAN_SPEED + 0.05 * math.sin(2.0 * OMEGA * t)
+        harness.odom_pub.publish(odom)
+        harness.executor.spin_once(timeout_sec=0.0)
+    harness.t = t_change
+    harness.speed_offset = -MEAN_SPEED / 2.0
+    cycles = harness.node.cycles
+    harness.play(2.0 * 2.0 + 0.3)        # T = 2 s at the new ω: two whole cycles
+    assert harness.node.cycles >= cycles + 2
+    assert harness.run_until(lambda: len(harness.slips) == harness.node.cycles)
+    assert harness.slips[cycles:] == pytest.approx([SLIP] * (harness.node.cycles - cycles),
+                                                   abs=0.05)
