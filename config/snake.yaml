@@ -25,6 +25,9 @@ snake_simulator:
 
 snake_gait:
   ros__parameters:
+    # Stamps and timers on the simulator's /clock: without it a separately started gait
+    # stamps wall time (~1.7e9 s) and the simulator's joints wait for that time.
+    use_sim_time: true
     omega: 1.7453292519943295    # 100 deg/s, rad/s
     winding_angle: 0.5235987755982988   # alpha_o = 30 deg, rad
     wave_number: 1.0             # K_n
@@ -32,6 +35,7 @@ snake_gait:
 
 snake_adaptation:
   ros__parameters:
+    use_sim_time: true           # cycles are measured on the odom stamps (sim time)
     enabled: false               # true: retune omega (ros2 param set /snake_adaptation enabled true)
     strategy: ground_adaptive    # or ramp_and_hold (the paper's ramp), fixed
     omega_start: 0.3490658503988659     # 20 deg/s, rad/s

@@ -54,11 +54,10 @@ MAX_ODOM_GAP = 0.5                         # s of sim time; a longer gap restart
 # without waiting, so 5 s of silence means the gait is gone.
 GAIT_TIMEOUT_DEFAULT = 5.0
 
-# odom as STATE_QOS, with 5 s of 100 Hz samples of queue: the cycle mean needs every
-# sample, and at real_time_factor 0 the simulator publishes up to 1 s of sim time in
-# one go (simulator_node.MAX_TICK_SIM_S).
+# odom as STATE_QOS, with as deep a queue as the publisher's history (10 s of 100 Hz
+# samples): the cycle mean needs every sample, and at real_time_factor 0 the
+# simulator publishes up to 1 s of sim time in one go (simulator_node.MAX_TICK_SIM_S).
 ODOM_MEASURE_QOS = copy.copy(STATE_QOS)
-ODOM_MEASURE_QOS.depth = 500
 STRATEGY_PARAMETERS = ('strategy', 'omega_start', 'omega_min', 'omega_max')
 # odom is taken from its queue every ODOM_POLL_S of wall time, at most ODOM_BATCH
 # samples a time (see _take_odom).

@@ -152,6 +152,11 @@ class OmegaSchedule:
         return self._tos[-1]
 
     @property
+    def fastest(self) -> float:
+        """The largest ω anywhere in the schedule kept (rad/s): pending ramps included."""
+        return max(max(self._froms), max(self._tos))
+
+    @property
     def segments(self) -> int:
         """Segments kept (one per command not yet forgotten)."""
         return len(self._starts)

@@ -255,7 +255,8 @@ class GaitNode(Node):
     def _horizon_times(self, now: float, omega_now: float) -> np.ndarray:
         """Offsets from now (s) of the trajectory points over the horizon."""
         horizon = self._horizon
-        fastest = max(omega_now, self._schedule.target)
+        # Pending ramps may go faster than where the schedule ends (a command stream).
+        fastest = max(omega_now, self._schedule.fastest)
         spacing = min(horizon / (self._num_points - 1), self._max_phase_step / fastest)
         wanted = horizon / spacing - 1e-9
         count = MAX_POINTS - 1 if not wanted < MAX_POINTS - 1 else max(1, math.ceil(wanted))
