@@ -93,25 +93,29 @@ class PhaseIntegrator:
         return phases, omegas, np.full(count, omega_dot)
 
 
-def _ramp_integral(tau, duration, omega_from, omega_to):
-    """∫_0^τ ω dt, ω and ω̇ of a smoothstep ramp ω_from → ω_to over ``duration``,
-    constant before (τ < 0: ω_from) and after (τ > duration: ω_to); a duration of 0
-    is a step at τ = 0.  Every argument may be a scalar or an array (broadcast)."""
+def _ramp_integral(tau, duration, omega_from, omega_to, rate=0.0):
+    """∫_0^τ ω dt, ω and ω̇ of a ramp ω_from → ω_to over ``duration`` that starts with
+    ω̇ = ``rate`` and ends with ω̇ = 0 (a cubic Hermite in ω; with rate 0 the
+    smoothstep, ω̇ = 0 at both ends); constant before (τ < 0: ω_from) and after
+    (τ > duration: ω_to); a duration of 0 is a step at τ = 0.  Every argument may be
+    a scalar or an array (broadcast)."""
     tau = np.asarray(tau, dtype=float)
     duration = np.asarray(duration, dtype=float)
     omega_from = np.asarray(omega_from, dtype=float)
     omega_to = np.asarray(omega_to, dtype=float)
+    rate = np.asarray(rate, dtype=float)
     delta = omega_to - omega_from
     step = duration <= 0.0
-    safe = np.where(step, 1.0, duration)
-    s = np.clip(tau / safe, 0.0, 1.0)
-    shape = 3.0 * s ** 2 - 2.0 * s ** 3                      # smoothstep: ω̇ = 0 at both ends
-    omega = omega_from + delta * shape
-    omega_dot = np.where((tau > 0.0) & (tau < duration),
-                         delta * 6.0 * s * (1.0 - s) / safe, 0.0)
+    T = np.where(step, 1.0, duration)
+    c2 = (3.0 * delta - 2.0 * rate * T) / T ** 2
+    c3 = (-2.0 * delta + rate * T) / T ** 3
+    x = np.clip(tau, 0.0, T)                                   # time inside the ramp
+    omega = np.where(tau >= T, omega_to, omega_from + rate * x + c2 * x ** 2 + c3 * x ** 3)
+    omega_dot = np.where((tau > 0.0) & (tau < T), rate + 2.0 * c2 * x + 3.0 * c3 * x ** 2, 0.0)
+    omega_dot = np.where(tau == 0.0, rate, omega_dot)
     integral = (omega_from * np.minimum(tau, 0.0)                       # before the ramp
-                + omega_from * s * safe + delta * safe * (s ** 3 - 0.5 * s ** 4)
-                + omega_to * np.maximum(tau - safe, 0.0))                # after the ramp
+                + omega_from * x + 0.5 * rate * x ** 2 + c2 * x ** 3 / 3.0 + 0.25 * c3 * x ** 4
+                + omega_to * np.maximum(tau - T, 0.0))                   # after the ramp
     # A step: ω_from before τ = 0, ω_to after.
     step_integral = omega_from * np.minimum(tau, 0.0) + omega_to * np.maximum(tau, 0.0)
     integral = np.where(step, step_integral, integral)
@@ -120,11 +124,21 @@ def _ramp_integral(tau, duration, omega_from, omega_to):
     return integral, omega, omega_dot
 
 
+def _ramp_stays_positive(duration, omega_from, omega_to, rate) -> bool:
+    """True if the ramp of _ramp_integral keeps ω above half the smaller end value."""
+    if duration <= 0.0 or rate == 0.0:
+        return True
+    tau = np.linspace(0.0, duration, 65)
+    _, omega, _ = _ramp_integral(tau, duration, omega_from, omega_to, rate)
+    return bool(np.min(omega) > 0.5 * min(omega_from, omega_to))
+
+
 class OmegaSchedule:
     """ω(t) and φ(t) = ∫ω dt on an absolute clock (s), for a gait publisher.
 
     ω changes are smoothstep ramps (ω̇ = 0 at both ends, so q, q̇ and q̈ stay
-    continuous).  A ramp commanded at time t starts at t + ``lead``: everything a
+    continuous); one commanded while another is still running starts with that
+    one's ω̇ instead (a cubic in ω), so q̈ stays continuous there too.  A ramp commanded at time t starts at t + ``lead``: everything a
     trajectory published before the command says about times up to t + lead stays
     true, so a consumer that switches to the new trajectory late sees no jump.
     Sampling is exact (closed form) and the same instant always gives the same φ.
@@ -145,6 +159,7 @@ class OmegaSchedule:
         self._ramp_times = [0.0]
         self._froms = [float(omega)]
         self._tos = [float(omega)]
+        self._rates = [0.0]             # ω̇ at the segment start (rad/s^2)
 
     @property
     def target(self) -> float:
@@ -155,6 +170,28 @@ class OmegaSchedule:
     def fastest(self) -> float:
         """The largest ω anywhere in the schedule kept (rad/s): pending ramps included."""
         return max(max(self._froms), max(self._tos))
+
+    def boundaries(self, t0: float, t1: float, per_ramp: int = 8) -> np.ndarray:
+        """Times (s) in (t0, t1) that a trajectory of this schedule needs as points:
+        the start of each segment, and ``per_ramp`` steps through its ramp up to its
+        end or the next segment's start (ω̇ and its derivatives are not smooth at
+        those ends, and inside a ramp the phase bends faster than its ω says).  With
+        them the quintic between the points follows the schedule to ~1e-8 rad
+        however many ramps a command stream leaves pending."""
+        times = []
+        starts = self._starts
+        steps = np.arange(per_ramp + 1) / per_ramp
+        for i, start in enumerate(starts):
+            end = starts[i + 1] if i + 1 < len(starts) else math.inf
+            if end <= t0 or start >= t1:
+                continue
+            times.append(start)
+            ramp = self._ramp_times[i]
+            if ramp > 0.0:
+                inside = start + ramp * steps[1:]
+                times.extend(inside[inside < end].tolist())
+        times = np.asarray(times)
+        return times[(times > t0) & (times < t1)]
 
     @property
     def segments(self) -> int:
@@ -172,7 +209,8 @@ class OmegaSchedule:
         start = np.asarray(self._starts)[index]
         integral, omega, omega_dot = _ramp_integral(
             times - start, np.asarray(self._ramp_times)[index],
-            np.asarray(self._froms)[index], np.asarray(self._tos)[index])
+            np.asarray(self._froms)[index], np.asarray(self._tos)[index],
+            np.asarray(self._rates)[index])
         return np.asarray(self._phases)[index] + integral, omega, omega_dot
 
     def command(self, now: float, omega: float, ramp_time: float, lead: float = 0.0) -> None:
@@ -181,14 +219,21 @@ class OmegaSchedule:
         check_range("ramp_time", ramp_time, 0.0, units="s")
         check_range("lead", lead, 0.0, units="s")
         begin = max(float(now) + float(lead), self._starts[0])
-        phase, omega_begin, _ = self.sample(begin)
+        phase, omega_begin, rate = self.sample(begin)
+        # The new ramp starts with the ω̇ in force at ``begin`` (a ramp still running
+        # there), so q̈ stays continuous and a trajectory point there is exact.
+        rate = float(rate)
+        if not _ramp_stays_positive(float(ramp_time), float(omega_begin), float(omega), rate):
+            rate = 0.0
         # Segments starting after ``begin`` are superseded; the rest stay as they are.
         keep = int(np.searchsorted(np.asarray(self._starts), begin, side="right"))
         if keep and self._starts[keep - 1] == begin:
             keep -= 1                      # replaced by the new segment at the same time
         keep = max(keep, 0)
-        for values in (self._starts, self._phases, self._ramp_times, self._froms, self._tos):
+        for values in (self._starts, self._phases, self._ramp_times, self._froms, self._tos,
+                       self._rates):
             del values[keep:]
+        self._rates.append(rate)
         self._starts.append(begin)
         self._phases.append(float(phase))
         self._ramp_times.append(float(ramp_time))
@@ -201,7 +246,7 @@ class OmegaSchedule:
         drop = int(np.searchsorted(np.asarray(self._starts), float(t), side="right")) - 1
         if drop > 0:
             for values in (self._starts, self._phases, self._ramp_times, self._froms,
-                           self._tos):
+                           self._tos, self._rates):
                 del values[:drop]
 
     def rebase(self, last: float, now: float, ramp_time: float = 0.0) -> None:

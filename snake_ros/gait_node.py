@@ -253,14 +253,29 @@ class GaitNode(Node):
         self._t_last = now
 
     def _horizon_times(self, now: float, omega_now: float) -> np.ndarray:
-        """Offsets from now (s) of the trajectory points over the horizon."""
+        """Offsets from now (s) of the trajectory points over the horizon: a regular
+        grid, plus the start and end of every ramp in it (so the points resolve the
+        ramps however densely a command stream packs them)."""
         horizon = self._horizon
         # Pending ramps may go faster than where the schedule ends (a command stream).
         fastest = max(omega_now, self._schedule.fastest)
         spacing = min(horizon / (self._num_points - 1), self._max_phase_step / fastest)
         wanted = horizon / spacing - 1e-9
         count = MAX_POINTS - 1 if not wanted < MAX_POINTS - 1 else max(1, math.ceil(wanted))
-        return np.linspace(0.0, horizon, count + 1)
+        grid = np.linspace(0.0, horizon, count + 1)
+        ramps = self._schedule.boundaries(now, now + horizon) - now
+        if ramps.size == 0:
+            return grid
+        times = np.union1d(grid, ramps)
+        # No two points closer than 1 us (time_from_start has ns resolution); the
+        # grid's own 0 and horizon stay.
+        keep = np.concatenate([[True], np.diff(times) > 1e-6])
+        times = times[keep]
+        if times[-1] != horizon:
+            times[-1] = horizon
+        if times.size > MAX_POINTS:
+            times = np.union1d(grid, ramps[:MAX_POINTS - grid.size])
+        return times
 
     # ------------------------------------------------------------ publishing
 

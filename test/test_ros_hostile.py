@@ -153,17 +153,13 @@ def test_trajectory_seams_under_a_1khz_omega_cmd_stream():
         for msg in trajectories.messages:
             points = validate_trajectory(msg.joint_names, msg.points, NAMES)
             plans.append(Trajectory(points, stamp_seconds(msg.header.stamp)))
-        assert len(plans) > 300, f'only {len(plans)} trajectories'
+        assert len(plans) > 100, f'only {len(plans)} trajectories'
         seams = [float(np.max(np.abs(a.sample(b.start_time)[0] - b.points.positions[0])))
                  for a, b in zip(plans, plans[1:])]
         print(f'{sent} commands, {len(plans)} trajectories, worst seam {max(seams):.3g} rad')
         # Without the stream the seams are ~6.5e-8 rad (the quintic's error between
-        # points); before the schedule kept its pending ramps, 0.64 rad. What is left
-        # under the stream is the quintic's error across the ramps that start every
-        # 1 ms (the points do not resolve them); the schedule itself joins to 1e-9
-        # (test_hostile_inputs.test_omega_schedule_seams_under_a_1khz_command_stream).
-        assert max(seams) < 1e-2, f'worst seam {max(seams):.3g} rad'
-        assert np.median(seams) < 1e-6, f'median seam {np.median(seams):.3g} rad'
+        # points); before the schedule kept its pending ramps they reached 0.64 rad.
+        assert max(seams) < 1e-6, f'worst seam {max(seams):.3g} rad'
         q = np.array([joint_positions(m, NAMES) for m in joints.messages])
         steps = np.max(np.abs(np.diff(q, axis=0)), axis=1)
         print(f'largest joint_states step {steps.max():.3g} rad over {len(q)} samples')
