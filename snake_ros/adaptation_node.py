@@ -54,8 +54,8 @@ MAX_ODOM_GAP = 0.5                         # s of sim time; a longer gap restart
 # without waiting, so 5 s of silence means the gait is gone.
 GAIT_TIMEOUT_DEFAULT = 5.0
 
-# odom as STATE_QOS, with as deep a queue as the publisher's history (10 s of 100 Hz
-# samples): the cycle mean needs every sample, and at real_time_factor 0 the
+# odom as STATE_QOS, with as deep a queue as the publisher's history (100 s of
+# 100 Hz samples): the cycle mean needs every sample, and at real_time_factor 0 the
 # simulator publishes up to 1 s of sim time in one go (simulator_node.MAX_TICK_SIM_S).
 ODOM_MEASURE_QOS = copy.copy(STATE_QOS)
 STRATEGY_PARAMETERS = ('strategy', 'omega_start', 'omega_min', 'omega_max')

@@ -11,14 +11,16 @@ from rclpy.qos import ReliabilityPolicy
 
 # Robot state at publish_rate: joint_states, odom, com, module_poses, markers.
 # Reliable, so a reliable or best-effort subscriber both match. The history keeps
-# STATE_HISTORY_DEPTH samples (10 s at the default 100 Hz): at real_time_factor 0
-# the simulator publishes in bursts of up to STATE_HISTORY_DEPTH / 4 samples per
-# tick of its timer (1 s of sim time at 100 Hz), and with only 10 kept a reliable
-# reader that keeps up on average still lost whatever a burst pushed out before it
-# was acknowledged. What a subscriber can rely on: a reliable one whose own queue
-# is at least as deep (STATE_RECORDER_QOS) and that takes its samples within a few
-# ticks receives every sample; one that falls further behind loses the oldest.
-STATE_HISTORY_DEPTH = 1000
+# STATE_HISTORY_DEPTH samples (100 s of sim time at the default 100 Hz; about 0.6 s
+# of wall time at real_time_factor 0, where the simulator runs ~170x real time).
+# What a subscriber can rely on: a reliable one whose own queue is as deep
+# (STATE_RECORDER_QOS) and that takes its samples within that much receives every
+# sample; one that falls further behind loses the oldest. Measured at
+# real_time_factor 0, odom to one Python reader that takes in batches: polling
+# every 2 ms or every 150 ms (worst gaps 221 and 239 ms) lost 0 of 292,620 and
+# 188,897; polling every 1 s lost 37 %. With the former depth of 10 a reader that
+# kept up lost most samples, and with 1000, 6 % when the machine was loaded.
+STATE_HISTORY_DEPTH = 10000
 STATE_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=STATE_HISTORY_DEPTH,

@@ -109,8 +109,8 @@ WARN_THROTTLE_S = 1.0
 TICK_BUDGET_S = 0.005
 MAX_TICK_SIM_S = 1.0
 # ... and at most this many publish periods, so that one tick's burst of state
-# messages fits four times in the state topics' history (qos.STATE_HISTORY_DEPTH):
-# a reliable subscriber that keeps up then loses nothing.
+# messages fits four times in the state topics' history (qos.STATE_HISTORY_DEPTH)
+# whatever publish_rate is: a reliable subscriber that keeps up loses nothing.
 MAX_TICK_PERIODS = STATE_HISTORY_DEPTH // 4
 # Wall period of the physics timer while it waits for a joint_trajectory.
 WAIT_POLL_S = 0.001

@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 from nav_msgs.msg import Odometry
+from rclpy.callback_groups import CallbackGroup
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -31,6 +32,19 @@ from snake_ros.trajectory import Trajectory, validate_trajectory
 TIMEOUT = 120.0
 NAMES = RobotParams().joint_names
 N = len(NAMES)
+
+
+class _NeverExecuted(CallbackGroup):
+    """A callback group whose entities the executor never runs (polled by hand)."""
+
+    def can_execute(self, entity):
+        return False
+
+    def beginning_execution(self, entity):
+        return False
+
+    def ending_execution(self, entity):
+        pass
 
 
 def hostile(velocity):
@@ -171,7 +185,7 @@ def test_trajectory_seams_under_a_1khz_omega_cmd_stream():
 def test_every_odom_and_every_cycle_at_real_time_factor_0():
     """A reliable reader with the recorder QoS that takes its odom in batches (as the
     adaptation node and a recorder do) loses nothing while it keeps within the
-    publisher's history (STATE_HISTORY_DEPTH samples, 10 s of sim time); and the
+    publisher's history (STATE_HISTORY_DEPTH samples, 100 s of sim time); and the
     adaptation publishes one slip_factor per cycle of sim time."""
     with ros_session() as ros:
         sim = ros.start('simulator', real_time_factor=0.0)
@@ -179,8 +193,10 @@ def test_every_odom_and_every_cycle_at_real_time_factor_0():
         adaptation = ros.start('adaptation', enabled=False, use_sim_time=True)
         stamps = []
         lags = [0.0]                   # sim time between the newest stamps of two polls
+        # Taken only by take() below: the executor must not hand samples to a callback.
         sub = ros.node.node.create_subscription(Odometry, 'odom', lambda data: None,
-                                                STATE_RECORDER_QOS, raw=True)
+                                                STATE_RECORDER_QOS, raw=True,
+                                                callback_group=_NeverExecuted())
 
         def take():
             newest = stamps[-1] if stamps else None
@@ -197,26 +213,35 @@ def test_every_odom_and_every_cycle_at_real_time_factor_0():
         slips = ros.subscribe('slip_factor', Float64, depth=1000)
         omega = 1.7453292519943295
         period = 2.0 * math.pi / omega
-        ros.spin_until(lambda: take() and slips.count > 0, TIMEOUT, 'a first slip_factor')
+        def poll_until(condition, timeout, what):
+            """Take odom every ~2 ms (a reader that keeps up) until ``condition``."""
+            deadline = time.monotonic() + timeout
+            while not condition():
+                assert time.monotonic() < deadline, f'timed out waiting for {what}'
+                for proc in (sim, gait, adaptation):
+                    assert proc.alive(), proc.output()
+                take()
+                ros.node.executor.spin_once(timeout_sec=0.002)
+                take()
+
+        poll_until(lambda: stamps and slips.count > 0, TIMEOUT, 'a first slip_factor')
         first_slip_at = stamps[-1]
         count_at = slips.count
-        ros.spin_until(lambda: take()[-1] > first_slip_at + 60 * period, TIMEOUT * 3,
-                       '60 cycles of odom')
+        poll_until(lambda: stamps[-1] > first_slip_at + 60 * period, TIMEOUT * 3,
+                   '60 cycles of odom')
         end_stamp = stamps[-1]
         cycles = (end_stamp - first_slip_at) / period
         wanted = math.floor(cycles) - 1
-        deadline = time.monotonic() + 30.0
-        while time.monotonic() < deadline and slips.count - count_at < wanted:
-            ros.node.spin_once()
-            take()
+        poll_until(lambda: slips.count - count_at >= wanted, 30.0,
+                   f'{wanted} slip_factor messages')
         slip_count = slips.count - count_at
         gaps = np.diff(np.array(stamps))
         lost = int(np.sum(np.round(gaps[gaps > 0.0105] / 0.01) - 1))
         print(f'{len(stamps)} odom, {lost} lost, worst reader lag {max(lags):.2f} s of sim '
               f'time; {slip_count} slip_factor in {cycles:.1f} cycles of sim time')
-        # Kept up: never more than 3/4 of the history behind (7.5 s of sim time).
-        if max(lags) < 7.5:
-            assert lost == 0, f'{lost} odom lost by a reliable reader that kept up'
+        # Kept up: never more than half the history behind (50 s of sim time).
+        assert max(lags) < 50.0, f'the test reader itself fell {max(lags):.1f} s behind'
+        assert lost == 0, f'{lost} odom lost by a reliable reader that kept up'
         assert slip_count >= wanted, (slip_count, cycles)
         for proc in (adaptation, gait, sim):
             assert_clean_exit(proc)
