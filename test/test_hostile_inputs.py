@@ -218,8 +218,26 @@ def test_node_refuses_hostile_trajectories_and_stays_finite(make_node):
     assert node.refused_steps == 0
 
 
+class LogSpy:
+    """Stands in for a node's logger and records what it is asked to log."""
+
+    def __init__(self, inner):
+        self.inner, self.lines = inner, []
+
+    def _record(self, level):
+        def log(message, **kwargs):
+            self.lines.append((level, message))
+        return log
+
+    def __getattr__(self, name):
+        if name in ('debug', 'info', 'warning', 'error', 'fatal'):
+            return self._record(name)
+        return getattr(self.inner, name)
+
+
 def test_node_holds_on_a_non_finite_step_and_recovers(make_node):
     node = make_node()
+    spy = node._logger = LogSpy(node.get_logger())
     node._on_trajectory(gait_like())
     for _ in range(20):
         node._step_period()
@@ -231,6 +249,8 @@ def test_node_holds_on_a_non_finite_step_and_recovers(make_node):
     assert node.refused_steps > 0
     assert node.simulation.t == t and node.simulation.pose.tolist() == pose.tolist()
     assert node._trajectory.end_time == pytest.approx(t)            # the joints hold
+    errors = [m for level, m in spy.lines if level == 'error']
+    assert len(errors) == 1 and 'refused' in errors[0], spy.lines     # logged once
     node.simulation._consts[:] = good                               # inputs fixed again
     node._on_trajectory(gait_like(t0=t))
     for _ in range(50):
@@ -238,6 +258,22 @@ def test_node_holds_on_a_non_finite_step_and_recovers(make_node):
     assert node.simulation.t == pytest.approx(t + 0.5)
     assert np.isfinite(node.simulation.pose).all()
     assert np.linalg.norm(node.simulation.pose[:2] - pose[:2]) > 1e-4   # it moves on
+    assert any(level == 'info' and 'stepping again' in m for level, m in spy.lines)
+
+
+def test_velocity_and_acceleration_limits_are_live_parameters(make_node):
+    node = make_node()
+    assert node.set_parameters([Parameter('max_joint_velocity', value=0.1)])[0].successful
+    node._on_trajectory(gait_like())                  # |q̇| up to 0.56 rad/s
+    assert node.rejected_trajectories == 1
+    assert node.set_parameters([Parameter('max_joint_velocity', value=50.0),
+                                Parameter('max_joint_acceleration', value=0.5)])[1].successful
+    node._on_trajectory(gait_like())                  # |q̈| up to 0.97 rad/s^2
+    assert node.rejected_trajectories == 2
+    assert node.set_parameters([Parameter('max_joint_acceleration', value=5000.0)])[0] \
+        .successful
+    node._on_trajectory(gait_like())
+    assert node.accepted_trajectories == 1
 
 
 def test_repeated_single_point_at_time_zero_does_not_stall(make_node):
@@ -299,3 +335,22 @@ def test_max_phase_step_has_a_lower_bound(make_node, context):
         assert len(node._horizon_times(0.0, 1.0)) == 5000
     finally:
         node.destroy_node()
+
+
+@pytest.mark.parametrize('tool', ['sweep', 'adapt'])
+def test_cli_params_file_with_zones_the_simulator_refuses_fails_first(tool, tmp_path, capsys):
+    from snake_ros import adapt, sweep
+    path = tmp_path / 'bad.yaml'
+    path.write_text('snake_simulator:\n  ros__parameters:\n    friction_zones: '
+                    '{x_bounds: [1.0], mu_s: [0.6, 1.0e+300], mu_k: [0.4, 0.4]}\n')
+    out = tmp_path / 'out'
+    argv = ['--params', str(path), '--out', str(out)]
+    if tool == 'sweep':
+        argv += ['--mu-s', '0.6', '--omega-deg', '100']
+    else:
+        argv += ['--scenario', 'constant']
+    with pytest.raises(SystemExit) as stop:
+        (sweep if tool == 'sweep' else adapt).main(argv)
+    assert stop.value.code != 0
+    assert 'friction_zones.mu_s[1] = 1e+300' in capsys.readouterr().err
+    assert not out.exists()

@@ -132,6 +132,7 @@ def test_repeated_single_point_trajectory_does_not_stall_the_physics():
             trajectories.publish(single_point(math.pi / 2))
             ros.spin_for(0.02)
         advanced = last_stamp(odom) - first
+        print(f'single-point stream: sim time advanced {advanced:.3f} s in 4 s of wall time')
         # Stalled, it advanced one period per trajectory_wait (~0.04 s in 4 s).
         assert advanced > 2.0, f'sim time advanced {advanced:.3f} s in 4 s of wall time'
         assert np.allclose(joint_positions(joints.last, NAMES), math.pi / 2, atol=1e-6)
