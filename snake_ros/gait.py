@@ -138,13 +138,14 @@ class OmegaSchedule:
 
     ω changes are smoothstep ramps (ω̇ = 0 at both ends, so q, q̇ and q̈ stay
     continuous); one commanded while another is still running starts with that
-    one's ω̇ instead (a cubic in ω), so q̈ stays continuous there too.  A ramp commanded at time t starts at t + ``lead``: everything a
-    trajectory published before the command says about times up to t + lead stays
-    true, so a consumer that switches to the new trajectory late sees no jump.
+    one's ω̇ instead (a cubic in ω), so q̈ stays continuous there too.  A ramp
+    commanded at time t starts at t + ``lead``: everything a trajectory published
+    before the command says about times up to t + lead stays true, so a consumer
+    that switches to the new trajectory late sees no jump.
     Sampling is exact (closed form) and the same instant always gives the same φ.
 
-    The schedule is a list of segments, each a constant ω followed by a ramp from
-    its start.  A command never changes the schedule before its own start: one that
+    The schedule is a list of segments, each a ramp from its start to its target ω,
+    which then holds until the next segment.  A command never changes the schedule before its own start: one that
     arrives while earlier ramps are still pending keeps them (they are in the
     trajectories already published) and starts after them, at ``now + lead``;
     only pending segments that would start later than that are replaced.

@@ -6,7 +6,9 @@ positions, velocities and accelerations, ``header.stamp`` = now.  The horizon is
 publish periods by default, so the simulator never runs out between two messages
 even when sim time runs far faster than wall time on a loaded machine.  Points are spaced at most
 ``horizon / (num_points - 1)`` apart and at most ``max_phase_step`` rad of phase
-apart, so the simulator's quintic interpolation stays exact to ~1e-7 at any ω.
+apart, and there are points at the start of every ω ramp and through it, so the
+simulator's quintic interpolation stays exact to ~1e-7 at any ω and under any
+stream of ω commands.
 
 The phase φ = ∫ω dt is integrated in closed form on the node's clock
 (``gait.OmegaSchedule``).  A new ω (parameter ``omega`` or a ``gait/omega_cmd``
