@@ -1,0 +1,71 @@
+"""What a reliable odom subscriber loses at real_time_factor 0 (state topic history).
+
+Starts the installed simulator alone at real_time_factor 0 and reads odom for
+DURATION s of wall time with snake_ros.qos.STATE_RECORDER_QOS, taking every waiting
+sample in one batch every POLL_S s (0 = every 2 ms, a reader that keeps up; 0.15 or 1.0
+a starved one). Prints samples received and lost (gaps in the 100 Hz stamps), the
+reader's worst poll gap and the simulator's RSS.
+
+    . scripts/ros_env.sh
+    ROS_DOMAIN_ID=121 python benchmarks/state_loss.py POLL_S DURATION
+"""
+
+import os
+import subprocess
+import sys
+import time
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+
+from snake_ros.adaptation_node import odometry_time_and_forward_speed  # noqa: E402
+from snake_ros.qos import STATE_RECORDER_QOS  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def main(poll, duration):
+    simulator = os.path.join(ROOT, 'install', 'snake_ros', 'lib', 'snake_ros', 'simulator')
+    sim = subprocess.Popen([simulator, '--ros-args', '-p', 'real_time_factor:=0.0'],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    rclpy.init()
+    node = rclpy.create_node('state_loss')
+    sub = node.create_subscription(Odometry, 'odom', lambda data: None, STATE_RECORDER_QOS,
+                                   raw=True)
+    stamps, worst, rss = [], 0.0, 0
+    end = time.monotonic() + duration
+    last = time.monotonic()
+    try:
+        while time.monotonic() < end:
+            with sub.handle:
+                while True:
+                    taken = sub.handle.take_message(Odometry, True)
+                    if taken is None:
+                        break
+                    stamps.append(odometry_time_and_forward_speed(taken[0])[0])
+            now = time.monotonic()
+            worst, last = max(worst, now - last), now
+            time.sleep(poll or 0.002)
+            with open(f'/proc/{sim.pid}/status') as status:
+                rss = max(rss, int(status.read().split('VmRSS:')[1].split()[0]))
+    finally:
+        sim.send_signal(2)
+        code = sim.wait()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    s = np.array(stamps)
+    gaps = np.diff(s)
+    lost = int(np.sum(np.round(gaps[gaps > 0.0105] / 0.01) - 1))
+    print(f'depth {STATE_RECORDER_QOS.depth}, poll every {(poll or 0.002) * 1e3:.0f} ms '
+          f'(worst gap {worst * 1e3:.0f} ms): {len(s)} received, {lost} lost '
+          f'({100 * lost / max(1, len(s) + lost):.2f} %) in {int(np.sum(gaps > 0.0105))} gaps, '
+          f'largest {gaps.max():.2f} s of sim time; {s[-1] - s[0]:.0f} s of sim time in '
+          f'{duration:g} s; simulator RSS {rss / 1024:.0f} MB, exit {code}')
+    return 0 if code == 0 else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main(float(sys.argv[1]), float(sys.argv[2])))
