@@ -6,7 +6,9 @@ positions, velocities and accelerations, ``header.stamp`` = now.  The horizon is
 publish periods by default, so the simulator never runs out between two messages
 even when sim time runs far faster than wall time on a loaded machine.  Points are spaced at most
 ``horizon / (num_points - 1)`` apart and at most ``max_phase_step`` rad of phase
-apart, so the simulator's quintic interpolation stays exact to ~1e-7 at any ω.
+apart, and there are points at the start of every ω ramp and through it, so the
+simulator's quintic interpolation stays exact to ~1e-7 at any ω and under any
+stream of ω commands.
 
 The phase φ = ∫ω dt is integrated in closed form on the node's clock
 (``gait.OmegaSchedule``).  A new ω (parameter ``omega`` or a ``gait/omega_cmd``
@@ -48,6 +50,10 @@ from .ros_common import spin_node
 
 OMEGA_MAX_DEFAULT = math.radians(3000.0)   # rad/s, the top of the paper's sweep
 MAX_POINTS = 5000                          # hard cap on points per message
+# Smallest max_phase_step (rad): below it MAX_POINTS caps the points of any horizon
+# anyway (60 s at omega_max = 1000 rad/s needs 12 rad per point), and 5e-324 made
+# the point count overflow.
+MIN_PHASE_STEP = 1e-3
 
 
 class GaitNode(Node):
@@ -133,7 +139,7 @@ class GaitNode(Node):
             from_value=2, to_value=1000))
         self.declare_parameter('max_phase_step', 0.5, float_descriptor(
             'Largest phase advance between two trajectory points, live', 'rad',
-            from_value=0.0, to_value=math.pi, constraints='> 0'))
+            from_value=MIN_PHASE_STEP, to_value=math.pi))
         self.declare_parameter('publish_period', 0.1, float_descriptor(
             'Period of joint_trajectory, gait/omega and gait/celerity, in the node clock',
             's', from_value=0.0, to_value=10.0, read_only=True, constraints='> 0'))
@@ -158,8 +164,9 @@ class GaitNode(Node):
                                 low_inclusive=False)
         if name == 'omega_max':
             return range_reason('omega_max', value, 0.0, 1000.0, low_inclusive=False)
-        if name in ('module_length', 'wave_number', 'publish_period', 'max_phase_step',
-                    'winding_angle'):
+        if name == 'max_phase_step':
+            return range_reason(name, value, MIN_PHASE_STEP, math.pi)
+        if name in ('module_length', 'wave_number', 'publish_period', 'winding_angle'):
             return range_reason(name, value, 0.0, low_inclusive=False)
         return None
 
@@ -248,12 +255,29 @@ class GaitNode(Node):
         self._t_last = now
 
     def _horizon_times(self, now: float, omega_now: float) -> np.ndarray:
-        """Offsets from now (s) of the trajectory points over the horizon."""
+        """Offsets from now (s) of the trajectory points over the horizon: a regular
+        grid, plus the start and end of every ramp in it (so the points resolve the
+        ramps however densely a command stream packs them)."""
         horizon = self._horizon
-        fastest = max(omega_now, self._schedule.target)
+        # Pending ramps may go faster than where the schedule ends (a command stream).
+        fastest = max(omega_now, self._schedule.fastest)
         spacing = min(horizon / (self._num_points - 1), self._max_phase_step / fastest)
-        count = min(MAX_POINTS - 1, math.ceil(horizon / spacing - 1e-9))
-        return np.linspace(0.0, horizon, count + 1)
+        wanted = horizon / spacing - 1e-9
+        count = MAX_POINTS - 1 if not wanted < MAX_POINTS - 1 else max(1, math.ceil(wanted))
+        grid = np.linspace(0.0, horizon, count + 1)
+        ramps = self._schedule.boundaries(now, now + horizon) - now
+        if ramps.size == 0:
+            return grid
+        times = np.union1d(grid, ramps)
+        # No two points closer than 1 us (time_from_start has ns resolution); the
+        # grid's own 0 and horizon stay.
+        keep = np.concatenate([[True], np.diff(times) > 1e-6])
+        times = times[keep]
+        if times[-1] != horizon:
+            times[-1] = horizon
+        if times.size > MAX_POINTS:
+            times = np.union1d(grid, ramps[:MAX_POINTS - grid.size])
+        return times
 
     # ------------------------------------------------------------ publishing
 
@@ -263,6 +287,7 @@ class GaitNode(Node):
             return   # sim time has not started: nothing to stamp against
         now = now_time.nanoseconds * 1e-9
         self._sync_clock(now)
+        self._schedule.forget_before(now)
         _, omega, _ = self._schedule.sample(now)
         times = self._horizon_times(now, float(omega))
         phases, omegas, omega_dots = self._schedule.sample(now + times)

@@ -10,12 +10,29 @@ from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
 
 # Robot state at publish_rate: joint_states, odom, com, module_poses, markers.
-# Reliable with a short queue, the default of robot_state_publisher and
-# joint_state_publisher, so a reliable or best-effort subscriber both match and
-# a slow subscriber sees the newest samples.
+# Reliable, so a reliable or best-effort subscriber both match. The history keeps
+# STATE_HISTORY_DEPTH samples (100 s of sim time at the default 100 Hz; about 0.6 s
+# of wall time at real_time_factor 0, where the simulator runs ~170x real time).
+# What a subscriber can rely on: a reliable one whose own queue is as deep
+# (STATE_RECORDER_QOS) and that takes its samples within that much receives every
+# sample; one that falls further behind loses the oldest. Measured at
+# real_time_factor 0, odom to one Python reader that takes in batches: polling
+# every 2 ms or every 150 ms (worst gaps 221 and 239 ms) lost 0 of 292,620 and
+# 188,897; polling every 1 s lost 37 %. With the former depth of 10 a reader that
+# kept up lost most samples, and with 1000, 6 % when the machine was loaded.
+STATE_HISTORY_DEPTH = 10000
 STATE_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=10,
+    depth=STATE_HISTORY_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+# What a subscriber that must not lose a sample (a recorder) uses on the state
+# topics: reliable, with a queue as deep as the publisher's history.
+STATE_RECORDER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=STATE_HISTORY_DEPTH,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
@@ -72,5 +89,6 @@ CLOCK_SUBSCRIBER_QOS = QoSProfile(
 )
 
 __all__ = [
-    'STATE_QOS', 'STATE_SUBSCRIBER_QOS', 'TRAJECTORY_QOS', 'COMMAND_QOS', 'CLOCK_QOS', 'CLOCK_SUBSCRIBER_QOS',
+    'STATE_HISTORY_DEPTH', 'STATE_QOS', 'STATE_RECORDER_QOS', 'STATE_SUBSCRIBER_QOS',
+    'TRAJECTORY_QOS', 'COMMAND_QOS', 'CLOCK_QOS', 'CLOCK_SUBSCRIBER_QOS',
 ]
