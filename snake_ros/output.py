@@ -50,6 +50,10 @@ def atomic_open(path: str, mode: str = "w", **kwargs):
     descriptor, temporary = tempfile.mkstemp(dir=directory, prefix=f".{os.path.basename(path)}.",
                                              suffix=".tmp")
     try:
+        # mkstemp makes the file 0600; give it the mode open() would have (0666 less umask).
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temporary, 0o666 & ~umask)
         with os.fdopen(descriptor, mode, **kwargs) as stream:
             yield stream
             stream.flush()

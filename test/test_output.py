@@ -36,3 +36,14 @@ def test_output_dir_errors_name_the_option(tmp_path):
         check_output_dir("/proc/x")
     made = check_output_dir(str(tmp_path / "new" / "dir"))
     assert os.path.isdir(made) and os.listdir(made) == []
+
+
+def test_written_files_get_the_usual_mode(tmp_path):
+    umask = os.umask(0o022)
+    try:
+        path = tmp_path / "c.csv"
+        with atomic_open(str(path)) as stream:
+            stream.write("x\n")
+    finally:
+        os.umask(umask)
+    assert (path.stat().st_mode & 0o777) == 0o644
