@@ -39,14 +39,14 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
-            'simulator = snake_ros.simulator_node:main',
-            'gait = snake_ros.gait_node:main',
-            'adaptation = snake_ros.adaptation_node:main',
-            'bringup = snake_ros.bringup:main',
+            'simulator = snake_ros.entry:simulator',
+            'gait = snake_ros.entry:gait',
+            'adaptation = snake_ros.entry:adaptation',
+            'bringup = snake_ros.entry:bringup',
             'sweep = snake_ros.sweep:main',
             'snake-sweep = snake_ros.sweep:main',
-            'adapt = snake_ros.adapt:main',
-            'snake-adapt = snake_ros.adapt:main',
+            'adapt = snake_ros.entry:adapt',
+            'snake-adapt = snake_ros.entry:adapt',
         ],
     },
 )

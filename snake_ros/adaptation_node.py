@@ -14,7 +14,6 @@ whenever ``gait/omega`` shows a different one (a restarted gait).  With ``enable
 false it only measures.
 """
 
-# ros_common first: it notes a SIGINT/SIGTERM that lands while the rest is imported.
 from snake_ros import ros_common  # noqa: I100
 
 import copy  # noqa: I100
@@ -26,7 +25,6 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock
 from rclpy.clock import ClockType
-from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
@@ -119,7 +117,7 @@ def _odometry_reader_works() -> bool:
     return True
 
 
-class AdaptationNode(Node):
+class AdaptationNode(ros_common.SnakeNode):
     """Publishes slip_factor once per cycle and, when enabled, gait/omega_cmd."""
 
     def __init__(self, **kwargs):
@@ -199,6 +197,8 @@ class AdaptationNode(Node):
         try:
             self._make_strategy(values)
         except ValueError as error:
+            if str(error).startswith('strategy'):    # already names the strategy
+                return str(error)
             return f'strategy={values["strategy"]!r} is not allowed: {error}'
         return None
 
@@ -365,7 +365,8 @@ class AdaptationNode(Node):
 
 
 def main(args=None):
-    spin_node(AdaptationNode, args)
+    spin_node(AdaptationNode, args, node_name='snake_adaptation',
+              description=__doc__.split('\n\n')[0])
 
 
 if __name__ == '__main__':

@@ -25,14 +25,16 @@ machine, lightly loaded: real-time factor at real_time_factor 0, and CPU at 1):
   independent as three processes, 65-100x at 0; 19-22 % at 1; the GIL makes them
   take turns anyway.
 
-SIGINT and SIGTERM end the process with exit code 0; a node that fails to start
-(e.g. a bad parameter) ends it with a traceback and a non-zero exit code.
+A global ``-p NAME:=VALUE`` (no node prefix) goes to every node that declares NAME and
+wins over config/snake.yaml; a parameter that no node declares, or a parameter-file
+section that names no node, is warned about with the nearest name. The settings in
+force (mu, omega, real_time_factor, ...) are logged at start.
+
+SIGINT, SIGTERM and SIGHUP end the process with exit code 0; a node that refuses its
+start-up parameters ends it with one line naming the parameter, the value and the
+allowed range, and exit code 1.
 """
 
-# ros_common first: it notes a SIGINT/SIGTERM that lands while the rest is imported.
-from snake_ros import ros_common  # noqa: I100
-
-import argparse  # noqa: I100
 from concurrent import futures
 import os
 import sys
@@ -45,8 +47,10 @@ from rclpy.executors import ShutdownException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.executors import TimeoutException
 from rclpy.parameter import Parameter
-from rclpy.utilities import remove_ros_args
 
+from snake_ros import ros_common
+
+from . import startup
 from .params import default_config_path
 
 EXECUTORS = ('single', 'threads', 'multi')
@@ -59,18 +63,38 @@ def bringup_args(argv, config_path):
             *argv[1:]]
 
 
-def node_factories():
-    """Builders of the three nodes, in start order (the clock source first)."""
+def node_factories(overrides=None):
+    """Builders of the three nodes, in start order (the clock source first).
+
+    ``overrides`` maps a node name to extra parameter values ({name: value}) that win
+    over the command line and the parameter files (the user's global ``-p``, see
+    ``startup.global_overrides``).
+    """
     from .adaptation_node import AdaptationNode
     from .gait_node import GaitNode
     from .simulator_node import SimulatorNode
 
-    sim_time = [Parameter('use_sim_time', value=True)]
+    overrides = overrides or {}
+
+    def extra(node_name, own):
+        values = dict(own)
+        values.update(overrides.get(node_name, {}))
+        try:
+            return [Parameter(name, value=value) for name, value in values.items()]
+        except (TypeError, ValueError) as error:
+            raise ValueError(f'{node_name}: a value given with -p cannot be a ROS '
+                             f'parameter ({error})') from None
+
     return [
-        lambda: SimulatorNode(parameter_overrides=[Parameter('publish_clock', value=True)]),
-        lambda: GaitNode(parameter_overrides=sim_time),
-        lambda: AdaptationNode(parameter_overrides=sim_time),
+        lambda: SimulatorNode(parameter_overrides=extra('snake_simulator',
+                                                        {'publish_clock': True})),
+        lambda: GaitNode(parameter_overrides=extra('snake_gait', {'use_sim_time': True})),
+        lambda: AdaptationNode(parameter_overrides=extra('snake_adaptation',
+                                                         {'use_sim_time': True})),
     ]
+
+
+NODE_NAMES = ('snake_simulator', 'snake_gait', 'snake_adaptation')
 
 
 class MultiThreadedExecutor(Executor):
@@ -134,18 +158,32 @@ def _spin_thread(executor, context, errors):
         ros_common.try_shutdown(context)
 
 
-def run(executor_kind, ros_args):
-    """Start the three nodes and spin them until SIGINT/SIGTERM."""
+def run(executor_kind, ros_args, command_line=None, prog='bringup'):
+    """Start the three nodes and spin them until SIGINT/SIGTERM/SIGHUP.
+
+    ``command_line`` (startup.CommandLine of the user's arguments) gives the user's
+    global ``-p`` values, which every node that declares them takes, and the
+    parameters to check against what the nodes declare. A node that refuses its
+    start-up parameters ends the process with one line and exit code 1.
+    """
     if executor_kind not in EXECUTORS:
         raise ValueError(f'executor={executor_kind!r} is not allowed: must be one of '
                          f'{", ".join(EXECUTORS)}')
-    # SIGINT and SIGTERM shut the context down (ros_common.start_ros), which ends
-    # every executor's spin.
-    context = ros_common.start_ros(ros_args)
+    assignments = command_line.assignments if command_line is not None else []
+    namespace = command_line.namespace if command_line is not None else '/'
+    overrides = {name: startup.global_overrides(assignments, name, namespace)
+                 for name in NODE_NAMES}
+    # SIGINT, SIGTERM and SIGHUP shut the context down (ros_common.start_ros), which
+    # ends every executor's spin.
+    context = ros_common._start_ros_or_exit(ros_args, prog)
     nodes, executors, threads, errors = [], [], [], []
     try:
-        for factory in node_factories():
-            nodes.append(factory())
+        for factory in node_factories(overrides):
+            node = ros_common._build_or_exit(factory, prog, context)
+            if node is None:
+                return
+            nodes.append(node)
+        _report_start_up(nodes, assignments, namespace)
         if executor_kind == 'threads':
             executors = [SingleThreadedExecutor(context=context) for _ in nodes]
             for executor, node in zip(executors, nodes):
@@ -180,18 +218,42 @@ def run(executor_kind, ros_args):
         raise errors[0]
 
 
+def _report_start_up(nodes, assignments, namespace='/'):
+    """Warn about parameters no node takes; log each node's settings in force."""
+    declared = {node.get_name(): set(node._parameters) for node in nodes}
+    for node in nodes:
+        others = set().union(*(names for name, names in declared.items()
+                               if name != node.get_name()))
+        for text in startup.unknown_parameter_warnings(
+                node.get_name(), declared[node.get_name()], assignments, namespace,
+                declared_elsewhere=others):
+            node.get_logger().warning(text)
+        node.get_logger().info(ros_common.effective_settings_line(node))
+
+
 def main(args=None):
     argv = list(sys.argv if args is None else args)
-    non_ros = remove_ros_args(argv)
-    parser = argparse.ArgumentParser(
-        prog='bringup', description='snake_simulator, snake_gait and snake_adaptation in '
-        'one process, with config/snake.yaml')
+    prog = 'bringup'
+    try:
+        line = startup.parse_command_line(argv, prog)
+        startup.refuse_ros_like_user_args(line)
+    except startup.UsageError as error:
+        ros_common.fail(prog, error, 2)
+    except startup.StartupError as error:
+        ros_common.fail(prog, error, 1)
+    parser = startup.OneLineArgumentParser(
+        prog=prog, description='snake_simulator, snake_gait and snake_adaptation in '
+        'one process, with config/snake.yaml; node parameters go after --ros-args, '
+        'e.g. bringup --ros-args -p mu_s:=0.3 (every node that declares mu_s takes it) '
+        'or -p snake_gait:omega:=3.0 (that node only)')
     parser.add_argument('--executor', choices=EXECUTORS, default=DEFAULT_EXECUTOR,
                         help='single: one SingleThreadedExecutor for all three (default); '
                         'threads: one executor thread per node; multi: a '
                         'MultiThreadedExecutor (2 worker threads)')
-    options = parser.parse_args(non_ros[1:])
-    run(options.executor, bringup_args(argv, default_config_path()))
+    options = parser.parse_args(line.user_args)
+    for text in line.warnings:
+        sys.stderr.write(f'{prog}: warning: {text}\n')
+    run(options.executor, bringup_args(argv, default_config_path()), line, prog)
 
 
 if __name__ == '__main__':

@@ -18,13 +18,11 @@ and q, q̇ and q̈ (with the ω̇ term of Eq. 18) stay continuous.  ``gait/omega
 holds the ω the gait is at or ramping to.
 """
 
-# ros_common first: it notes a SIGINT/SIGTERM that lands while the rest is imported.
 from snake_ros import ros_common  # noqa: I100, F401
 
 import math  # noqa: I100
 
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
@@ -44,13 +42,14 @@ from .ros_common import float_descriptor
 from .ros_common import int_descriptor
 from .ros_common import range_reason
 from .ros_common import reject
+from .ros_common import SnakeNode
 from .ros_common import spin_node
 
 OMEGA_MAX_DEFAULT = math.radians(3000.0)   # rad/s, the top of the paper's sweep
 MAX_POINTS = 5000                          # hard cap on points per message
 
 
-class GaitNode(Node):
+class GaitNode(SnakeNode):
     """Publishes joint_trajectory, gait/omega and gait/celerity; listens to gait/omega_cmd."""
 
     def __init__(self, **kwargs):
@@ -288,7 +287,7 @@ class GaitNode(Node):
 
 
 def main(args=None):
-    spin_node(GaitNode, args)
+    spin_node(GaitNode, args, node_name='snake_gait', description=__doc__.split('\n\n')[0])
 
 
 if __name__ == '__main__':

@@ -9,76 +9,18 @@ shutdown races seen here: exit code 0 on SIGINT and SIGTERM, see "main()" below)
 
 import math
 import os
-import signal
 import sys
 import threading
 from typing import Callable, Optional, Sequence
 
 
-# ---------------------------------------------------------------- stop signals, early
-#
-# This block runs before the rclpy imports below, so that when ros_common is the first
-# import of a node executable (see _launched_as_node_executable), a SIGINT or SIGTERM
-# that arrives while the process is still importing is noted instead of killing it;
-# main() then ends the process cleanly with exit code 0 (see "main()" below).
-
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-NODE_EXECUTABLES = ('simulator', 'gait', 'adaptation', 'bringup')
-
-
-class _StopSignals:
-    """SIGINT/SIGTERM state of this process (one per process, main thread only)."""
-
-    def __init__(self):
-        self.installed = False
-        self.read_fd = None          # end of the signal wakeup pipe that the watcher reads
-        self.received = []           # signal numbers noted by the Python handler
-        self.requested = threading.Event()   # a stop signal arrived (set before shutdown)
-        self.watcher = None
-
-
-_STOP = _StopSignals()
-
-
-def _note_stop_signal(signum, frame):
-    # Runs on the main thread between two bytecodes, maybe long after the signal;
-    # the watcher thread (woken through the wakeup fd) does the actual work.
-    _STOP.received.append(signum)
-    _STOP.requested.set()
-
-
-def hold_stop_signals() -> bool:
-    """From now on SIGINT and SIGTERM are noted, not acted upon, until :func:`start_ros`.
-
-    Installs Python handlers for both and a non-blocking wakeup pipe
-    (signal.set_wakeup_fd), which the thread started by :func:`start_ros` reads.
-    Only the main thread can do this; returns False elsewhere (then rclpy's own
-    handlers are used). Idempotent.
-    """
-    if _STOP.installed:
-        return True
-    if threading.current_thread() is not threading.main_thread():
-        return False
-    read_fd, write_fd = os.pipe()
-    os.set_blocking(write_fd, False)
-    signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
-    for signum in STOP_SIGNALS:
-        signal.signal(signum, _note_stop_signal)
-    _STOP.read_fd = read_fd
-    _STOP.installed = True
-    return True
-
-
-def _launched_as_node_executable() -> bool:
-    """True in the installed executables lib/snake_ros/{simulator,gait,adaptation,bringup}."""
-    script = sys.argv[0] if sys.argv else ''
-    return (os.path.basename(os.path.dirname(script)) == 'snake_ros'
-            and os.path.basename(script) in NODE_EXECUTABLES)
-
-
-if _launched_as_node_executable():
-    hold_stop_signals()
-
+# Stop signals (SIGINT, SIGTERM, SIGHUP): the state and the handler live in
+# snake_ros.stop_signals, which has no rclpy, so that the entry points
+# (snake_ros.entry) install them before the slow imports; start_ros() below acts on
+# them once rclpy is up.
+from .stop_signals import _STOP  # noqa: I100
+from .stop_signals import hold_stop_signals
+from .stop_signals import STOP_SIGNALS
 
 from builtin_interfaces.msg import Duration as DurationMsg
 from builtin_interfaces.msg import Time as TimeMsg
@@ -507,20 +449,36 @@ def spin(executor: Executor, context: Context) -> None:
             raise
 
 
-def spin_node(node_factory: Callable[[], Node], args: Optional[Sequence[str]] = None) -> None:
+def spin_node(node_factory: Callable[[], Node], args: Optional[Sequence[str]] = None,
+              *, node_name: str = '', description: str = '') -> None:
     """main() body of a single-node executable: the demos' shutdown block, race-proof.
 
-    ``node_factory`` builds the node after rclpy.init (e.g. the Node subclass).
-    SIGINT and SIGTERM end the process with exit code 0, whenever they land (see
-    the comment above). An error raised by the constructor (e.g. ValueError for a
-    bad parameter file) propagates, so the exit code is non-zero and the traceback
-    says why.
+    ``node_factory`` builds the node after rclpy.init (e.g. the Node subclass). The
+    command line is checked first (``snake_ros.startup``): ``--help`` prints the usage,
+    anything else outside ``--ros-args`` and an unreadable ``--params-file`` end the
+    process with one line and exit code 2 or 1, before rclpy starts. A bad parameter
+    value (refused by the node's constructor with ValueError, or by its descriptor)
+    ends it with one line naming the parameter, the value and the allowed range, exit
+    code 1, no traceback. Parameters given for the node that it does not declare are
+    warned about, with the nearest declared name, and the settings in force (μ, ω,
+    real_time_factor) are logged. SIGINT, SIGTERM and SIGHUP end the process with exit
+    code 0, whenever they land (see the comment above).
     """
-    context = start_ros(args)
+    from . import startup
+    argv = list(sys.argv if args is None else args)
+    prog = os.path.basename(argv[0]) if argv else 'node'
+    line = _checked_command_line(argv, prog, description, node_name)
+    context = _start_ros_or_exit(argv, prog)
     node = None
     executor = None
     try:
-        node = node_factory()
+        node = _build_or_exit(node_factory, prog, context)
+        if node is None:
+            return
+        for text in startup.unknown_parameter_warnings(
+                node.get_name(), node._parameters, line.assignments, line.namespace):
+            node.get_logger().warning(text)
+        node.get_logger().info(effective_settings_line(node))
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         spin(executor, context)
@@ -535,6 +493,179 @@ def spin_node(node_factory: Callable[[], Node], args: Optional[Sequence[str]] = 
         if node is not None:
             tear_down(node.destroy_node, context)
         try_shutdown(context)
+
+
+def fail(prog: str, message: str, code: int = 1) -> None:
+    """End the process with one line ``prog: message`` on stderr and exit ``code``."""
+    text = '; '.join(part.strip() for part in str(message).splitlines() if part.strip())
+    sys.stderr.write(f'{prog}: {text}\n')
+    sys.stderr.flush()
+    raise SystemExit(code)
+
+
+def _checked_command_line(argv, prog, description, node_name):
+    """startup.parse_command_line for a single-node executable; --help, usage errors
+    and unusable parameter files end the process here (one line)."""
+    from . import startup
+    try:
+        line = startup.parse_command_line(argv, prog)
+        usage = startup.check_user_args(line, startup.node_usage(
+            prog, node_name or 'the node', description or f'snake_ros {prog} node'))
+    except startup.UsageError as error:
+        fail(prog, error, 2)
+    except startup.StartupError as error:
+        fail(prog, error, 1)
+    if usage is not None:
+        sys.stdout.write(usage)
+        raise SystemExit(0)
+    for text in line.warnings:
+        sys.stderr.write(f'{prog}: warning: {text}\n')
+    return line
+
+
+def _start_ros_or_exit(argv, prog) -> Context:
+    """start_ros(argv); an argument rcl refuses ends the process with one line."""
+    try:
+        return start_ros(argv)
+    except _rclpy.RCLError as error:
+        fail(prog, f'ROS arguments refused: {error}'.split(', at ')[0], 1)
+    except ValueError as error:            # e.g. UnknownROSArgsError
+        fail(prog, f'ROS arguments refused: {error}', 2)
+
+
+def _build_or_exit(factory, prog, context):
+    """factory(); a refused start-up parameter ends the process with one line, exit 1.
+    Returns None when a stop signal cut the construction short."""
+    from rclpy.exceptions import ParameterException
+    try:
+        return factory()
+    except (ValueError, ParameterException) as error:
+        if stopping(context):
+            return None
+        try_shutdown(context)
+        fail(prog, error, 1)
+
+
+def effective_settings_line(node: Node) -> str:
+    """One line of the node's μ, ω, real_time_factor, ... in force (startup.effective_settings)."""
+    from . import startup
+    values = {name: parameter.value for name, parameter in node._parameters.items()}
+    return startup.effective_settings(node.get_name(), values)
+
+
+# ---------------------------------------------------------------- node base
+
+
+_TYPE_TEXT = {
+    ParameterType.PARAMETER_BOOL: 'true or false',
+    ParameterType.PARAMETER_INTEGER: 'an integer',
+    ParameterType.PARAMETER_DOUBLE: 'a number',
+    ParameterType.PARAMETER_STRING: 'a string',
+    ParameterType.PARAMETER_BYTE_ARRAY: 'a byte array',
+    ParameterType.PARAMETER_BOOL_ARRAY: 'a list of true/false',
+    ParameterType.PARAMETER_INTEGER_ARRAY: 'a list of integers',
+    ParameterType.PARAMETER_DOUBLE_ARRAY: 'a list of numbers',
+    ParameterType.PARAMETER_STRING_ARRAY: 'a list of strings',
+}
+
+
+def coerce_integer(parameter, declared_type: int):
+    """``parameter`` with an integer (array) value turned into a double (array) when the
+    parameter is declared as one: a ROS user writes ``mu_s: 1`` and means 1.0.
+    Anything else is returned as it is."""
+    from rclpy.parameter import Parameter
+    kind = parameter.type_
+    if declared_type == ParameterType.PARAMETER_DOUBLE and kind == Parameter.Type.INTEGER:
+        return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
+    if (declared_type == ParameterType.PARAMETER_DOUBLE_ARRAY
+            and kind == Parameter.Type.INTEGER_ARRAY):
+        return Parameter(parameter.name, Parameter.Type.DOUBLE_ARRAY,
+                         [float(v) for v in parameter.value])
+    return parameter
+
+
+def descriptor_reason(parameter, declared_type: int, descriptor) -> Optional[str]:
+    """Why ``parameter`` (a start-up override) does not fit its declared type and range,
+    in one line naming it, its value and what is allowed; None if it fits."""
+    from rclpy.parameter import Parameter
+    name, value = parameter.name, parameter.value
+    allowed = descriptor.additional_constraints
+    if parameter.type_ == Parameter.Type.NOT_SET:
+        return None
+    if declared_type not in (None, ParameterType.PARAMETER_NOT_SET) and \
+            parameter.type_.value != declared_type:
+        text = f'{name}={value!r} is not allowed: must be {_TYPE_TEXT.get(declared_type, "?")}'
+        return f'{text}, allowed {allowed}' if allowed else text
+    if parameter.type_ == Parameter.Type.DOUBLE:
+        number = float(value)
+        if not math.isfinite(number):
+            return f'{name}={value!r} is not finite' + (f'; allowed {allowed}' if allowed
+                                                        else '')
+        for bounds in descriptor.floating_point_range:
+            if not bounds.from_value <= number <= bounds.to_value:
+                return f'{name}={value!r} is out of range; allowed {allowed}'
+    if parameter.type_ == Parameter.Type.INTEGER:
+        for bounds in descriptor.integer_range:
+            if not bounds.from_value <= value <= bounds.to_value or (
+                    bounds.step > 1 and (value - bounds.from_value) % bounds.step):
+                step = f' in steps of {bounds.step}' if bounds.step > 1 else ''
+                return f'{name}={value!r} is out of range; allowed {allowed}{step}'
+    return None
+
+
+class SnakeNode(Node):
+    """rclpy Node whose declared parameters take start-up values the way a ROS user
+    expects:
+
+    - an integer given for a double parameter (``-p mu_s:=1``, ``mu_s: 1`` in a
+      parameter file, ``ros2 param set ... mu_s 1``) is taken as that double;
+    - a start-up value of the wrong type or outside the descriptor's range raises
+      ValueError with one line naming the parameter, the value and the allowed range
+      (rclpy's own exception says it in a sentence that ends the traceback).
+    """
+
+    def declare_parameters(self, namespace, parameters, ignore_override=False):
+        from rclpy.parameter import Parameter
+        if not ignore_override:
+            for entry in parameters:
+                if len(entry) < 2:
+                    continue
+                name = f'{namespace}.{entry[0]}' if namespace else entry[0]
+                override = self._parameter_overrides.get(name)
+                if override is None:
+                    continue
+                descriptor = entry[2] if len(entry) > 2 else ParameterDescriptor()
+                second = entry[1]
+                if isinstance(second, Parameter.Type):
+                    declared = second.value
+                elif descriptor.dynamic_typing:
+                    declared = None
+                else:
+                    declared = Parameter.Type.from_parameter_value(second).value
+                if declared is not None:
+                    override = coerce_integer(override, declared)
+                    self._parameter_overrides[name] = override
+                reason = descriptor_reason(override, declared, descriptor)
+                if reason:
+                    raise ValueError(reason)
+        return super().declare_parameters(namespace, parameters, ignore_override)
+
+    def set_parameters(self, parameter_list):
+        return super().set_parameters(self._integers_as_doubles(parameter_list))
+
+    def set_parameters_atomically(self, parameter_list):
+        return super().set_parameters_atomically(self._integers_as_doubles(parameter_list))
+
+    def _integers_as_doubles(self, parameters):
+        """Integer values for declared double (array) parameters, as doubles; the
+        parameter services (``ros2 param set``) come through the two methods above."""
+        result = []
+        for parameter in parameters:
+            descriptor = self._descriptors.get(parameter.name)
+            if descriptor is not None and not descriptor.dynamic_typing:
+                parameter = coerce_integer(parameter, descriptor.type)
+            result.append(parameter)
+        return result
 
 
 def tear_down(step: Callable[[], object], context: Context) -> None:
@@ -554,5 +685,6 @@ __all__ = [
     'time_msg', 'duration_msg', 'to_seconds', 'now_seconds', 'stamp_now',
     'SerializedTemplate', 'copy_message',
     'STOP_SIGNALS', 'SHUTDOWN_RACE_ERRORS', 'hold_stop_signals', 'start_ros', 'stopping',
-    'try_shutdown', 'tear_down', 'spin', 'spin_node',
+    'try_shutdown', 'tear_down', 'spin', 'spin_node', 'fail', 'effective_settings_line',
+    'SnakeNode', 'coerce_integer', 'descriptor_reason',
 ]

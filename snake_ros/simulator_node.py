@@ -36,7 +36,6 @@ then holds the joints as SPEC §5 says. Before the first trajectory it never wai
 (the joints hold q = 0, straight).
 """
 
-# ros_common first: it notes a SIGINT/SIGTERM that lands while the rest is imported.
 from snake_ros import ros_common  # noqa: I100
 
 import math  # noqa: I100
@@ -51,7 +50,6 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.clock import Clock
 from rclpy.clock import ClockType
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -132,7 +130,7 @@ def _zones_from_values(values: dict) -> FrictionZones:
                             for name in ZONE_PARAMETERS})
 
 
-class SimulatorNode(Node):
+class SimulatorNode(ros_common.SnakeNode):
     """Wheeled snake simulator: joint_trajectory in, robot state and /clock out."""
 
     def __init__(self, **kwargs):
@@ -795,7 +793,8 @@ class SimulatorNode(Node):
 
 
 def main(args=None):
-    ros_common.spin_node(SimulatorNode, args)
+    ros_common.spin_node(SimulatorNode, args, node_name=NODE_NAME,
+                         description=__doc__.split('\n\n')[0])
 
 
 if __name__ == '__main__':

@@ -13,14 +13,14 @@ from conftest import EXECUTABLES, PACKAGE, REPO_ROOT
 
 # console script -> 'module:function' it must run (setup.py entry_points).
 ENTRY_POINTS = {
-    'simulator': 'snake_ros.simulator_node:main',
-    'gait': 'snake_ros.gait_node:main',
-    'adaptation': 'snake_ros.adaptation_node:main',
-    'bringup': 'snake_ros.bringup:main',
+    'simulator': 'snake_ros.entry:simulator',
+    'gait': 'snake_ros.entry:gait',
+    'adaptation': 'snake_ros.entry:adaptation',
+    'bringup': 'snake_ros.entry:bringup',
     'sweep': 'snake_ros.sweep:main',
     'snake-sweep': 'snake_ros.sweep:main',
-    'adapt': 'snake_ros.adapt:main',
-    'snake-adapt': 'snake_ros.adapt:main',
+    'adapt': 'snake_ros.entry:adapt',
+    'snake-adapt': 'snake_ros.entry:adapt',
 }
 
 # SPEC §6 options of the sweep, and issue 4's of the adaptation run.

@@ -1,0 +1,66 @@
+"""Console-script entry points of snake_ros: the stop signals first, then the imports.
+
+Importing rclpy, numpy and a node module takes a large part of a second; a SIGINT,
+SIGTERM or SIGHUP in that time used to end the process with a KeyboardInterrupt
+traceback (or kill it without clean-up). Each entry point here installs the stop
+signals (``snake_ros.stop_signals``, which imports nothing slow) and only then imports
+the module that does the work:
+
+- ``simulator``, ``gait``, ``adaptation``, ``bringup``: a stop signal is noted and the
+  node exits with 0 once rclpy is up;
+- ``snake-adapt``: the first stop signal raises ``Stopped``; ``adapt.main`` keeps what
+  finished, stops its child processes and exits with 128 + the signal number.
+
+A process started with ``SNAKE_ROS_STOP_WITH_PARENT`` set (``snake-adapt --engine
+ros`` does so for its nodes) also gets SIGTERM when that parent dies.
+"""
+
+import importlib
+import sys
+
+from .stop_signals import hold_stop_signals
+from .stop_signals import raise_on_stop_signals
+from .stop_signals import Stopped
+from .stop_signals import stop_with_parent
+
+
+def _run_node(module_name: str):
+    hold_stop_signals()
+    stop_with_parent()
+    return importlib.import_module(module_name).main()
+
+
+def simulator():
+    """``simulator``: node snake_simulator."""
+    return _run_node('snake_ros.simulator_node')
+
+
+def gait():
+    """``gait``: node snake_gait."""
+    return _run_node('snake_ros.gait_node')
+
+
+def adaptation():
+    """``adaptation``: node snake_adaptation."""
+    return _run_node('snake_ros.adaptation_node')
+
+
+def bringup():
+    """``bringup``: the three nodes in one process."""
+    return _run_node('snake_ros.bringup')
+
+
+def adapt():
+    """``snake-adapt`` / ``adapt``: the closed-loop run."""
+    raise_on_stop_signals()
+    stop_with_parent()
+    try:
+        from .adapt import main
+    except Stopped as stop:
+        sys.stderr.write(f'snake-adapt: stopped by {stop.name} while starting; nothing was '
+                         'run or written\n')
+        return stop.exit_code
+    return main()
+
+
+__all__ = ['simulator', 'gait', 'adaptation', 'bringup', 'adapt']

@@ -1,0 +1,155 @@
+"""Stop signals (SIGINT, SIGTERM, SIGHUP) of the snake_ros executables, without rclpy.
+
+Imported first by the console-script entry points (``snake_ros.entry``), before any
+slow import, so that a signal that lands while rclpy, numpy or the nodes are still
+being imported is handled like one that lands later:
+
+- node executables (:func:`hold_stop_signals`): the signal is noted; once rclpy is
+  up, ``ros_common.start_ros`` shuts the context down and the process exits with 0;
+- tools that do work and then write results (:func:`raise_on_stop_signals`): the
+  first signal raises :class:`Stopped` in the main thread, so the tool can keep what
+  finished, stop its children and say so in one line; later signals are ignored
+  while it does that.
+
+:func:`stop_with_parent` makes a child process receive SIGTERM when the process that
+started it dies, even by SIGKILL (Linux ``prctl(PR_SET_PDEATHSIG)``), so that the
+nodes ``snake-adapt --engine ros`` starts never outlive it.
+"""
+
+import os
+import signal
+import sys
+import threading
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+# Environment variable that a parent sets to its pid to make a snake_ros child stop with it.
+PARENT_PID_ENV = 'SNAKE_ROS_STOP_WITH_PARENT'
+
+
+class _StopSignals:
+    """Stop-signal state of this process (one per process, main thread only)."""
+
+    def __init__(self):
+        self.installed = False
+        self.read_fd = None          # end of the signal wakeup pipe that the watcher reads
+        self.received = []           # signal numbers noted by the Python handler
+        self.requested = threading.Event()   # a stop signal arrived (set before shutdown)
+        self.watcher = None
+
+
+_STOP = _StopSignals()
+
+
+def _note_stop_signal(signum, frame):
+    # Runs on the main thread between two bytecodes, maybe long after the signal;
+    # the watcher thread of ros_common (woken through the wakeup fd) does the work.
+    _STOP.received.append(signum)
+    _STOP.requested.set()
+
+
+def hold_stop_signals() -> bool:
+    """From now on stop signals are noted, not acted upon, until ``ros_common.start_ros``.
+
+    Installs Python handlers for SIGINT, SIGTERM and SIGHUP and a non-blocking wakeup
+    pipe (signal.set_wakeup_fd), which the thread started by ``start_ros`` reads. Only
+    the main thread can do this; returns False elsewhere (then rclpy's own handlers are
+    used). Idempotent.
+    """
+    if _STOP.installed:
+        return True
+    if threading.current_thread() is not threading.main_thread():
+        return False
+    read_fd, write_fd = os.pipe()
+    os.set_blocking(write_fd, False)
+    signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, _note_stop_signal)
+    _STOP.read_fd = read_fd
+    _STOP.installed = True
+    return True
+
+
+class Stopped(BaseException):
+    """Raised in the main thread by the first stop signal (see raise_on_stop_signals).
+
+    A BaseException, like KeyboardInterrupt, so that ``except Exception`` blocks let it
+    through. ``signum`` is the signal; ``exit_code`` is 128 + signum, as a shell reports a
+    process that a signal ended.
+    """
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = int(signum)
+
+    @property
+    def name(self) -> str:
+        return signal.Signals(self.signum).name
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+
+def _raise_stopped(signum, frame):
+    if _STOP.requested.is_set():
+        _STOP.received.append(signum)     # already stopping: finish that first
+        return
+    _STOP.received.append(signum)
+    _STOP.requested.set()
+    raise Stopped(signum)
+
+
+def raise_on_stop_signals() -> bool:
+    """The first SIGINT, SIGTERM or SIGHUP raises :class:`Stopped` in the main thread;
+    later ones are ignored (noted in ``received``) so that the clean-up is not cut short.
+
+    Returns False (nothing installed) off the main thread.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return False
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, _raise_stopped)
+    return True
+
+
+def stop_requested() -> bool:
+    """True once a stop signal arrived."""
+    return _STOP.requested.is_set()
+
+
+def stop_with_parent(environ=None) -> None:
+    """If the environment names a parent pid (``SNAKE_ROS_STOP_WITH_PARENT``), get SIGTERM
+    when that parent dies; exit at once (0) if it is already gone.
+
+    Linux only (prctl PR_SET_PDEATHSIG); elsewhere it does nothing. Runs in the child
+    itself, so the parent needs no pre-exec hook (unsafe in a threaded parent).
+    """
+    environ = os.environ if environ is None else environ
+    text = environ.get(PARENT_PID_ENV)
+    if not text or not sys.platform.startswith('linux'):
+        return
+    try:
+        parent = int(text)
+    except ValueError:
+        return
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        pr_set_pdeathsig = 1
+        libc.prctl(pr_set_pdeathsig, int(signal.SIGTERM), 0, 0, 0)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:          # the parent died before prctl took effect
+        sys.exit(0)
+
+
+def child_environment(environ=None) -> dict:
+    """A copy of ``environ`` that makes a snake_ros child stop with this process."""
+    env = dict(os.environ if environ is None else environ)
+    env[PARENT_PID_ENV] = str(os.getpid())
+    return env
+
+
+__all__ = ['STOP_SIGNALS', 'PARENT_PID_ENV', 'Stopped', 'hold_stop_signals',
+           'raise_on_stop_signals', 'stop_requested', 'stop_with_parent', 'child_environment']
