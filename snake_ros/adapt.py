@@ -257,7 +257,8 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
               dt: float = DEFAULT_DT, ramp_time: float = DEFAULT_RAMP_TIME,
               lead_time: float = DEFAULT_LEAD_TIME, cycles: Optional[int] = None,
               progress: bool = False,
-              measurement_hook: Optional[Callable] = None) -> list[CycleRow]:
+              measurement_hook: Optional[Callable] = None,
+              rows: Optional[list] = None) -> list[CycleRow]:
     """Closed loop on the model, one cycle at a time.
 
     After each cycle the strategy's ω is commanded as the gait node does it: a
@@ -265,7 +266,8 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
     (``gait.OmegaSchedule``); the next cycle, 2π of phase at the new ω, starts when
     the ramp ends, as the adaptation node starts a fresh cycle at each change of the
     ω in use.  ``measurement_hook(measurement) -> measurement`` may alter what the
-    strategy sees.
+    strategy sees.  Each finished cycle is appended to ``rows`` (a new list by default)
+    at once, so that a caller interrupted mid-run keeps the cycles that finished.
     """
     robot = (robot or RobotParams()).replace(mu_s=scenario.mu_s,
                                              mu_k=scenario.mu_k(scenario.mu_s))
@@ -283,7 +285,7 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
     change_steps = int(math.ceil((lead_time + ramp_time) / dt - 1e-9))
     total = cycles or scenario.cycles
     bar = _progress_bar(total, progress, scenario.name)
-    rows: list[CycleRow] = []
+    rows = [] if rows is None else rows
 
     def advance(count):
         times = sim.t + dt * np.arange(1, count + 1)
@@ -490,7 +492,7 @@ def _pick_domain() -> tuple:
 def run_ros(scenario: Scenario, params_path: Optional[str] = None, cycles: Optional[int] = None,
             domain: Optional[int] = None, real_time_factor: float = ROS_REAL_TIME_FACTOR,
             progress: bool = False, timeout: float = 900.0,
-            info: Optional[dict] = None) -> list[CycleRow]:
+            info: Optional[dict] = None, rows: Optional[list] = None) -> list[CycleRow]:
     """Closed loop through the installed simulator, gait and adaptation executables.
 
     The adaptation node runs the scenario's strategy; one row per ``slip_factor`` it
@@ -502,6 +504,10 @@ def run_ros(scenario: Scenario, params_path: Optional[str] = None, cycles: Optio
     that differ from the twin's (0 when both run the same controller).  ``step``
     changes μ through SetParameters on ``snake_simulator`` (one parameter per call, as
     ``ros2 param set``, in the order that keeps μ_k ≤ μ_s).  Wall-clock ``timeout`` (s).
+    Each cycle is appended to ``rows`` (a new list by default) as it is recorded, so an
+    interrupted caller keeps what finished.  The three nodes are stopped whatever
+    happens (an exception, a stop signal raised as ``stop_signals.Stopped``); they also
+    get SIGTERM if this process dies (``stop_signals.child_environment``).
     """
     import tempfile
     import time
@@ -528,8 +534,10 @@ def run_ros(scenario: Scenario, params_path: Optional[str] = None, cycles: Optio
     overrides = os.path.join(log_dir, "scenario.yaml")
     with open(overrides, "w", encoding="utf-8") as stream:
         yaml.safe_dump(ros_parameters(scenario, robot, gait, real_time_factor), stream)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               PYTHONUNBUFFERED="1")
+    from .stop_signals import child_environment
+    # the nodes get SIGTERM if this process dies, even by SIGKILL
+    env = dict(child_environment(), ROS_DOMAIN_ID=str(domain),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     env.pop("ROS_STATIC_PEERS", None)
     env.pop("ROS_LOCALHOST_ONLY", None)
     import rclpy
@@ -552,7 +560,7 @@ def run_ros(scenario: Scenario, params_path: Optional[str] = None, cycles: Optio
     rclpy.init(context=context, domain_id=domain)
     node = None
     bar = _progress_bar(total, progress, f"{scenario.name} (ros)")
-    rows: list[CycleRow] = []
+    rows = [] if rows is None else rows
     try:
         node = rclpy.create_node("snake_adapt_recorder", context=context)
         executor = SingleThreadedExecutor(context=context)
@@ -668,7 +676,7 @@ def run_ros(scenario: Scenario, params_path: Optional[str] = None, cycles: Optio
         info["command_mismatches"] = sum(1 for a, b in zip(distinct, wanted)
                                          if abs(a - b) > 1e-9 * b)
         info["commands"] = distinct
-        rows = [replace(r, com_speed=_com_speed(com, r.t_start, r.time_s)) for r in rows]
+        rows[:] = [replace(r, com_speed=_com_speed(com, r.t_start, r.time_s)) for r in rows]
     finally:
         bar.close()
         # the simulator first: with its odom stream gone the others stop while idle
@@ -782,13 +790,10 @@ def change_indices(scenario: Scenario, rows: Sequence[CycleRow]) -> list[int]:
 
 
 def write_csv(path: str, rows: Sequence[CycleRow]) -> None:
-    with open(path, "w", newline="", encoding="utf-8") as stream:
-        writer = csv.writer(stream)
-        writer.writerow(CSV_COLUMNS)
-        for r in rows:
-            writer.writerow([repr(float(r.time_s)), repr(float(r.omega_rad_s)),
-                             repr(float(r.celerity_m_s)), repr(float(r.v1x_m_s)),
-                             repr(float(r.slip_percent)), repr(float(r.mu_s_head)), r.state])
+    """DIR/adapt.csv, header CSV_COLUMNS, written atomically (output.write_csv_atomic:
+    whole or absent), floats without float noise."""
+    from .output import write_csv_atomic
+    write_csv_atomic(path, CSV_COLUMNS, rows)
 
 
 def read_csv(path: str) -> list[CycleRow]:
@@ -873,8 +878,11 @@ def plot(rows: Sequence[CycleRow], scenario: Scenario, path: str,
     ax.legend(handles=handles, loc="upper right", fontsize=8)
     fig.suptitle(title or f"snake-adapt {scenario.name}: {scenario.description}", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    from .output import savefig_atomic
+    try:
+        savefig_atomic(fig, path)
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -908,7 +916,8 @@ def summary(scenario: Scenario, rows: Sequence[CycleRow], separations: dict) -> 
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    from .startup import OneLineArgumentParser
+    parser = OneLineArgumentParser(
         prog="snake-adapt", description="Run the ground-adaptive gait in closed loop on a "
         "named scenario (issue 4) and write DIR/adapt.csv and DIR/adapt.png.")
     parser.add_argument("--scenario", required=True,
@@ -946,47 +955,68 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """``snake-adapt``: check everything (``--out`` first), run, write DIR/adapt.csv and
+    DIR/adapt.png atomically.
+
+    Every refusal is one line, exit code 2. A stop signal (``stop_signals.Stopped``,
+    raised by the entry point's handlers) or Ctrl-C ends the run with one line: the
+    cycles that finished are written (CSV and figure, without the reference sweep),
+    the ROS engine's nodes are stopped, and the exit code is 128 + the signal number
+    (130 for Ctrl-C).
+    """
+    from .output import OutputError, check_output_dir
+    from .stop_signals import Stopped
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    rows: list[CycleRow] = []
+    stage, scenario, out, title = "starting", None, None, ""
     try:
-        scenario = load_scenario(args.scenario, args.mu_s)
-        if args.strategy:
-            scenario = replace(scenario, strategy=args.strategy)
-            build_strategy(scenario)
-        if args.cycles is not None:
-            scenario = replace(scenario, cycles=_positive_int("--cycles", args.cycles))
-        from .params import default_config_path
-        params = load_param_file(args.params or default_config_path())
-        robot = robot_params_from(params)
-        gait = gait_params_from(params)
-        check_range("--noise-pp", args.noise_pp, 0.0, units="percentage points")
-        dt = float(params.get("dt", DEFAULT_DT))
-        ramp_time = float(params.get("omega_ramp_time", DEFAULT_RAMP_TIME))
-        lead_time = float(params.get("omega_lead_time", DEFAULT_LEAD_TIME))
-    except ValueError as error:
-        parser.error(str(error))
-    if args.engine == "model":
-        rows = run_model(scenario, robot, gait, dt=dt, ramp_time=ramp_time,
-                         lead_time=lead_time, progress=not args.no_progress,
-                         measurement_hook=noise_hook(args.noise_pp, args.seed))
-    else:
         try:
-            rows = run_ros(scenario, args.params, cycles=scenario.cycles, domain=args.domain_id,
-                           real_time_factor=args.real_time_factor,
-                           progress=not args.no_progress)
-        except (RuntimeError, ValueError) as error:
-            print(f"snake-adapt: {error}", file=sys.stderr)
+            out = check_output_dir(args.out)
+            scenario = load_scenario(args.scenario, args.mu_s)
+            if args.strategy:
+                scenario = replace(scenario, strategy=args.strategy)
+                build_strategy(scenario)
+            if args.cycles is not None:
+                scenario = replace(scenario, cycles=_positive_int("--cycles", args.cycles))
+            from .params import default_config_path
+            params = load_param_file(args.params or default_config_path())
+            robot = robot_params_from(params)
+            gait = gait_params_from(params)
+            check_range("--noise-pp", args.noise_pp, 0.0, units="percentage points")
+            dt = float(params.get("dt", DEFAULT_DT))
+            ramp_time = float(params.get("omega_ramp_time", DEFAULT_RAMP_TIME))
+            lead_time = float(params.get("omega_lead_time", DEFAULT_LEAD_TIME))
+        except (OutputError, ValueError) as error:
+            parser.error(str(error))
+        title = (f"snake-adapt --scenario {scenario.name} --engine {args.engine}"
+                 + (f" (mu_s = {scenario.mu_s:g})" if scenario.uniform else ""))
+        stage = "running"
+        if args.engine == "model":
+            run_model(scenario, robot, gait, dt=dt, ramp_time=ramp_time,
+                      lead_time=lead_time, progress=not args.no_progress,
+                      measurement_hook=noise_hook(args.noise_pp, args.seed), rows=rows)
+        else:
+            try:
+                run_ros(scenario, args.params, cycles=scenario.cycles, domain=args.domain_id,
+                        real_time_factor=args.real_time_factor,
+                        progress=not args.no_progress, rows=rows)
+            except (RuntimeError, ValueError) as error:
+                print(f"snake-adapt: {error}", file=sys.stderr)
+                return 1
+        if not rows:
+            print("snake-adapt: no complete cycle was recorded", file=sys.stderr)
             return 1
-    if not rows:
-        print("snake-adapt: no complete cycle was recorded", file=sys.stderr)
-        return 1
-    os.makedirs(args.out, exist_ok=True)
-    write_csv(os.path.join(args.out, "adapt.csv"), rows)
-    seps = {} if args.no_reference else reference_separations(
-        robot, gait, scenario.course_mu_s(), scenario.mu_k_ratio)
-    plot(rows, scenario, os.path.join(args.out, "adapt.png"), seps,
-         title=f"snake-adapt --scenario {scenario.name} --engine {args.engine}"
-               + (f" (mu_s = {scenario.mu_s:g})" if scenario.uniform else ""))
+        stage = "writing"
+        write_csv(os.path.join(out, "adapt.csv"), rows)
+        stage = "reference"
+        seps = {} if args.no_reference else reference_separations(
+            robot, gait, scenario.course_mu_s(), scenario.mu_k_ratio)
+        stage = "writing"
+        plot(rows, scenario, os.path.join(out, "adapt.png"), seps, title=title)
+    except (Stopped, KeyboardInterrupt) as stop:
+        return _stopped(stop, stage, rows, scenario, out, title)
     for line in summary(scenario, rows, seps):
         print(line)
     if len(rows) and first_hold_index(rows) is not None:
@@ -994,8 +1024,31 @@ def main(argv=None) -> int:
         print(f"mean CoM speed from the first hold: {mean_com_speed(tail):.3f} m/s "
               f"over {len(tail)} cycles" if all(math.isfinite(r.com_speed) for r in tail)
               else f"{len(tail)} cycles from the first hold")
-    print(f"wrote {len(rows)} cycles to {os.path.abspath(args.out)}")
+    print(f"wrote {len(rows)} cycles to {out}")
     return 0
+
+
+def _stopped(stop, stage: str, rows, scenario, out, title: str) -> int:
+    """After a stop signal or Ctrl-C: write the cycles that finished, say so in one line,
+    return 128 + the signal number."""
+    import signal as _signal
+    signum = getattr(stop, "signum", int(_signal.SIGINT))
+    name = _signal.Signals(signum).name
+    written = ""
+    if rows and out and scenario is not None and stage != "starting":
+        try:
+            write_csv(os.path.join(out, "adapt.csv"), rows)
+            plot(rows, scenario, os.path.join(out, "adapt.png"), {},
+                 title=f"{title} (stopped by {name} after {len(rows)} cycles)")
+            written = f"; wrote the {len(rows)} cycles that finished to {out}"
+        except (OSError, ValueError) as error:
+            written = f"; could not write the {len(rows)} finished cycles ({error})"
+    elif stage != "starting":
+        written = "; no cycle had finished, nothing written"
+    else:
+        written = "; nothing was run or written"
+    print(f"snake-adapt: stopped by {name} while {stage}{written}", file=sys.stderr)
+    return 128 + signum
 
 
 if __name__ == "__main__":

@@ -219,15 +219,18 @@ def run(executor_kind, ros_args, command_line=None, prog='bringup'):
 
 
 def _report_start_up(nodes, assignments, namespace='/'):
-    """Warn about parameters no node takes; log each node's settings in force."""
+    """Warn about parameters no node takes (once each); log each node's settings in force."""
     declared = {node.get_name(): set(node._parameters) for node in nodes}
+    every = set().union(*declared.values())
+    own = [item for item in assignments if not item.is_global]
     for node in nodes:
-        others = set().union(*(names for name, names in declared.items()
-                               if name != node.get_name()))
         for text in startup.unknown_parameter_warnings(
-                node.get_name(), declared[node.get_name()], assignments, namespace,
-                declared_elsewhere=others):
+                node.get_name(), declared[node.get_name()], own, namespace):
             node.get_logger().warning(text)
+    for text in startup.unknown_parameter_warnings(
+            'any node of bringup', every, [item for item in assignments if item.is_global]):
+        nodes[0].get_logger().warning(text)
+    for node in nodes:
         node.get_logger().info(ros_common.effective_settings_line(node))
 
 
