@@ -45,6 +45,9 @@ from .ros_common import reject
 from .ros_common import SnakeNode
 from .ros_common import spin_node
 
+# Smallest ω by default: a cycle of 2π/0.01 s ≈ 10.5 min; below it the robot as good as
+# stops, and a cycle (what the adaptation measures) would never end.
+OMEGA_MIN_DEFAULT = 0.01                   # rad/s
 OMEGA_MAX_DEFAULT = math.radians(3000.0)   # rad/s, the top of the paper's sweep
 MAX_POINTS = 5000                          # hard cap on points per message
 
@@ -99,10 +102,14 @@ class GaitNode(SnakeNode):
         omega_max = self.declare_parameter('omega_max', OMEGA_MAX_DEFAULT, float_descriptor(
             'Largest omega accepted by parameter or gait/omega_cmd', 'rad/s',
             from_value=0.0, to_value=1000.0, read_only=True, constraints='> 0')).value
+        omega_min = self.declare_parameter('omega_min', OMEGA_MIN_DEFAULT, float_descriptor(
+            'Smallest omega accepted by parameter or gait/omega_cmd (one cycle then takes '
+            '2 pi / omega_min of time)', 'rad/s', from_value=0.0, to_value=omega_max,
+            read_only=True, constraints='> 0')).value
         self.declare_parameter('omega', math.radians(100.0), float_descriptor(
             'Temporal frequency of the serpenoid wave, live; read back: the omega the gait '
-            'is at or ramping to', 'rad/s', from_value=0.0, to_value=omega_max,
-            constraints='> 0'))
+            'is at or ramping to', 'rad/s', from_value=min(omega_min, omega_max),
+            to_value=omega_max))
         self.declare_parameter('omega_ramp_time', 0.1, float_descriptor(
             'Time of the smoothstep ramp to a new omega, live; 0 steps omega', 's',
             from_value=0.0, to_value=10.0))
@@ -142,7 +149,7 @@ class GaitNode(SnakeNode):
 
     def _check_initial(self):
         """Open bounds and cross-checks that a descriptor range cannot express."""
-        for name in ('omega_max', 'omega', 'module_length', 'max_phase_step',
+        for name in ('omega_max', 'omega_min', 'omega', 'module_length', 'max_phase_step',
                      'publish_period', 'wave_number', 'winding_angle'):
             reason = self._open_bound_reason(name, self._value(name))
             if reason:
@@ -152,8 +159,11 @@ class GaitNode(SnakeNode):
             raise ValueError(reason)
 
     def _open_bound_reason(self, name, value):
-        if name == 'omega':
-            return range_reason('omega', value, 0.0, self._value('omega_max'),
+        if name == 'omega':      # the parameter and gait/omega_cmd alike
+            return range_reason('omega', value, self._value('omega_min'),
+                                self._value('omega_max'))
+        if name == 'omega_min':
+            return range_reason('omega_min', value, 0.0, self._value('omega_max'),
                                 low_inclusive=False)
         if name == 'omega_max':
             return range_reason('omega_max', value, 0.0, 1000.0, low_inclusive=False)

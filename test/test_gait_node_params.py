@@ -297,3 +297,27 @@ def test_clock_going_back_keeps_the_phase(harness):
     # A phase recomputed as ω·t would have moved by wrap(ω·(0.5 - 3.3)) = ω·0.80.
     assert 0.0 <= advance <= OMEGA_0 * 0.4
 
+
+
+def test_omega_below_omega_min_is_refused_by_parameter_and_command_alike(harness):
+    """One bound for the parameter and gait/omega_cmd: [omega_min, omega_max]."""
+    omega_min = harness.gait.get_parameter('omega_min').value
+    assert omega_min == pytest.approx(0.01)
+    harness.set_clock(1.0)
+    for value in (1e-9, 0.5 * omega_min):
+        result = harness.gait.set_parameters([Parameter('omega', value=value)])[0]
+        assert not result.successful and 'omega' in result.reason
+        assert '0.01' in result.reason, result.reason
+    before = harness.gait.rejected_commands
+    harness.cmd_pub.publish(Float64(data=1e-9))
+    assert harness.run_until(lambda: harness.gait.rejected_commands == before + 1)
+    assert harness.gait.get_parameter('omega').value == pytest.approx(OMEGA_0)
+    harness.cmd_pub.publish(Float64(data=omega_min))          # the bound itself is allowed
+    assert harness.run_until(lambda: harness.gait.get_parameter('omega').value == omega_min)
+
+
+def test_omega_min_at_start_up_bounds_omega(context):
+    with pytest.raises(ValueError, match=r'omega=0\.005 is out of range; allowed \[0\.01'):
+        GaitNode(context=context, parameter_overrides=[Parameter('omega', value=0.005)])
+    with pytest.raises(ValueError, match='omega_min'):
+        GaitNode(context=context, parameter_overrides=[Parameter('omega_min', value=0.0)])
