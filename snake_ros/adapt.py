@@ -964,14 +964,14 @@ def main(argv=None) -> int:
     the ROS engine's nodes are stopped, and the exit code is 128 + the signal number
     (130 for Ctrl-C).
     """
-    from .output import OutputError, check_output_dir
     from .stop_signals import Stopped
 
-    parser = build_parser()
-    args = parser.parse_args(argv)
     rows: list[CycleRow] = []
     stage, scenario, out, title = "starting", None, None, ""
     try:
+        from .output import OutputError, check_output_dir
+        parser = build_parser()
+        args = parser.parse_args(argv)
         try:
             out = check_output_dir(args.out)
             scenario = load_scenario(args.scenario, args.mu_s)

@@ -56,6 +56,9 @@ def render_snapshots(path: str, snapshots, module_length: float, contact_offset:
     if title:
         ax.set_title(title)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    from .output import savefig_atomic
+    try:
+        savefig_atomic(fig, path)      # the figure is whole or absent
+    finally:
+        plt.close(fig)
     return path

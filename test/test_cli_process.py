@@ -332,5 +332,81 @@ def test_a_stop_signal_during_the_imports_ends_the_node_cleanly(name, signum):
     assert 'Traceback' not in text and 'KeyboardInterrupt' not in text, text
 
 
+
+# ------------------------------------------------------------------ watch_it_move.py
+
+WATCH = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'scripts',
+                     'watch_it_move.py')
+TRACKED_FIGURE = os.path.join(os.path.dirname(WATCH), '..', 'docs', 'figures',
+                              'watch_it_move.png')
+
+
+def run_watch(args, domain, timeout=180.0, cwd=None):
+    result = subprocess.run([sys.executable, WATCH, *args], env=node_environment(domain),
+                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, timeout=timeout, cwd=cwd)
+    return result.returncode, result.stdout.decode(errors='replace').strip().splitlines()
+
+
+@pytest.mark.parametrize('out', ['/proc/x/a.png', 'DIR', 'a.txt'])
+def test_watch_it_move_refuses_a_bad_out_before_any_work(tmp_path, out):
+    out = str(tmp_path) if out == 'DIR' else out
+    with reserved_domain() as domain:
+        start = time.monotonic()
+        code, lines = run_watch(['--out', out, '--start-bringup'], domain, cwd=tmp_path)
+    assert code == 2, lines
+    assert len(lines) == 1 and lines[0].startswith('watch_it_move: error: --out'), lines
+    assert time.monotonic() - start < 30.0
+
+
+def test_watch_it_move_without_a_bringup_says_so_in_one_line(tmp_path):
+    with reserved_domain() as domain:
+        code, lines = run_watch(['--wait', '2'], domain, cwd=tmp_path)
+    assert code == 1, lines
+    assert lines == [f'watch_it_move: no module_poses on ROS_DOMAIN_ID={domain} within 2 s: '
+                     'start bringup first (install/snake_ros/lib/snake_ros/bringup) or pass '
+                     '--start-bringup'], lines
+    assert not os.listdir(tmp_path)
+
+
+def test_watch_it_move_records_a_running_bringup_on_its_domain(tmp_path):
+    tracked = os.stat(TRACKED_FIGURE).st_mtime_ns if os.path.exists(TRACKED_FIGURE) else None
+    with ros_session() as ros:
+        bringup = ros.start('bringup', label='watched', ros_args=(
+            '-p', 'snake_simulator:real_time_factor:=4.0'))
+        code, lines = run_watch(['--cycles', '1'], ros.domain, cwd=tmp_path)
+        assert bringup.alive(), bringup.output()      # it does not stop someone else's bringup
+        assert bringup.stop() == 0
+    assert code == 0, lines
+    assert lines[-1].startswith(f'wrote {tmp_path / "watch_it_move.png"} from '), lines
+    assert (tmp_path / 'watch_it_move.png').stat().st_size > 10000
+    if tracked is not None:
+        assert os.stat(TRACKED_FIGURE).st_mtime_ns == tracked     # the tracked one untouched
+
+
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
+def test_watch_it_move_stop_signal_during_start_up_is_clean(tmp_path, signum):
+    with reserved_domain() as domain:
+        process = subprocess.Popen([sys.executable, WATCH, '--start-bringup'],
+                                   env=node_environment(domain), cwd=tmp_path,
+                                   stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                   stderr=subprocess.STDOUT)
+        try:
+            wait_until(lambda: catches(process.pid, signal.SIGTERM) or
+                       process.poll() is not None, 60.0, 'the handlers')
+            process.send_signal(signum)
+            out, _ = process.communicate(timeout=90.0)
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+    text = out.decode(errors='replace')
+    assert process.returncode == 0, text
+    assert 'Traceback' not in text, text
+    lines = text.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        f'watch_it_move: stopped by {signal.Signals(signum).name}'), text
+
+
 if __name__ == '__main__':
     sys.exit(pytest.main([__file__, '-v']))
