@@ -4,7 +4,8 @@ serialized message templates and main().
 Nothing here knows about the robot; the nodes use these so that every parameter is
 declared the same way (description with units, range, read-only) and every
 executable ends the same way (the demos' shutdown block, made safe against the
-shutdown races seen here: exit code 0 on SIGINT and SIGTERM, see "main()" below).
+shutdown races seen here: exit code 0 on SIGINT, SIGTERM and SIGHUP, see "main()"
+below), and refuses a bad start-up in one line (spin_node, SnakeNode).
 """
 
 import math
@@ -358,14 +359,15 @@ def _get_part(target, part):
 
 # ---------------------------------------------------------------- main()
 #
-# SIGINT and SIGTERM end every executable with exit code 0.  rclpy's own handlers
+# SIGINT, SIGTERM and SIGHUP end every executable with exit code 0.  rclpy's own handlers
 # (SignalHandlerOptions.ALL) were seen to fail here in two ways under load: their
 # thread wakes the executors first and shuts the context down afterwards, so an
 # executor with nothing else to do can test the context, find it still ok, and wait
 # again for good (the gait ignored a SIGTERM); and that shutdown does not take
 # rclpy's context lock, so the try_shutdown() of the demos' block can run into it
 # ("rcl_shutdown already called").  So the executables use their own handlers
-# (rclpy.init with SignalHandlerOptions.NO, then hold_stop_signals): a watcher thread,
+# (rclpy.init with SignalHandlerOptions.NO; stop_signals.hold_stop_signals, which the
+# entry points call before any slow import, or start_ros at the latest): a watcher thread,
 # woken at once through signal.set_wakeup_fd whatever the main thread is doing,
 # shuts the context down through rclpy's Context.try_shutdown, under rclpy's lock,
 # whose on-shutdown callbacks then wake every executor; spin() ends with
@@ -377,13 +379,14 @@ def _get_part(target, part):
 # InvalidHandle, NotInitializedException from a node still being built): such
 # errors are part of the shutdown and are swallowed, but only once a stop was
 # requested or the context is no longer ok.  Any other error propagates, so the
-# exit code is non-zero and the traceback says why.
+# exit code is non-zero and the traceback says why; a refused start-up parameter
+# (ValueError, rclpy's ParameterException) ends the process with one line instead.
 
 SHUTDOWN_RACE_ERRORS = (RuntimeError, NotInitializedException)   # RCLError, InvalidHandle
 
 
 def _watch_stop_signals(context: Context, read_fd: int) -> None:
-    """Thread: shut ``context`` down when a SIGINT/SIGTERM byte comes through the pipe."""
+    """Thread: shut ``context`` down when a stop-signal byte comes through the pipe."""
     while True:
         try:
             data = os.read(read_fd, 64)
@@ -400,7 +403,7 @@ def _watch_stop_signals(context: Context, read_fd: int) -> None:
 
 
 def start_ros(args: Optional[Sequence[str]] = None) -> Context:
-    """rclpy.init for an executable with this module's SIGINT/SIGTERM handling.
+    """rclpy.init for an executable with this module's stop-signal handling.
 
     Returns the (default) context. Must run on the main thread for the handlers; on
     another thread it falls back to rclpy's own handlers.
@@ -421,7 +424,7 @@ def start_ros(args: Optional[Sequence[str]] = None) -> Context:
 
 
 def stopping(context: Context) -> bool:
-    """True once SIGINT/SIGTERM asked this process to stop or ``context`` is shut down."""
+    """True once a stop signal asked this process to stop or ``context`` is shut down."""
     return _STOP.requested.is_set() or not context.ok()
 
 
