@@ -45,8 +45,8 @@ from .ros_common import reject
 from .ros_common import SnakeNode
 from .ros_common import spin_node
 
-# Smallest ω by default: a cycle of 2π/0.01 s ≈ 10.5 min; below it the robot as good as
-# stops, and a cycle (what the adaptation measures) would never end.
+# Smallest ω by default: a cycle of 2π/0.01 s ≈ 10.5 min; below it the robot is as good as
+# stopped, and a cycle (what the adaptation measures) would never end.
 OMEGA_MIN_DEFAULT = 0.01                   # rad/s
 OMEGA_MAX_DEFAULT = math.radians(3000.0)   # rad/s, the top of the paper's sweep
 MAX_POINTS = 5000                          # hard cap on points per message
