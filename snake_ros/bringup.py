@@ -175,11 +175,11 @@ def run(executor_kind, ros_args, command_line=None, prog='bringup'):
                  for name in NODE_NAMES}
     # SIGINT, SIGTERM and SIGHUP shut the context down (ros_common.start_ros), which
     # ends every executor's spin.
-    context = ros_common._start_ros_or_exit(ros_args, prog)
+    context = ros_common.start_ros_or_exit(ros_args, prog)
     nodes, executors, threads, errors = [], [], [], []
     try:
         for factory in node_factories(overrides):
-            node = ros_common._build_or_exit(factory, prog, context)
+            node = ros_common.build_or_exit(factory, prog, context)
             if node is None:
                 return
             nodes.append(node)

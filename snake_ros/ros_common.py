@@ -471,11 +471,11 @@ def spin_node(node_factory: Callable[[], Node], args: Optional[Sequence[str]] = 
     argv = list(sys.argv if args is None else args)
     prog = os.path.basename(argv[0]) if argv else 'node'
     line = _checked_command_line(argv, prog, description, node_name)
-    context = _start_ros_or_exit(argv, prog)
+    context = start_ros_or_exit(argv, prog)
     node = None
     executor = None
     try:
-        node = _build_or_exit(node_factory, prog, context)
+        node = build_or_exit(node_factory, prog, context)
         if node is None:
             return
         for text in startup.unknown_parameter_warnings(
@@ -526,7 +526,7 @@ def _checked_command_line(argv, prog, description, node_name):
     return line
 
 
-def _start_ros_or_exit(argv, prog) -> Context:
+def start_ros_or_exit(argv, prog) -> Context:
     """start_ros(argv); an argument rcl refuses ends the process with one line."""
     try:
         return start_ros(argv)
@@ -536,7 +536,7 @@ def _start_ros_or_exit(argv, prog) -> Context:
         fail(prog, f'ROS arguments refused: {error}', 2)
 
 
-def _build_or_exit(factory, prog, context):
+def build_or_exit(factory, prog, context):
     """factory(); a refused start-up parameter ends the process with one line, exit 1.
     Returns None when a stop signal cut the construction short."""
     from rclpy.exceptions import ParameterException
@@ -689,5 +689,5 @@ __all__ = [
     'SerializedTemplate', 'copy_message',
     'STOP_SIGNALS', 'SHUTDOWN_RACE_ERRORS', 'hold_stop_signals', 'start_ros', 'stopping',
     'try_shutdown', 'tear_down', 'spin', 'spin_node', 'fail', 'effective_settings_line',
-    'SnakeNode', 'coerce_integer', 'descriptor_reason',
+    'SnakeNode', 'coerce_integer', 'descriptor_reason', 'start_ros_or_exit', 'build_or_exit',
 ]
