@@ -20,13 +20,11 @@ and q, q̇ and q̈ (with the ω̇ term of Eq. 18) stay continuous.  ``gait/omega
 holds the ω the gait is at or ramping to.
 """
 
-# ros_common first: it notes a SIGINT/SIGTERM that lands while the rest is imported.
 from snake_ros import ros_common  # noqa: I100, F401
 
 import math  # noqa: I100
 
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
@@ -46,8 +44,12 @@ from .ros_common import float_descriptor
 from .ros_common import int_descriptor
 from .ros_common import range_reason
 from .ros_common import reject
+from .ros_common import SnakeNode
 from .ros_common import spin_node
 
+# Smallest ω by default: a cycle of 2π/0.01 s ≈ 10.5 min; below it the robot is as good as
+# stopped, and a cycle (what the adaptation measures) would never end.
+OMEGA_MIN_DEFAULT = 0.01                   # rad/s
 OMEGA_MAX_DEFAULT = math.radians(3000.0)   # rad/s, the top of the paper's sweep
 MAX_POINTS = 5000                          # hard cap on points per message
 # Smallest max_phase_step (rad): below it MAX_POINTS caps the points of any horizon
@@ -56,7 +58,7 @@ MAX_POINTS = 5000                          # hard cap on points per message
 MIN_PHASE_STEP = 1e-3
 
 
-class GaitNode(Node):
+class GaitNode(SnakeNode):
     """Publishes joint_trajectory, gait/omega and gait/celerity; listens to gait/omega_cmd."""
 
     def __init__(self, **kwargs):
@@ -106,10 +108,14 @@ class GaitNode(Node):
         omega_max = self.declare_parameter('omega_max', OMEGA_MAX_DEFAULT, float_descriptor(
             'Largest omega accepted by parameter or gait/omega_cmd', 'rad/s',
             from_value=0.0, to_value=1000.0, read_only=True, constraints='> 0')).value
+        omega_min = self.declare_parameter('omega_min', OMEGA_MIN_DEFAULT, float_descriptor(
+            'Smallest omega accepted by parameter or gait/omega_cmd (one cycle then takes '
+            '2 pi / omega_min of time)', 'rad/s', from_value=0.0, to_value=omega_max,
+            read_only=True, constraints='> 0')).value
         self.declare_parameter('omega', math.radians(100.0), float_descriptor(
             'Temporal frequency of the serpenoid wave, live; read back: the omega the gait '
-            'is at or ramping to', 'rad/s', from_value=0.0, to_value=omega_max,
-            constraints='> 0'))
+            'is at or ramping to', 'rad/s', from_value=min(omega_min, omega_max),
+            to_value=omega_max))
         self.declare_parameter('omega_ramp_time', 0.1, float_descriptor(
             'Time of the smoothstep ramp to a new omega, live; 0 steps omega', 's',
             from_value=0.0, to_value=10.0))
@@ -149,7 +155,7 @@ class GaitNode(Node):
 
     def _check_initial(self):
         """Open bounds and cross-checks that a descriptor range cannot express."""
-        for name in ('omega_max', 'omega', 'module_length', 'max_phase_step',
+        for name in ('omega_max', 'omega_min', 'omega', 'module_length', 'max_phase_step',
                      'publish_period', 'wave_number', 'winding_angle'):
             reason = self._open_bound_reason(name, self._value(name))
             if reason:
@@ -159,8 +165,11 @@ class GaitNode(Node):
             raise ValueError(reason)
 
     def _open_bound_reason(self, name, value):
-        if name == 'omega':
-            return range_reason('omega', value, 0.0, self._value('omega_max'),
+        if name == 'omega':      # the parameter and gait/omega_cmd alike
+            return range_reason('omega', value, self._value('omega_min'),
+                                self._value('omega_max'))
+        if name == 'omega_min':
+            return range_reason('omega_min', value, 0.0, self._value('omega_max'),
                                 low_inclusive=False)
         if name == 'omega_max':
             return range_reason('omega_max', value, 0.0, 1000.0, low_inclusive=False)
@@ -313,7 +322,7 @@ class GaitNode(Node):
 
 
 def main(args=None):
-    spin_node(GaitNode, args)
+    spin_node(GaitNode, args, node_name='snake_gait', description=__doc__.split('\n\n')[0])
 
 
 if __name__ == '__main__':
