@@ -973,7 +973,6 @@ def main(argv=None) -> int:
         parser = build_parser()
         args = parser.parse_args(argv)
         try:
-            out = check_output_dir(args.out)
             scenario = load_scenario(args.scenario, args.mu_s)
             if args.strategy:
                 scenario = replace(scenario, strategy=args.strategy)
@@ -988,6 +987,8 @@ def main(argv=None) -> int:
             dt = float(params.get("dt", DEFAULT_DT))
             ramp_time = float(params.get("omega_ramp_time", DEFAULT_RAMP_TIME))
             lead_time = float(params.get("omega_lead_time", DEFAULT_LEAD_TIME))
+            # Last of the checks, so that refused input leaves no output directory behind.
+            out = check_output_dir(args.out)
         except (OutputError, ValueError) as error:
             parser.error(str(error))
         title = (f"snake-adapt --scenario {scenario.name} --engine {args.engine}"
