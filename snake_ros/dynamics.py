@@ -571,6 +571,20 @@ class SnakeSimulation:
         self._zone_mu_s = np.array(zones.mu_s, dtype=float)
         self._zone_mu_k = np.array(zones.mu_k, dtype=float)
 
+    def set_dt(self, dt: float) -> None:
+        """Use the step ``dt`` (s) from now on, keeping the state and the clock.
+
+        A new step restarts the BDF2 history (the next step is implicit Euler), since
+        the two-step formula assumes equal steps; the same step changes nothing.
+        """
+        dt = check_range("dt", dt, 0.0, 0.1, low_open=True, units="s")
+        if dt == self.dt:
+            return
+        self._t_reset = self.t
+        self._steps = 0
+        self.dt = dt
+        self._state[S_HAS_PREV] = 0.0
+
     def reset(self, q, qd, pose=(0.0, 0.0, 0.0), eta=(0.0, 0.0, 0.0), t: float = 0.0) -> None:
         """Put the robot at ``pose`` with head twist ``eta`` and joints at (q, q̇)."""
         n = self.robot.num_joints
