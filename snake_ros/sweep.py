@@ -1,40 +1,56 @@
-"""``sweep``: the paper's friction x frequency sweep (Figs. 3-5), SPEC §6.
+"""``sweep``: the paper's friction x frequency sweep (Figs. 3-5).
 
-    sweep --mu-s 0,0.2,0.4,0.6,0.8,1.0 --mu-k-ratio 0.8 --omega-deg 20:3000:60 \
-          --settle-cycles 1 --out DIR --params FILE.yaml --jobs N
+    sweep --protocol ramp|steady|rest --mu-s 0,0.2,0.4,0.6,0.8,1.0 --mu-k-ratio 0.8 \
+          --omega-deg 20:3000:60 --settle-cycles N --max-cycles N --out DIR \
+          --params FILE.yaml --jobs N
+    sweep --compare [same grid options] --out DIR
 
 Writes DIR/sweep.csv, DIR/separation.csv and DIR/fig3_propulsion_speed.png,
-DIR/fig4_slip_factor.png, DIR/fig5_com_speed.png.  No rclpy.
+DIR/fig4_slip_factor.png, DIR/fig5_com_speed.png.  ``--compare`` runs the three
+protocols (DIR/ramp, DIR/steady, DIR/rest), draws DIR/protocols.png and prints the
+ω_sep table.  The protocols are those of ``snake_ros.protocols``.  No rclpy.
 """
 
 from __future__ import annotations
 
-import argparse
-import csv
-import math
-import multiprocessing
-import os
-import sys
-from dataclasses import dataclass
+from . import cli_stop
 
-import numpy as np
+# A Ctrl-C while the heavy modules below are still importing is noted, not a traceback.
+if cli_stop.launched_as("sweep", "snake-sweep"):
+    cli_stop.hold_stop_signals()
 
-from .measures import find_separation, run_gait
-from .params import (GaitParams, RobotParams, check_range, gait_params_from, load_param_file,
-                     robot_params_from)
+import argparse  # noqa: E402
+import math  # noqa: E402
+import multiprocessing  # noqa: E402
+import os  # noqa: E402
+import queue as queue_module  # noqa: E402
+import sys  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
 
-SWEEP_COLUMNS = ["mu_s", "mu_k", "omega_deg_s", "omega_rad_s", "celerity_m_s", "v1x_m_s",
-                 "slip_percent", "com_speed_m_s"]
+import numpy as np  # noqa: E402
+
+from . import protocols  # noqa: E402
+from .measures import find_separation  # noqa: E402
+from .output import OutputError, check_output_dir, savefig_atomic, write_csv_atomic  # noqa: E402
+from .params import (GaitParams, RobotParams, check_range, gait_params_from,  # noqa: E402
+                     load_param_file, robot_params_from)
+
+MEASURE_COLUMNS = ["mu_s", "mu_k", "omega_deg_s", "omega_rad_s", "celerity_m_s", "v1x_m_s",
+                   "slip_percent", "com_speed_m_s"]
+SWEEP_COLUMNS = MEASURE_COLUMNS + ["protocol", "cycles", "converged"]
 SEPARATION_COLUMNS = ["mu_s", "mu_k", "omega_sep_deg_s", "celerity_sep_m_s", "v1x_sep_m_s",
                       "com_speed_sep_m_s"]
 FIGURES = ("fig3_propulsion_speed.png", "fig4_slip_factor.png", "fig5_com_speed.png")
+PROTOCOLS_FIGURE = "protocols.png"
+DEFAULT_PROTOCOL = "ramp"
 DEFAULT_MU_S = "0,0.2,0.4,0.6,0.8,1.0"
 DEFAULT_OMEGA_DEG = "20:3000:60"
+MAX_GRID_POINTS = 10000          # ω values per μ
 
 
 @dataclass(frozen=True)
 class SweepPoint:
-    """One cell of the sweep (SI units, ω also in deg/s)."""
+    """One cell of the sweep (SI units, ω also in deg/s), measured by ``protocol``."""
 
     mu_s: float
     mu_k: float
@@ -44,6 +60,9 @@ class SweepPoint:
     v1x_m_s: float
     slip_percent: float
     com_speed_m_s: float
+    protocol: str = "rest"
+    cycles: int = 0
+    converged: bool = True
 
 
 @dataclass(frozen=True)
@@ -62,20 +81,27 @@ class Separation:
 
 
 def parse_list(text: str, name: str) -> list[float]:
-    """'a,b,c' -> [a, b, c] (finite numbers)."""
+    """'a,b,c' -> [a, b, c] (finite numbers, no empty entries)."""
+    items = text.split(",")
+    if not text.strip():
+        raise ValueError(f"{name} = {text!r} is empty: give at least one value")
+    if any(not item.strip() for item in items):
+        raise ValueError(f"{name} = {text!r} is not allowed: it has an empty entry")
     try:
-        values = [float(item) for item in text.split(",") if item.strip()]
+        values = [float(item) for item in items]
     except ValueError:
         raise ValueError(f"{name} = {text!r} is not a comma-separated list of numbers") from None
-    if not values:
-        raise ValueError(f"{name} = {text!r} is empty: give at least one value")
     if not all(math.isfinite(v) for v in values):
         raise ValueError(f"{name} = {text!r} is not allowed: values must be finite")
     return values
 
 
 def parse_omega_grid(text: str) -> np.ndarray:
-    """'start:stop:count' (inclusive, linear) or a comma list, in deg/s."""
+    """'start:stop:count' (inclusive, linear) or a comma list, in deg/s.
+
+    A comma list is taken in its order (``ramp`` refuses one that is not increasing);
+    values must be distinct, > 0, and at most MAX_GRID_POINTS.
+    """
     if ":" in text:
         parts = text.split(":")
         if len(parts) != 3:
@@ -85,15 +111,17 @@ def parse_omega_grid(text: str) -> np.ndarray:
         except ValueError:
             raise ValueError(f"--omega-deg = {text!r} is not start:stop:count with a whole "
                              "count") from None
-        if count < 2 or not (math.isfinite(start) and math.isfinite(stop)) or stop <= start:
+        if not 2 <= count <= MAX_GRID_POINTS or not (math.isfinite(start) and
+                                                      math.isfinite(stop)) or stop <= start:
             raise ValueError(f"--omega-deg = {text!r} is not allowed: need stop > start and "
-                             "count >= 2")
+                             f"2 <= count <= {MAX_GRID_POINTS}")
         grid = np.linspace(start, stop, count)
     else:
         grid = np.array(parse_list(text, "--omega-deg"))
-        if grid.size > 1 and np.any(np.diff(grid) <= 0):
-            raise ValueError(f"--omega-deg = {text!r} is not allowed: must be strictly "
-                             "increasing")
+        if grid.size > MAX_GRID_POINTS:
+            raise ValueError(f"--omega-deg has {grid.size} values: at most {MAX_GRID_POINTS}")
+        if np.unique(grid).size != grid.size:
+            raise ValueError(f"--omega-deg = {text!r} is not allowed: values repeat")
     if np.any(grid <= 0):
         raise ValueError(f"--omega-deg = {text!r} is not allowed: every ω must be > 0 deg/s")
     return grid
@@ -101,51 +129,140 @@ def parse_omega_grid(text: str) -> np.ndarray:
 
 # --------------------------------------------------------------------- the sweep
 
+_PROGRESS_QUEUE = None            # set in each worker process
 
-def _cell(task):
-    robot, gait, mu_s, mu_k, omega_deg, settle = task
-    result = run_gait(robot.replace(mu_s=mu_s, mu_k=mu_k), gait, math.radians(omega_deg),
-                      settle)
-    return SweepPoint(mu_s, mu_k, omega_deg, result.omega, result.celerity, result.v1x,
-                      result.slip_percent, result.com_speed)
+
+def _worker_init(progress_queue) -> None:
+    global _PROGRESS_QUEUE
+    cli_stop.worker_ignores_stop_signals()
+    _PROGRESS_QUEUE = progress_queue
+
+
+def _report(units: int) -> None:
+    if _PROGRESS_QUEUE is not None:
+        _PROGRESS_QUEUE.put(units)
+
+
+def _run_task(task):
+    """One task in a worker or in-process: a whole ramp for one μ, or one cell."""
+    kind, robot, gait, mu_s, mu_k, omegas, settle, max_cycles, report = task
+    report = report or _report
+    robot = robot.replace(mu_s=mu_s, mu_k=mu_k)
+    if kind == "ramp":
+        cells = protocols.run_ramp(robot, gait, omegas, settle, progress=report)
+    else:
+        cells = [protocols.run_cell(robot, gait, kind, omegas[0], settle, max_cycles)]
+        report(1)
+    return [SweepPoint(mu_s, mu_k, c.omega_deg_s, c.omega_rad_s, c.celerity_m_s, c.v1x_m_s,
+                       c.slip_percent, c.com_speed_m_s, kind, c.cycles, c.converged)
+            for c in cells]
 
 
 def _warm_up(robot: RobotParams, gait: GaitParams) -> None:
     """Compile the kernels once before workers fork, so each worker inherits them."""
-    run_gait(robot, gait, math.radians(2000.0), 0)
+    run = protocols.CycleRun(robot, gait)
+    run.hold(math.radians(2000.0))
+    run.cycle()
+
+
+class SweepStopped(Exception):
+    """The sweep was stopped; ``points`` holds the μ values that completed, whole."""
+
+    def __init__(self, signal: "cli_stop.Stopped", points: list[SweepPoint], mu_done: list,
+                 mu_total: int):
+        super().__init__(signal.name)
+        self.signal = signal
+        self.points = points
+        self.mu_done = mu_done
+        self.mu_total = mu_total
 
 
 def run_sweep(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: float,
-              omega_deg, settle_cycles: int = 1, jobs: int = 1,
-              progress: bool = True) -> list[SweepPoint]:
-    """All (μ_s, ω) cells, ordered by μ_s then ω.  ``jobs`` worker processes."""
+              omega_deg, settle_cycles: int | None = None, jobs: int = 1,
+              progress: bool = True, protocol: str = DEFAULT_PROTOCOL,
+              max_cycles: int | None = None) -> list[SweepPoint]:
+    """All (μ_s, ω) cells by ``protocol``, ordered by μ_s then ω; ``jobs`` worker processes.
+
+    ``settle_cycles`` / ``max_cycles`` None take the protocol's defaults.  ``ramp`` runs
+    one task per μ (ω in the given, ascending, order); ``steady`` and ``rest`` one per
+    cell.  Raises ValueError for bad options (before any work), and SweepStopped when a
+    stop signal arrives inside ``cli_stop.raising()``.
+    """
+    mu_s_values = [float(m) for m in mu_s_values]
+    omega_deg = [float(w) for w in omega_deg]
     check_range("--mu-k-ratio", mu_k_ratio, 0.0, 1.0, units="mu_k = ratio * mu_s")
     for mu_s in mu_s_values:
         check_range("--mu-s", mu_s, 0.0)
-    tasks = [(robot, gait, float(mu_s), float(mu_s) * mu_k_ratio, float(w), settle_cycles)
-             for mu_s in mu_s_values for w in omega_deg]
-    # Low ω cells simulate the longest: start them first so the workers finish together.
-    order = sorted(range(len(tasks)), key=lambda i: tasks[i][4])
-    _warm_up(robot, gait)
-    results: list[SweepPoint | None] = [None] * len(tasks)
-    bar = _progress(len(tasks), progress)
-    jobs = max(1, min(jobs, len(tasks)))
-    if jobs == 1:
-        for i in order:
-            results[i] = _cell(tasks[i])
-            bar.update(1)
+        robot.replace(mu_s=mu_s, mu_k=mu_s * mu_k_ratio)      # the robot's own checks
+    if len(set(mu_s_values)) != len(mu_s_values):
+        raise ValueError(f"--mu-s = {mu_s_values} is not allowed: values repeat")
+    protocols.validate_protocol_options(protocol, omega_deg, settle_cycles, max_cycles)
+    if protocol != "ramp":
+        omega_deg = sorted(omega_deg)
+    settle = protocols.DEFAULT_SETTLE[protocol] if settle_cycles is None else settle_cycles
+    if protocol == "ramp":
+        tasks = [("ramp", robot, gait, mu, mu * mu_k_ratio, omega_deg, settle, None, None)
+                 for mu in mu_s_values]
+        units, unit = [len(omega_deg) * (settle + 1)] * len(tasks), "cycle"
+        order = list(range(len(tasks)))
     else:
-        context = multiprocessing.get_context("fork")
-        with context.Pool(jobs) as pool:
-            for i, point in zip(order, pool.imap(_cell, [tasks[i] for i in order],
-                                                  chunksize=1)):
-                results[i] = point
-                bar.update(1)
-    bar.close()
-    return results
+        tasks = [(protocol, robot, gait, mu, mu * mu_k_ratio, [w], settle, max_cycles, None)
+                 for mu in mu_s_values for w in omega_deg]
+        units, unit = [1] * len(tasks), "cell"
+        # Low ω cells simulate the longest: start them first so the workers finish together.
+        order = sorted(range(len(tasks)), key=lambda i: tasks[i][5][0])
+    total = sum(units)
+    _warm_up(robot, gait)
+    results: list[list[SweepPoint] | None] = [None] * len(tasks)
+    bar = _progress(total, progress, protocol, unit)
+    jobs = max(1, min(int(jobs), len(tasks)))
+    try:
+        try:
+            if jobs == 1:
+                for i in order:
+                    task = tasks[i][:-1] + (bar.update,)
+                    results[i] = _run_task(task)
+            else:
+                _run_parallel(tasks, order, jobs, results, bar)
+        finally:
+            bar.close()
+    except cli_stop.Stopped as stop:
+        done, points = [], []
+        for mu in mu_s_values:
+            rows = [r for t, r in zip(tasks, results) if t[3] == mu]
+            if rows and all(r is not None for r in rows):
+                done.append(mu)
+                points.extend(p for r in rows for p in r)
+        raise SweepStopped(stop, points, done, len(mu_s_values)) from None
+    return [p for r in results for p in r]
 
 
-def _progress(total: int, enabled: bool):
+def _run_parallel(tasks, order, jobs, results, bar) -> None:
+    context = multiprocessing.get_context("fork")
+    progress_queue = context.Queue()
+    with cli_stop.blocked():          # workers start with the stop signals held back
+        pool = context.Pool(jobs, initializer=_worker_init, initargs=(progress_queue,))
+    with pool:
+        handles = {i: pool.apply_async(_run_task, (tasks[i],)) for i in order}
+
+        def drain():
+            while True:
+                try:
+                    bar.update(progress_queue.get_nowait())
+                except queue_module.Empty:
+                    return
+        while handles:
+            for i in [i for i, h in handles.items() if h.ready()]:
+                results[i] = handles.pop(i).get()
+            if handles:
+                try:
+                    bar.update(progress_queue.get(timeout=0.02))
+                except queue_module.Empty:
+                    pass
+        drain()
+
+
+def _progress(total: int, enabled: bool, protocol: str, unit: str):
     try:
         from tqdm import tqdm
     except ImportError:  # tqdm is a declared dependency; fall back to a silent counter
@@ -158,11 +275,12 @@ def _progress(total: int, enabled: bool):
             def close(self):
                 pass
         return _Silent()
-    return tqdm(total=total, desc="sweep", unit="sim", file=sys.stderr, dynamic_ncols=True)
+    return tqdm(total=total, desc=f"sweep ({protocol})", unit=unit, file=sys.stderr,
+                dynamic_ncols=True)
 
 
 def separations(points: list[SweepPoint]) -> list[Separation]:
-    """ω_sep and the measures there, one row per μ_s (SPEC §3)."""
+    """ω_sep and the measures there, one row per μ_s (the rule of measures.find_separation)."""
     table = []
     for mu_s in sorted({p.mu_s for p in points}):
         row = sorted((p for p in points if p.mu_s == mu_s), key=lambda p: p.omega_deg_s)
@@ -172,89 +290,193 @@ def separations(points: list[SweepPoint]) -> list[Separation]:
             table.append(Separation(mu_s, row[0].mu_k, None, None, None, None))
         else:
             p = row[index]
-            table.append(Separation(mu_s, p.mu_k, p.omega_deg_s, p.celerity_m_s, p.v1x_m_s,
-                                    p.com_speed_m_s))
+            table.append(Separation(mu_s, p.mu_k, p.omega_deg_s, p.celerity_m_s, p.v1x_m_s, p.com_speed_m_s))
     return table
+
+
+def sqrt_mu_exponent(seps: list[Separation]) -> float | None:
+    """Least-squares slope of log ω_sep against log μ_s over the μ with a separation."""
+    pairs = [(s.mu_s, s.omega_sep_deg_s) for s in seps
+             if s.omega_sep_deg_s is not None and s.mu_s > 0]
+    if len(pairs) < 2:
+        return None
+    mus, omegas = np.array(pairs).T
+    return float(np.polyfit(np.log(mus), np.log(omegas), 1)[0])
+
+
+def unconverged_summary(points: list[SweepPoint]) -> list[str]:
+    """One warning line per μ_s with steady cells that did not converge."""
+    lines = []
+    for mu_s in sorted({p.mu_s for p in points}):
+        bad = sorted(p.omega_deg_s for p in points if p.mu_s == mu_s and not p.converged)
+        if bad:
+            cycles = max(p.cycles for p in points if p.mu_s == mu_s)
+            listed = ", ".join(f"{w:g}" for w in bad[:6]) + (", ..." if len(bad) > 6 else "")
+            lines.append(f"sweep: warning: mu_s = {mu_s:g}: {len(bad)} of "
+                         f"{sum(p.mu_s == mu_s for p in points)} cells did not reach a steady "
+                         f"cycle in {cycles} cycles (omega_deg_s {listed}); flagged "
+                         "converged=false in sweep.csv")
+    return lines
 
 
 # ------------------------------------------------------------------------ output
 
 
-def write_csv(path: str, columns: list[str], rows) -> None:
-    with open(path, "w", newline="", encoding="utf-8") as stream:
-        writer = csv.writer(stream)
-        writer.writerow(columns)
-        for row in rows:
-            writer.writerow(["" if getattr(row, c) is None else repr(float(getattr(row, c)))
-                             for c in columns])
+def write_results(out_dir: str, points: list[SweepPoint], seps: list[Separation]) -> None:
+    """sweep.csv and separation.csv, each written atomically."""
+    write_csv_atomic(os.path.join(out_dir, "sweep.csv"), SWEEP_COLUMNS, points)
+    write_csv_atomic(os.path.join(out_dir, "separation.csv"), SEPARATION_COLUMNS, seps)
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
 
 
 def plot_figures(points: list[SweepPoint], seps: list[Separation], out_dir: str) -> list[str]:
     """Figs. 3-5 of the paper with the separation points marked; returns the paths."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
+    protocol = points[0].protocol if points else ""
     mus = sorted({p.mu_s for p in points})
     colours = plt.cm.viridis(np.linspace(0.0, 0.9, len(mus)))
     specs = [("v1x_m_s", "speed of propulsion $V_{1x}$ (m/s)",
-              "Fig. 3  Speed of propulsion vs joint angular frequency", FIGURES[0],
-              "v1x_sep_m_s"),
+              "Fig. 3  Speed of propulsion vs joint angular frequency", FIGURES[0]),
              ("slip_percent", "slip factor $\\varepsilon$ (%)",
-              "Fig. 4  Slip factor vs joint angular frequency", FIGURES[1], None),
+              "Fig. 4  Slip factor vs joint angular frequency", FIGURES[1]),
              ("com_speed_m_s", "average CoM velocity $D/T$ (m/s)",
-              "Fig. 5  Average velocity of the robot vs joint angular frequency", FIGURES[2],
-              "com_speed_sep_m_s")]
+              "Fig. 5  Average velocity of the robot vs joint angular frequency", FIGURES[2])]
     paths = []
-    for field, ylabel, title, name, sep_field in specs:
+    for field, ylabel, title, name in specs:
         fig, ax = plt.subplots(figsize=(8, 5.2), dpi=110)
-        if field == "v1x_m_s":
-            row = sorted((p for p in points if p.mu_s == mus[0]), key=lambda p: p.omega_deg_s)
-            ax.plot([p.omega_deg_s for p in row], [p.celerity_m_s for p in row], ":",
-                    color="black", lw=1.5, label="celerity $c = \\omega/k$")
-        for colour, mu in zip(colours, mus):
-            row = sorted((p for p in points if p.mu_s == mu), key=lambda p: p.omega_deg_s)
-            ax.plot([p.omega_deg_s for p in row], [getattr(p, field) for p in row], "-",
-                    color=colour, lw=1.6, label=f"$\\mu_s$ = {mu:g}")
-            sep = next(s for s in seps if s.mu_s == mu)
-            if sep.omega_sep_deg_s is not None:
-                point = next(p for p in row if p.omega_deg_s == sep.omega_sep_deg_s)
-                ax.plot(point.omega_deg_s, getattr(point, field), "o", color=colour,
-                        markersize=8, markeredgecolor="black", zorder=5)
-        ax.plot([], [], "o", color="white", markeredgecolor="black",
-                label="point of separation $\\omega_{sep}$")
-        if field == "v1x_m_s":
-            top = max(p.v1x_m_s for p in points)
-            ax.set_ylim(0.0, 1.35 * top)
-        ax.set_xlabel("joint angular frequency $\\omega$ (deg/s)")
-        ax.set_ylabel(ylabel)
-        ax.set_title(title)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, loc="best")
-        fig.tight_layout()
-        path = os.path.join(out_dir, name)
-        fig.savefig(path)
-        plt.close(fig)
+        try:
+            if field == "v1x_m_s":
+                row = sorted((p for p in points if p.mu_s == mus[0]),
+                             key=lambda p: p.omega_deg_s)
+                ax.plot([p.omega_deg_s for p in row], [p.celerity_m_s for p in row], ":",
+                        color="black", lw=1.5, label="celerity $c = \\omega/k$")
+            for colour, mu in zip(colours, mus):
+                row = sorted((p for p in points if p.mu_s == mu), key=lambda p: p.omega_deg_s)
+                ax.plot([p.omega_deg_s for p in row], [getattr(p, field) for p in row], "-",
+                        color=colour, lw=1.6, label=f"$\\mu_s$ = {mu:g}")
+                sep = next(s for s in seps if s.mu_s == mu)
+                if sep.omega_sep_deg_s is not None:
+                    point = next(p for p in row if p.omega_deg_s == sep.omega_sep_deg_s)
+                    ax.plot(point.omega_deg_s, getattr(point, field), "o", color=colour,
+                            markersize=8, markeredgecolor="black", zorder=5)
+            ax.plot([], [], "o", color="white", markeredgecolor="black",
+                    label=f"point of separation $\\omega_{{sep}}$ ({protocol})")
+            if field == "v1x_m_s":
+                top = max(p.v1x_m_s for p in points)
+                ax.set_ylim(0.0, 1.35 * top)
+            ax.set_xlabel("joint angular frequency $\\omega$ (deg/s)")
+            ax.set_ylabel(ylabel)
+            ax.set_title(f"{title}\n({protocol} protocol)", fontsize=11)
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=8, loc="best")
+            fig.tight_layout()
+            path = os.path.join(out_dir, name)
+            savefig_atomic(fig, path)
+        finally:
+            plt.close(fig)
         paths.append(path)
     return paths
+
+
+def plot_protocols(points_by_protocol: dict, seps_by_protocol: dict, mu_s: float,
+                   path: str) -> str:
+    """Slip factor against ω at one μ_s for each protocol, each ω_sep marked."""
+    plt = _pyplot()
+    styles = {"ramp": ("tab:blue", "-"), "steady": ("tab:green", "-"),
+              "rest": ("tab:red", "--")}
+    fig, ax = plt.subplots(figsize=(8, 5.2), dpi=110)
+    try:
+        for name, points in points_by_protocol.items():
+            colour, line = styles.get(name, ("black", "-"))
+            row = sorted((p for p in points if p.mu_s == mu_s), key=lambda p: p.omega_deg_s)
+            ax.plot([p.omega_deg_s for p in row], [p.slip_percent for p in row], line,
+                    color=colour, lw=1.6, label=name)
+            sep = next((s for s in seps_by_protocol[name] if s.mu_s == mu_s), None)
+            if sep is not None and sep.omega_sep_deg_s is not None:
+                point = next(p for p in row if p.omega_deg_s == sep.omega_sep_deg_s)
+                ax.plot(point.omega_deg_s, point.slip_percent, "o", color=colour,
+                        markersize=9, markeredgecolor="black", zorder=5,
+                        label=f"$\\omega_{{sep}}$ ({name}) = {sep.omega_sep_deg_s:.0f}°/s")
+            unconverged = [p for p in row if not p.converged]
+            if unconverged:
+                ax.plot([p.omega_deg_s for p in unconverged],
+                        [p.slip_percent for p in unconverged], "x", color=colour,
+                        markersize=4, label=f"{name}: not steady within its max cycles")
+        ax.set_xlabel("joint angular frequency $\\omega$ (deg/s)")
+        ax.set_ylabel("slip factor $\\varepsilon$ (%)")
+        ax.set_title(f"Slip factor by sweep protocol, $\\mu_s$ = {mu_s:g}", fontsize=11)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="lower right")
+        fig.tight_layout()
+        savefig_atomic(fig, path)
+    finally:
+        plt.close(fig)
+    return path
+
+
+def separation_table(seps_by_protocol: dict) -> list[str]:
+    """Markdown table: ω_sep (deg/s) per μ_s, one column per protocol, and the exponent."""
+    names = list(seps_by_protocol)
+    mus = sorted({s.mu_s for seps in seps_by_protocol.values() for s in seps})
+    lines = ["| μ_s | " + " | ".join(f"ω_sep {n} (°/s)" for n in names) + " |",
+             "|---|" + "---|" * len(names)]
+    for mu in mus:
+        cells = []
+        for name in names:
+            sep = next((s for s in seps_by_protocol[name] if s.mu_s == mu), None)
+            cells.append("none" if sep is None or sep.omega_sep_deg_s is None
+                         else f"{sep.omega_sep_deg_s:.0f}")
+        lines.append(f"| {mu:g} | " + " | ".join(cells) + " |")
+    exponents = []
+    for name in names:
+        slope = sqrt_mu_exponent(seps_by_protocol[name])
+        exponents.append("–" if slope is None else f"{slope:.3f}")
+    lines.append("| fitted exponent of ω_sep ∝ μ_s^x | " + " | ".join(exponents) + " |")
+    return lines
 
 
 # --------------------------------------------------------------------------- CLI
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="sweep", description="Sweep friction and gait frequency on the snake model and "
-        "reproduce the paper's Figs. 3-5 (SPEC §6).")
+        "reproduce the paper's Figs. 3-5.")
+    parser.add_argument("--protocol", default=None, choices=protocols.PROTOCOLS,
+                        help="how each cell is measured: ramp (the paper's: one run per mu, "
+                        "omega raised after each cycle), steady (each cell from rest until "
+                        "two cycles agree) or rest (each cell from rest, settle cycles, one "
+                        f"measured cycle); default {DEFAULT_PROTOCOL}")
+    parser.add_argument("--compare", action="store_true",
+                        help="run all three protocols into DIR/<protocol>/, draw "
+                        "DIR/protocols.png and print the omega_sep table")
     parser.add_argument("--mu-s", default=DEFAULT_MU_S,
                         help=f"comma list of static friction coefficients (default {DEFAULT_MU_S})")
     parser.add_argument("--mu-k-ratio", type=float, default=0.8,
                         help="mu_k = ratio * mu_s, in [0, 1] (default 0.8)")
     parser.add_argument("--omega-deg", default=DEFAULT_OMEGA_DEG,
                         help="gait frequencies in deg/s: start:stop:count (inclusive) or a "
-                        f"comma list (default {DEFAULT_OMEGA_DEG})")
-    parser.add_argument("--settle-cycles", type=int, default=1,
-                        help="cycles simulated before the measured one (default 1)")
+                        f"comma list (default {DEFAULT_OMEGA_DEG}); each in "
+                        f"[{protocols.OMEGA_DEG_MIN:g}, {protocols.OMEGA_DEG_MAX:g}]")
+    parser.add_argument("--settle-cycles", type=int, default=None,
+                        help="ramp and rest: cycles before the measured one at each omega "
+                        "(default: ramp 0, rest 1)")
+    parser.add_argument("--max-cycles", type=int, default=None,
+                        help=f"steady: cycles at most per cell (default "
+                        f"{protocols.DEFAULT_MAX_CYCLES})")
     parser.add_argument("--out", default="sweep_out", help="output directory (default sweep_out)")
     parser.add_argument("--params", default=None,
                         help="ROS 2 parameter file for the robot and gait (default: the "
@@ -265,36 +487,136 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv=None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def _separation_lines(protocol: str, seps: list[Separation]) -> list[str]:
+    lines = []
+    for sep in seps:
+        text = ("no separation (no grip plateau or none on the grid)"
+                if sep.omega_sep_deg_s is None else
+                f"omega_sep ({protocol}) = {sep.omega_sep_deg_s:7.1f} deg/s, "
+                f"c = {sep.celerity_sep_m_s:.3f} m/s, v1x = {sep.v1x_sep_m_s:.3f} m/s")
+        lines.append(f"mu_s = {sep.mu_s:4.2f}: {text}")
+    return lines
+
+
+def _stopped_message(stopped: SweepStopped, out_dir: str, protocol: str) -> str:
+    if not stopped.points:
+        return (f"sweep: stopped by {stopped.signal.name} ({protocol}) before any mu_s "
+                "value was complete; nothing written")
+    done = ", ".join(f"{m:g}" for m in stopped.mu_done)
+    return (f"sweep: stopped by {stopped.signal.name} ({protocol}); wrote the "
+            f"{len(stopped.mu_done)} of {stopped.mu_total} mu_s values that completed "
+            f"({done}) to {os.path.join(out_dir, 'sweep.csv')} and separation.csv, no figures")
+
+
+def _run_protocol(args, robot, gait, mu_s_values, omega_deg, protocol, out_dir,
+                  quiet=False):
+    """Run one protocol into ``out_dir``: CSVs, figures, the printed summary.
+
+    Returns (points, seps) or raises cli_stop.Stopped after writing what completed.
+    """
     try:
+        with cli_stop.raising():
+            points = run_sweep(robot, gait, mu_s_values, args.mu_k_ratio, omega_deg,
+                               args.settle_cycles, args.jobs, progress=not args.no_progress,
+                               protocol=protocol, max_cycles=args.max_cycles)
+    except SweepStopped as stopped:
+        if stopped.points:
+            write_results(out_dir, stopped.points, separations(stopped.points))
+        print(_stopped_message(stopped, out_dir, protocol), file=sys.stderr)
+        stopped.signal.reported = True
+        raise stopped.signal from None
+    seps = separations(points)
+    write_results(out_dir, points, seps)          # signals only noted while writing
+    if cli_stop.received() is None:
+        with cli_stop.raising():
+            try:
+                plot_figures(points, seps, out_dir)
+            except cli_stop.Stopped as stop:
+                print(f"sweep: stopped by {stop.name} ({protocol}) while drawing; "
+                      f"{os.path.join(out_dir, 'sweep.csv')} and separation.csv are "
+                      "complete, some figures were not written", file=sys.stderr)
+                stop.reported = True
+                raise
+    for line in unconverged_summary(points):
+        print(line, file=sys.stderr)
+    if not quiet:
+        for line in _separation_lines(protocol, seps):
+            print(line)
+    if cli_stop.received() is not None:
+        signum = cli_stop.received()
+        stop = cli_stop.Stopped(signum)
+        print(f"sweep: stopped by {stop.name} ({protocol}) while writing; "
+              f"{os.path.join(out_dir, 'sweep.csv')} and separation.csv are complete, "
+              "no figures", file=sys.stderr)
+        stop.reported = True
+        raise stop
+    return points, seps
+
+
+def main(argv=None) -> int:
+    """Run the sweep CLI; returns the exit code (2 for bad input, 128 + signal when stopped)."""
+    held_here = cli_stop.hold_stop_signals()
+    try:
+        return _main(argv)
+    except cli_stop.Stopped as stop:
+        if not getattr(stop, "reported", False):
+            print(f"sweep: stopped by {stop.name}", file=sys.stderr)
+        return stop.exit_code
+    finally:
+        if held_here:
+            cli_stop.release_stop_signals()
+
+
+def _main(argv) -> int:
+    if cli_stop.received() is not None:           # stopped while starting up
+        stop = cli_stop.Stopped(cli_stop.received())
+        print(f"sweep: stopped by {stop.name} while starting; nothing written", file=sys.stderr)
+        return stop.exit_code
+    parser = build_parser()
+    with cli_stop.raising():
+        args = parser.parse_args(argv)
+    try:
+        if args.compare and (args.protocol or args.settle_cycles is not None
+                             or args.max_cycles is not None):
+            raise ValueError("--compare runs each protocol with its defaults: drop "
+                             "--protocol, --settle-cycles and --max-cycles")
+        protocol = args.protocol or DEFAULT_PROTOCOL
         mu_s_values = parse_list(args.mu_s, "--mu-s")
         omega_deg = parse_omega_grid(args.omega_deg)
-        if args.settle_cycles < 0:
-            raise ValueError(f"--settle-cycles = {args.settle_cycles} is not allowed: must be >= 0")
         if args.jobs < 1:
             raise ValueError(f"--jobs = {args.jobs} is not allowed: must be >= 1")
+        for name in ((protocol,) if not args.compare else protocols.PROTOCOLS):
+            protocols.validate_protocol_options(name, omega_deg, args.settle_cycles,
+                                                args.max_cycles)
         from .params import default_config_path
         params = load_param_file(args.params or default_config_path())
         robot = robot_params_from(params)
         gait = gait_params_from(params)
-        points = run_sweep(robot, gait, mu_s_values, args.mu_k_ratio, omega_deg,
-                           args.settle_cycles, args.jobs, progress=not args.no_progress)
-    except ValueError as error:
+        check_range("--mu-k-ratio", args.mu_k_ratio, 0.0, 1.0, units="mu_k = ratio * mu_s")
+        for mu_s in mu_s_values:
+            check_range("--mu-s", mu_s, 0.0)
+            robot.replace(mu_s=mu_s, mu_k=mu_s * args.mu_k_ratio)
+        out_dir = check_output_dir(args.out)
+        out_dirs = {name: check_output_dir(os.path.join(args.out, name))
+                    for name in protocols.PROTOCOLS} if args.compare else {}
+    except (ValueError, OutputError) as error:
         parser.error(str(error))
-    os.makedirs(args.out, exist_ok=True)
-    seps = separations(points)
-    write_csv(os.path.join(args.out, "sweep.csv"), SWEEP_COLUMNS, points)
-    write_csv(os.path.join(args.out, "separation.csv"), SEPARATION_COLUMNS, seps)
-    plot_figures(points, seps, args.out)
-    for sep in seps:
-        text = ("no separation (no grip plateau or none on the grid)"
-                if sep.omega_sep_deg_s is None else
-                f"omega_sep = {sep.omega_sep_deg_s:7.1f} deg/s, c = {sep.celerity_sep_m_s:.3f} "
-                f"m/s, v1x = {sep.v1x_sep_m_s:.3f} m/s")
-        print(f"mu_s = {sep.mu_s:4.2f}: {text}")
-    print(f"wrote {len(points)} cells to {os.path.abspath(args.out)}")
+    if not args.compare:
+        points, _ = _run_protocol(args, robot, gait, mu_s_values, omega_deg, protocol, out_dir)
+        print(f"wrote {len(points)} cells ({protocol} protocol) to {out_dir}")
+        return 0
+    points_by, seps_by = {}, {}
+    for name in protocols.PROTOCOLS:
+        points_by[name], seps_by[name] = _run_protocol(
+            args, robot, gait, mu_s_values, omega_deg, name, out_dirs[name], quiet=True)
+    mus = sorted(set(mu_s_values))
+    figure_mu = 0.6 if 0.6 in mus else mus[len(mus) // 2]
+    with cli_stop.raising():
+        plot_protocols(points_by, seps_by, figure_mu, os.path.join(out_dir, PROTOCOLS_FIGURE))
+    for line in separation_table(seps_by):
+        print(line)
+    print(f"wrote the three protocols to {out_dir}/{{{','.join(protocols.PROTOCOLS)}}} and "
+          f"{os.path.join(out_dir, PROTOCOLS_FIGURE)} (mu_s = {figure_mu:g})")
     return 0
 
 
