@@ -24,7 +24,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .dynamics import SnakeSimulation, default_dt
+from .dynamics import SnakeSimulation, default_dt, zero_momentum_head_velocity
 from .gait import SerpenoidGait
 from .measures import slip_factor
 from .params import FrictionZones, GaitParams, RobotParams
@@ -40,6 +40,7 @@ OMEGA_DEG_MIN = 1.0              # deg/s
 OMEGA_DEG_MAX = 36000.0          # deg/s (100 Hz)
 MAX_SETTLE_CYCLES = 1000
 MAX_CYCLES_LIMIT = 1000
+CHUNK_STEPS = 65536              # steps integrated per call, bounds memory at low ω
 
 
 @dataclass(frozen=True)
@@ -76,6 +77,18 @@ class CycleMeasure:
     dt: float                # s
 
 
+@dataclass(frozen=True)
+class StepState:
+    """The state after one integration step: φ (rad), q (rad), q̇ (rad/s), head pose
+    (x, y m, θ rad) and head twist η_1 (m/s, m/s, rad/s in F_1)."""
+
+    phase: float
+    q: np.ndarray
+    qd: np.ndarray
+    pose: np.ndarray
+    eta: np.ndarray
+
+
 class CycleRun:
     """One continuous simulation from rest, advanced one complete gait cycle at a time.
 
@@ -102,6 +115,8 @@ class CycleRun:
         self._block_steps = 0           # steps since the start of the current hold
         self._steps = 0
         self._dt = 0.0
+        self._jump = False              # ω changed at this boundary: q̇ and η jump
+        self.ends: tuple | None = None  # (first, last) StepState of the last cycle
 
     @property
     def phase(self) -> float:
@@ -127,27 +142,48 @@ class CycleRun:
             self.sim.reset(q0, qd0)
         else:
             self.sim.set_dt(dt)
+            self._jump = float(omega) != self.omega
         self.omega = float(omega)
         self._steps, self._dt = steps, dt
         self._block_phase = 0.0 if self.cycles == 0 else 2.0 * math.pi * self.cycles
         self._block_steps = 0
 
     def cycle(self) -> CycleMeasure:
-        """Simulate one complete cycle at the held ω and measure it."""
+        """Simulate one complete cycle at the held ω and measure it.
+
+        Long cycles are stepped in chunks of CHUNK_STEPS (same samples, same result), so
+        memory stays bounded at low ω.  ``self.ends`` then holds the first and the last
+        step of the cycle (``StepState``).
+        """
         if self.sim is None:
             raise RuntimeError("CycleRun.cycle() before hold(omega)")
         omega, steps, dt, sim = self.omega, self._steps, self._dt, self.sim
-        phase = self._block_phase + omega * dt * np.arange(self._block_steps + 1,
-                                                           self._block_steps + steps + 1)
-        q, qd, qdd = self.serpenoid.joint_motion(phase, omega)
         com_start = sim.com()
-        v1x_start = sim.eta[0]
-        record = sim.advance(q, qd, qdd)
+        v1x_samples = np.empty(steps + 1)
+        v1x_samples[0] = sim.eta[0]
+        if self._jump:
+            # The cycle starts just after the step in q̇: the composite momentum
+            # M+ η_1 + M^T q̇ (Eq. 23) carries over, so η_1 jumps with q̇.
+            _, qd_start, _ = self.serpenoid.joint_motion(self._block_phase, omega)
+            v1x_samples[0] = (sim.eta + zero_momentum_head_velocity(self.robot, sim.q, qd_start)
+                              - zero_momentum_head_velocity(self.robot, sim.q, sim.qd))[0]
+            self._jump = False
+        first = None
+        for begin in range(0, steps, CHUNK_STEPS):
+            end = min(steps, begin + CHUNK_STEPS)
+            phase = self._block_phase + omega * dt * np.arange(self._block_steps + begin + 1,
+                                                               self._block_steps + end + 1)
+            q, qd, _ = joints = self.serpenoid.joint_motion(phase, omega)
+            record = sim.advance(*joints)
+            v1x_samples[begin + 1:end + 1] = record.eta[:, 0]
+            if first is None:
+                first = StepState(float(phase[0]), q[0], qd[0], record.pose[0], record.eta[0])
+        last = StepState(float(phase[-1]), q[-1], qd[-1], record.pose[-1], record.eta[-1])
+        self.ends = (first, last)
         com_end = sim.com()
         self._block_steps += steps
         self.cycles += 1
         # Trapezoidal cycle mean of V_1x, including the sample at the start of the cycle.
-        v1x_samples = np.concatenate(([v1x_start], record.eta[:, 0]))
         mean_v1x = float(np.sum(v1x_samples[1:] + v1x_samples[:-1]) / (2.0 * steps))
         v1x = abs(mean_v1x)
         celerity = self.serpenoid.celerity(omega)

@@ -16,7 +16,7 @@ from __future__ import annotations
 from . import cli_stop
 
 # A Ctrl-C while the heavy modules below are still importing is noted, not a traceback.
-if cli_stop.launched_as("sweep", "snake-sweep"):
+if cli_stop.launched_as("sweep", "snake-sweep", "sweep.py"):   # also python -m snake_ros.sweep
     cli_stop.hold_stop_signals()
 
 import argparse  # noqa: E402

@@ -272,3 +272,90 @@ def rk4_head(model, pose0, head_velocity0, t0, dt, steps, joint_motion):
         out[i + 1] = y
     times = t0 + dt * np.arange(steps + 1)
     return times, out[:, :3], out[:, 3:]
+
+
+# ------------------------------------------------------------ ramp of the gait frequency
+def dopri45(rhs, t0, y0, t1, rtol=1e-10, atol=1e-12, h0=1e-4, h_max=1e-2):
+    """Adaptive Dormand-Prince 5(4) from t0 to exactly t1; returns (y(t1), steps, rejected).
+
+    The error of each step is the embedded 4th-order estimate, scaled by atol + rtol*|y|;
+    a step is accepted when its RMS is <= 1 and the next step size follows the usual
+    0.9 * err**(-1/5) rule (clipped to [0.2, 5] and to h_max).
+    """
+    c = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0)
+    a = ((),
+         (1 / 5,),
+         (3 / 40, 9 / 40),
+         (44 / 45, -56 / 15, 32 / 9),
+         (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+         (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
+         (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84))
+    b5 = np.array((35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84, 0.0))
+    b4 = np.array((5179 / 57600, 0.0, 7571 / 16695, 393 / 640, -92097 / 339200, 187 / 2100,
+                   1 / 40))
+    t, y = float(t0), np.asarray(y0, dtype=float).copy()
+    h = min(h0, t1 - t0)
+    steps = rejected = 0
+    k = np.empty((7, y.size))
+    while t1 - t > 1e-15 * max(1.0, abs(t1)):
+        h = min(h, t1 - t)
+        for i in range(7):
+            yi = y + h * sum(a[i][j] * k[j] for j in range(i)) if i else y
+            k[i] = rhs(t + c[i] * h, yi)
+        y5 = y + h * (b5 @ k)
+        err = h * ((b5 - b4) @ k)
+        scale = atol + rtol * np.maximum(np.abs(y), np.abs(y5))
+        norm = float(np.sqrt(np.mean((err / scale) ** 2)))
+        if norm <= 1.0:
+            t = t + h if t1 - (t + h) > 1e-15 * max(1.0, abs(t1)) else t1
+            y = y5
+            steps += 1
+        else:
+            rejected += 1
+        factor = 5.0 if norm == 0.0 else min(5.0, max(0.2, 0.9 * norm ** -0.2))
+        h = min(h * factor, h_max)
+    return y, steps, rejected
+
+
+def ramp_cycle_means(model, omegas, winding_angle, wave_number, direction=1, rtol=1e-10,
+                     atol=1e-12):
+    """The paper's sweep protocol from rest: one cycle at each omega (rad/s) in turn.
+
+    The joints follow the serpenoid at omega_n during cycle n, starting at its phase 0
+    (the phase is continuous: it is 2*pi*n at every boundary); the head starts at rest
+    (zero world velocity) in the pose (0, 0, 0). At a boundary the joint rates jump; the
+    wheel forces are bounded, so the generalized momenta of the head coordinates
+    M_ff sdot_f + M_fq qdot (linear momentum and angular momentum) carry over, and the
+    head velocity jumps by v0(qdot_new) - v0(qdot_old), with v0 the zero-momentum
+    velocity. Returns the cycle means of V_1x (body frame of the head, m/s), each the exact
+    integral over its cycle (an extra state) divided by the period.
+    """
+    p = model.p
+    y = np.zeros(7)          # x1, y1, theta1, xdot1, ydot1, thetadot1, integral of V_1x
+    means = []
+    t_start = 0.0
+    previous_qd = None
+    for omega in omegas:
+        period = 2 * math.pi / omega
+
+        def joints(t, omega=omega, t_start=t_start):
+            return serpenoid(t - t_start, p, omega, winding_angle, wave_number, direction)
+
+        q0, qd0, _ = joints(t_start)
+        if previous_qd is not None:
+            pose = y[:3]
+            y[3:6] = (y[3:6] + model.zero_momentum_head_velocity(pose, q0, qd0)
+                      - model.zero_momentum_head_velocity(pose, q0, previous_qd))
+
+        def rhs(t, state, joints=joints):
+            q, qd, qdd = joints(t)
+            acc = model.world_acceleration(state[:3], state[3:6], q, qd, qdd)
+            v1x = world_to_body_velocity(state[2], state[3:6])[0]
+            return np.concatenate((state[3:6], acc, [v1x]))
+
+        start = y[6]
+        y, _, _ = dopri45(rhs, t_start, y, t_start + period, rtol=rtol, atol=atol)
+        means.append((y[6] - start) / period)
+        previous_qd = joints(t_start + period)[1]
+        t_start += period
+    return means
