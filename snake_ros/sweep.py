@@ -177,6 +177,17 @@ class SweepStopped(Exception):
         self.mu_total = mu_total
 
 
+def check_friction(robot: RobotParams, mu_s_values, mu_k_ratio: float) -> None:
+    """Refuse a μ_s list or μ_k ratio the robot cannot take (ValueError, one line)."""
+    check_range("--mu-k-ratio", mu_k_ratio, 0.0, 1.0, units="mu_k = ratio * mu_s")
+    for mu_s in mu_s_values:
+        check_range("--mu-s", mu_s, 0.0)
+        robot.replace(mu_s=mu_s, mu_k=mu_s * mu_k_ratio)      # the robot's own checks
+    if len(set(mu_s_values)) != len(mu_s_values):
+        raise ValueError(f"--mu-s = {','.join(f'{m:g}' for m in mu_s_values)} is not "
+                         "allowed: values repeat")
+
+
 def run_sweep(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: float,
               omega_deg, settle_cycles: int | None = None, jobs: int = 1,
               progress: bool = True, protocol: str = DEFAULT_PROTOCOL,
@@ -190,12 +201,7 @@ def run_sweep(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: flo
     """
     mu_s_values = [float(m) for m in mu_s_values]
     omega_deg = [float(w) for w in omega_deg]
-    check_range("--mu-k-ratio", mu_k_ratio, 0.0, 1.0, units="mu_k = ratio * mu_s")
-    for mu_s in mu_s_values:
-        check_range("--mu-s", mu_s, 0.0)
-        robot.replace(mu_s=mu_s, mu_k=mu_s * mu_k_ratio)      # the robot's own checks
-    if len(set(mu_s_values)) != len(mu_s_values):
-        raise ValueError(f"--mu-s = {mu_s_values} is not allowed: values repeat")
+    check_friction(robot, mu_s_values, mu_k_ratio)
     protocols.validate_protocol_options(protocol, omega_deg, settle_cycles, max_cycles)
     if protocol != "ramp":
         omega_deg = sorted(omega_deg)
@@ -592,10 +598,7 @@ def _main(argv) -> int:
         params = load_param_file(args.params or default_config_path())
         robot = robot_params_from(params)
         gait = gait_params_from(params)
-        check_range("--mu-k-ratio", args.mu_k_ratio, 0.0, 1.0, units="mu_k = ratio * mu_s")
-        for mu_s in mu_s_values:
-            check_range("--mu-s", mu_s, 0.0)
-            robot.replace(mu_s=mu_s, mu_k=mu_s * args.mu_k_ratio)
+        check_friction(robot, mu_s_values, args.mu_k_ratio)
         out_dir = check_output_dir(args.out)
         out_dirs = {name: check_output_dir(os.path.join(args.out, name))
                     for name in protocols.PROTOCOLS} if args.compare else {}
