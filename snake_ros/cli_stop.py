@@ -106,13 +106,23 @@ def raising():
 
 @contextlib.contextmanager
 def blocked():
-    """Stop signals held back (pthread_sigmask) inside the block, e.g. while forking
-    workers, so that a child never starts with the parent's Python handler armed."""
+    """Stop signals held back inside the block, e.g. while forking workers.
+
+    The calling thread blocks them (pthread_sigmask, which a forked child inherits, so it
+    never starts with the parent's handler armed), and a signal that another thread
+    takes meanwhile is only noted; if one came, :class:`Stopped` is raised on leaving
+    the block (inside ``raising()``).
+    """
+    was_raising = _STATE.raising
+    _STATE.raising = False
     old = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     try:
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        if was_raising and _STATE.received is not None:
+            raise Stopped(_STATE.received)
+        _STATE.raising = was_raising
 
 
 def worker_ignores_stop_signals() -> None:

@@ -246,17 +246,13 @@ def run_sweep(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: flo
 def _run_parallel(tasks, order, jobs, results, bar) -> None:
     context = multiprocessing.get_context("fork")
     progress_queue = context.Queue()
-    with cli_stop.blocked():          # workers start with the stop signals held back
-        pool = context.Pool(jobs, initializer=_worker_init, initargs=(progress_queue,))
-    with pool:
+    pool = None
+    try:
+        with cli_stop.blocked():      # workers start with the stop signals held back
+            pool = context.Pool(jobs, initializer=_worker_init, initargs=(progress_queue,))
+        # (a stop signal held back during the fork is raised here, and the pool is
+        # terminated below like at any other moment)
         handles = {i: pool.apply_async(_run_task, (tasks[i],)) for i in order}
-
-        def drain():
-            while True:
-                try:
-                    bar.update(progress_queue.get_nowait())
-                except queue_module.Empty:
-                    return
         while handles:
             for i in [i for i, h in handles.items() if h.ready()]:
                 results[i] = handles.pop(i).get()
@@ -265,7 +261,15 @@ def _run_parallel(tasks, order, jobs, results, bar) -> None:
                     bar.update(progress_queue.get(timeout=0.02))
                 except queue_module.Empty:
                     pass
-        drain()
+        while True:
+            try:
+                bar.update(progress_queue.get_nowait())
+            except queue_module.Empty:
+                break
+    finally:
+        if pool is not None:
+            pool.terminate()
+            pool.join()
 
 
 def _progress(total: int, enabled: bool, protocol: str, unit: str):
