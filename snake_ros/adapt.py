@@ -28,11 +28,10 @@ and judges the settle cycles itself.  ``--engine ros`` starts the installed
 executables, with ``real_time_factor`` 5 (``--real-time-factor``), and records
 ``slip_factor``, ``gait/omega``, ``gait/omega_cmd``, ``odom`` and ``com``.
 
-The summary and the dashed lines of the figure give the sweep's ω_sep (SPEC §3) on a
-2 % grid with ``REFERENCE_SETTLE_CYCLES`` = 4 settle cycles: the closed loop runs the
-gait cycle after cycle, so its slip is the steady one, which 4 settle cycles reach
-(8 give the same ω_sep).  With the sweep's default single settle cycle the start from
-rest is still in the measured cycle and ω_sep comes out about 28 % lower.
+The summary and the dashed lines of the figure give the sweep's ω_sep by the ``steady``
+protocol (``REFERENCE_PROTOCOL``) on a 2 % grid: the closed loop runs the gait cycle after
+cycle, so the slip it meets is the steady one.  The ``rest`` protocol still has the start
+from rest in its measured cycle, and its ω_sep comes out about 28 % lower.
 
 Writes DIR/adapt.csv (one row per cycle, header ``CSV_COLUMNS``) and DIR/adapt.png.
 Progress on stderr; a summary per ground segment on stdout.  No rclpy at import.
@@ -64,7 +63,7 @@ SCENARIOS = ("constant", "step", "patches")
 DEFAULT_DT = 1.0e-3            # s, the simulator node's default step
 DEFAULT_RAMP_TIME = 0.1        # s, the gait node's default omega_ramp_time
 DEFAULT_LEAD_TIME = 0.2        # s, the gait node's default omega_lead_time
-REFERENCE_SETTLE_CYCLES = 4    # settle cycles of the reference sweep (steady slip)
+REFERENCE_PROTOCOL = "steady"   # sweep protocol of the reference ω_sep
 
 
 # ------------------------------------------------------------------- scenarios
@@ -730,16 +729,16 @@ def _com_speed(samples, t0: float, t1: float) -> float:
 
 
 def reference_separations(robot: RobotParams, gait: GaitParams, mu_s_values,
-                          mu_k_ratio: float, settle_cycles: int = REFERENCE_SETTLE_CYCLES,
+                          mu_k_ratio: float, protocol: str = REFERENCE_PROTOCOL,
                           omega_deg: Optional[Sequence[float]] = None) -> dict:
-    """ω_sep (rad/s) per μ_s from the sweep of SPEC §3 on a fine grid (None: no plateau).
+    """ω_sep (rad/s) per μ_s by the sweep ``protocol`` on a fine grid (None: no plateau).
 
     The default grid is 20°/s (the plateau) and 2 % steps from 60 to 2000°/s.
     """
     from .sweep import run_sweep, separations
     grid = omega_deg if omega_deg is not None else default_reference_grid()
     points = run_sweep(robot, gait, sorted(set(mu_s_values)), mu_k_ratio, grid,
-                       settle_cycles, jobs=1, progress=False)
+                       jobs=1, progress=False, protocol=protocol)
     return {sep.mu_s: (None if sep.omega_sep_deg_s is None else
                        math.radians(sep.omega_sep_deg_s)) for sep in separations(points)}
 
@@ -835,7 +834,7 @@ def plot(rows: Sequence[CycleRow], scenario: Scenario, path: str,
             if sep is not None:
                 ax.hlines(math.degrees(sep), start, end, colors="black", linestyles="--",
                           lw=1.0, label=None if labelled else
-                          "$\\omega_{sep}$ of that ground (sweep)")
+                          f"$\\omega_{{sep}}$ of that ground ({REFERENCE_PROTOCOL} sweep)")
                 labelled = True
     top = max(omega_deg) * 1.12
     ax.set_ylim(0.0, top)
@@ -896,7 +895,8 @@ def summary(scenario: Scenario, rows: Sequence[CycleRow], separations: dict) -> 
             text += (f", first hold after {first} cycles, held omega = "
                      f"{math.degrees(omega):6.1f} deg/s")
             if sep:
-                text += f" ({100.0 * (omega / sep - 1.0):+.1f} % of omega_sep = " \
+                text += f" ({100.0 * (omega / sep - 1.0):+.1f} % of omega_sep " \
+                        f"({REFERENCE_PROTOCOL}) = " \
                         f"{math.degrees(sep):.1f} deg/s)"
         else:
             text += f", no hold (last state {segment[-1].state})"

@@ -1,20 +1,20 @@
 """snake-adapt in closed loop: the claims of issue 4, measured on the model.
 
-The reference ω_sep comes from running the sweep tool (``snake_ros.sweep.main``) in
-the test, SPEC §3 on a grid of 20°/s (the plateau) and 2 % steps from 200 to
-1000°/s, with ``--settle-cycles 4``.  The closed loop runs the gait for many cycles
-in a row, so its slip is the steady one; 4 settle cycles give it (8 give the same
-ω_sep on this grid), whereas the default single settle cycle measures the start from
-rest, whose transient puts ω_sep about 28 % lower.
+The reference ω_sep is the steady one: it comes from running the sweep tool
+(``snake_ros.sweep.main``) in the test with ``--protocol steady`` (each cell cycled from
+rest until two cycles agree within 1e-4) on a grid of 20°/s (the plateau) and 2 % steps
+from 200 to 1000°/s.  The closed loop runs the gait for many cycles in a row, so the
+slip it meets is the steady one; the ``rest`` protocol measures the start from rest,
+whose transient puts its ω_sep about 28 % lower.
 
 Claims (issue 4, "What it must show"):
-- constant ground, μ_s ∈ {0.2, 0.6, 1.0}: held ω within ±10 % of ω_sep, within 20
+- constant ground, μ_s ∈ {0.2, 0.6, 1.0}: held ω within ±10 % of ω_sep (steady), within 20
   cycles from 20°/s;
 - step and patches: after each change, slip within 1 pp of the plateau and ω within
-  ±10 % of the new ω_sep within 10 cycles (the controller's one-cycle upward probes,
+  ±10 % of the new ω_sep (steady) within 10 cycles (the controller's one-cycle upward probes,
   state 'probing', are its tests of the ground and are not held);
 - from the first hold on, mean CoM speed above that of the best fixed ω safe on the
-  whole course (the lowest ω_sep).
+  whole course (the lowest steady ω_sep).
 """
 
 import csv
@@ -30,7 +30,7 @@ from snake_ros.adapt import (CSV_COLUMNS, change_indices, first_hold_index, load
                              mean_com_speed, run_model)
 from snake_ros.strategy import FixedOmega
 
-REFERENCE_SETTLE_CYCLES = 4
+REFERENCE_PROTOCOL = 'steady'
 COURSE_MU = (0.2, 0.3, 0.6, 0.8, 0.9, 1.0)
 STATES = {'starting', 'ramping', 'descending', 'bracketing', 'holding', 'probing',
           'recovering', 'no_grip'}
@@ -43,11 +43,11 @@ def reference_grid():
 
 @pytest.fixture(scope='module')
 def reference(tmp_path_factory):
-    """{μ_s: (ω_sep rad/s, plateau %)} from the sweep tool."""
+    """{μ_s: (steady ω_sep rad/s, plateau %)} from the sweep tool."""
     out = tmp_path_factory.mktemp('sweep')
     grid = ','.join(f'{w:.6g}' for w in reference_grid())
     assert sweep.main(['--mu-s', ','.join(str(m) for m in COURSE_MU), '--mu-k-ratio', '0.8',
-                       '--omega-deg', grid, '--settle-cycles', str(REFERENCE_SETTLE_CYCLES),
+                       '--omega-deg', grid, '--protocol', REFERENCE_PROTOCOL,
                        '--jobs', '1', '--no-progress', '--out', str(out)]) == 0
     with open(out / 'separation.csv', newline='') as stream:
         separation = {float(r['mu_s']): math.radians(float(r['omega_sep_deg_s']))
