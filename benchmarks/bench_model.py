@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Speed of the model (issue 2): default sweep wall time, real-time factor of one
-simulation, and cost per step against the number of modules.
+"""Speed of the model: default sweep wall time by protocol (ramp, steady, rest), real-time
+factor of one simulation, and cost per step against the number of modules.
 
     python benchmarks/bench_model.py            # prints the figures
 
@@ -37,12 +37,13 @@ def best_of(function, repeats: int) -> float:
     return min(times)
 
 
-def bench_sweep(jobs: int) -> float:
+def bench_sweep(jobs: int, protocol: str = "rest") -> float:
+    """Wall time (s) of run_sweep on the default grid, 6 μ x 60 ω, by ``protocol``."""
     grid = sweep.parse_omega_grid(sweep.DEFAULT_OMEGA_DEG)
     mus = sweep.parse_list(sweep.DEFAULT_MU_S, "--mu-s")
     start = time.perf_counter()
-    points = sweep.run_sweep(RobotParams(), GaitParams(), mus, 0.8, grid, 1, jobs=jobs,
-                             progress=False)
+    points = sweep.run_sweep(RobotParams(), GaitParams(), mus, 0.8, grid, jobs=jobs,
+                             progress=False, protocol=protocol)
     elapsed = time.perf_counter() - start
     assert len(points) == 360
     return elapsed
@@ -92,11 +93,20 @@ def main() -> int:
           f"real-time factor {factor:,.0f}x; halving dt changes v1x by {change:.1e}")
 
     bench_sweep(2)                                    # warm the numba cache and the pool
+    print("default sweep, 6 mu x 60 omega, run_sweep wall time (best of 3, median), "
+          "ratio to rest in the same run:")
     for jobs in (1, 2):
-        times = [bench_sweep(jobs) for _ in range(3)]
-        print(f"default sweep (6 mu x 60 omega, 1 settle + 1 measured cycle), --jobs {jobs}: "
-              f"{min(times):.2f} s wall (median {statistics.median(times):.2f} s)")
-
+        times = {protocol: [bench_sweep(jobs, protocol) for _ in range(3)]
+                 for protocol in ("rest", "ramp", "steady")}
+        rest = min(times["rest"])
+        for protocol, label in (("rest", "rest (1 settle + 1 measured cycle per cell)"),
+                                ("ramp", "ramp (the paper's: 1 cycle per omega, one run "
+                                         "per mu)"),
+                                ("steady", "steady (cycles until two agree, at most 40)")):
+            best = min(times[protocol])
+            print(f"  --jobs {jobs} {label}: {best:.2f} s "
+                  f"(median {statistics.median(times[protocol]):.2f} s), "
+                  f"{best / rest:.2f}x rest")
     base = None
     print("cost per step against the number of modules (dt 1e-3, same 1 m robot):")
     for p in (10, 20, 40, 80):
