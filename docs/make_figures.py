@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
 """Regenerate the README's figures in docs/figures/ from the model (no ROS):
-the default sweep's Figs. 3-5, the picture of the robot crawling and the
+the default sweep's Figs. 3-5 (the paper's ramp protocol), protocols.png (slip against ω
+at μ_s 0.6 by each sweep protocol), the picture of the robot crawling and the
 ground-adaptive runs of the step and patches scenarios.
 
-    .venv/bin/python docs/make_figures.py
+    .venv/bin/python docs/make_figures.py            # all of them
+    .venv/bin/python docs/make_figures.py --no-adapt # all but the (slower) adaptive runs
 """
 
 import math
@@ -54,16 +56,26 @@ def crawl_picture(path: str, cycles: int = 3) -> None:
                      "head-first (every half cycle)")
 
 
+def _sweep(argv) -> None:
+    code = sweep.main(argv)
+    if code != 0:
+        raise SystemExit(f"make_figures: sweep {' '.join(argv)} failed (exit {code})")
+
+
 def main() -> int:
+    skip_adapt = "--no-adapt" in sys.argv[1:]
     os.makedirs(FIGURES, exist_ok=True)
     with tempfile.TemporaryDirectory() as out:
-        sweep.main(["--out", out, "--no-progress"])
+        _sweep(["--out", out, "--no-progress"])              # the default: ramp
         for name in sweep.FIGURES:
             shutil.copy(os.path.join(out, name), FIGURES)
         shutil.copy(os.path.join(out, "separation.csv"),
                     os.path.join(FIGURES, "separation_default.csv"))
+    with tempfile.TemporaryDirectory() as out:
+        _sweep(["--compare", "--mu-s", "0.6", "--out", out, "--no-progress"])
+        shutil.copy(os.path.join(out, sweep.PROTOCOLS_FIGURE), FIGURES)
     crawl_picture(os.path.join(FIGURES, "snake_crawl.png"))
-    for scenario in ("step", "patches"):
+    for scenario in () if skip_adapt else ("step", "patches"):
         with tempfile.TemporaryDirectory() as out:
             adapt.main(["--scenario", scenario, "--engine", "model", "--out", out])
             shutil.copy(os.path.join(out, "adapt.png"),

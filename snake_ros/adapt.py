@@ -940,7 +940,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--strategy", default=None,
                         help="strategy name (default: the scenario's, ground_adaptive)")
     parser.add_argument("--no-reference", action="store_true",
-                        help="skip the sweep that gives omega_sep for the figure and summary")
+                        help="skip the steady sweep that gives omega_sep for the figure and "
+                        "summary")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 

@@ -402,7 +402,9 @@ def plot_protocols(points_by_protocol: dict, seps_by_protocol: dict, mu_s: float
               "rest": ("tab:red", "--")}
     fig, ax = plt.subplots(figsize=(8, 5.2), dpi=110)
     try:
-        for name, points in points_by_protocol.items():
+        omegas = sorted({p.omega_deg_s for points in points_by_protocol.values()
+                         for p in points if p.mu_s == mu_s})
+        for rank, (name, points) in enumerate(points_by_protocol.items()):
             colour, line = styles.get(name, ("black", "-"))
             row = sorted((p for p in points if p.mu_s == mu_s), key=lambda p: p.omega_deg_s)
             ax.plot([p.omega_deg_s for p in row], [p.slip_percent for p in row], line,
@@ -411,7 +413,7 @@ def plot_protocols(points_by_protocol: dict, seps_by_protocol: dict, mu_s: float
             if sep is not None and sep.omega_sep_deg_s is not None:
                 point = next(p for p in row if p.omega_deg_s == sep.omega_sep_deg_s)
                 ax.plot(point.omega_deg_s, point.slip_percent, "o", color=colour,
-                        markersize=9, markeredgecolor="black", zorder=5,
+                        markersize=12 - 2.5 * rank, markeredgecolor="black", zorder=5 + rank,
                         label=f"$\\omega_{{sep}}$ ({name}) = {sep.omega_sep_deg_s:.0f}°/s")
             unconverged = [p for p in row if not p.converged]
             if unconverged:
@@ -420,7 +422,9 @@ def plot_protocols(points_by_protocol: dict, seps_by_protocol: dict, mu_s: float
                         markersize=4, label=f"{name}: not steady within its max cycles")
         ax.set_xlabel("joint angular frequency $\\omega$ (deg/s)")
         ax.set_ylabel("slip factor $\\varepsilon$ (%)")
-        ax.set_title(f"Slip factor by sweep protocol, $\\mu_s$ = {mu_s:g}", fontsize=11)
+        ax.set_title(f"Slip factor by sweep protocol, $\\mu_s$ = {mu_s:g}\n"
+                     f"({len(omegas)} values of $\\omega$, {omegas[0]:g}–{omegas[-1]:g}°/s)",
+                     fontsize=11)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="lower right")
         fig.tight_layout()
