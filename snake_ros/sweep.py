@@ -300,7 +300,8 @@ def separations(points: list[SweepPoint]) -> list[Separation]:
             table.append(Separation(mu_s, row[0].mu_k, None, None, None, None))
         else:
             p = row[index]
-            table.append(Separation(mu_s, p.mu_k, p.omega_deg_s, p.celerity_m_s, p.v1x_m_s, p.com_speed_m_s))
+            table.append(Separation(mu_s, p.mu_k, p.omega_deg_s, p.celerity_m_s, p.v1x_m_s,
+                                    p.com_speed_m_s))
     return table
 
 

@@ -238,8 +238,9 @@ def test_parallel_sweep_stops_its_workers(tmp_path, moment):
     if moment == "workers_starting":
         run.wait_for(lambda r: len(r.children()) >= 1, "a worker")
     else:
-        run.wait_for(lambda r: len(r.children()) >= 2 and re.search(rb" [1-9][0-9]*/400 ",
-                                                                     r.stderr), "two workers at work")
+        def working(r):
+            return len(r.children()) >= 2 and re.search(rb" [1-9][0-9]*/400 ", r.stderr)
+        run.wait_for(working, "two workers at work")
     workers = run.children()
     run.process.send_signal(signal.SIGTERM)
     deadline = time.monotonic() + DEADLINE
