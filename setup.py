@@ -28,6 +28,7 @@ setup(
         ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
         ('share/' + package_name + '/config/scenarios', sorted(glob('config/scenarios/*.yaml'))),
         ('share/' + package_name + '/launch', sorted(glob('launch/*.py'))),
+        ('share/' + package_name + '/rviz', sorted(glob('rviz/*.rviz'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -47,6 +48,8 @@ setup(
             'snake-sweep = snake_ros.sweep:main',
             'adapt = snake_ros.adapt:main',
             'snake-adapt = snake_ros.adapt:main',
+            'recorder = snake_ros.recorder_node:main',
+            'snake-urdf = snake_ros.urdf:main',
         ],
     },
 )

@@ -1,7 +1,12 @@
 """Executable ``bringup``: snake_simulator, snake_gait and snake_adaptation in one process.
 
-    bringup [--executor {single,threads,multi}] [--ros-args --params-file other.yaml
-             -p snake_gait:omega:=3.0 ...]
+    bringup [--executor {single,threads,multi}] [--record DIR]
+            [--ros-args --params-file other.yaml -p snake_gait:omega:=3.0 ...]
+
+``--record DIR`` adds the recorder node (snake_recorder, all of the package's topics) to
+the process and writes a rosbag2 bag (MCAP) into DIR, which must not exist; the physics
+starts once the recorder is subscribed to the simulator's outputs, so the bag begins
+at the first publish period.
 
 Parameters come from config/snake.yaml of the installed share directory (the source
 tree's when the package is not installed), then from the command line, which wins.
@@ -59,18 +64,46 @@ def bringup_args(argv, config_path):
             *argv[1:]]
 
 
-def node_factories():
-    """Builders of the three nodes, in start order (the clock source first)."""
+def node_factories(record=None):
+    """Builders of the three nodes, in start order (the clock source first), and of the
+    recorder (snake_recorder) into bag directory ``record`` first when it is given."""
     from .adaptation_node import AdaptationNode
     from .gait_node import GaitNode
     from .simulator_node import SimulatorNode
 
     sim_time = [Parameter('use_sim_time', value=True)]
-    return [
+    factories = [
         lambda: SimulatorNode(parameter_overrides=[Parameter('publish_clock', value=True)]),
         lambda: GaitNode(parameter_overrides=sim_time),
         lambda: AdaptationNode(parameter_overrides=sim_time),
     ]
+    if record is not None:
+        from .recorder_node import RecorderNode
+        factories.insert(0, lambda: RecorderNode(
+            parameter_overrides=sim_time + [Parameter('output', value=record)]))
+    return factories
+
+
+# Wall time bringup --record waits for the recorder to be matched to the simulator.
+RECORD_MATCH_TIMEOUT_S = 10.0
+
+
+def _wait_for_recorder(nodes, context):
+    """Block until the simulator's outputs count the recorder's subscriptions."""
+    import time
+    from .recorder_node import RecorderNode
+    recorders = [n for n in nodes if isinstance(n, RecorderNode)]
+    if not recorders:
+        return
+    simulator = next(n for n in nodes if n.get_name() == 'snake_simulator')
+    topics = [t for t in recorders[0].received if t in (
+        simulator.resolve_topic_name(name) for name in
+        ('joint_states', 'odom', 'com', 'module_poses', 'markers', '/clock'))]
+    deadline = time.monotonic() + RECORD_MATCH_TIMEOUT_S
+    while time.monotonic() < deadline and not ros_common.stopping(context):
+        if all(simulator.count_subscribers(t) >= 1 for t in topics):
+            return
+        time.sleep(0.01)
 
 
 class MultiThreadedExecutor(Executor):
@@ -134,8 +167,9 @@ def _spin_thread(executor, context, errors):
         ros_common.try_shutdown(context)
 
 
-def run(executor_kind, ros_args):
-    """Start the three nodes and spin them until SIGINT/SIGTERM."""
+def run(executor_kind, ros_args, record=None):
+    """Start the three nodes (and the recorder into ``record``) and spin them until
+    SIGINT/SIGTERM."""
     if executor_kind not in EXECUTORS:
         raise ValueError(f'executor={executor_kind!r} is not allowed: must be one of '
                          f'{", ".join(EXECUTORS)}')
@@ -144,8 +178,9 @@ def run(executor_kind, ros_args):
     context = ros_common.start_ros(ros_args)
     nodes, executors, threads, errors = [], [], [], []
     try:
-        for factory in node_factories():
+        for factory in node_factories(record):
             nodes.append(factory())
+        _wait_for_recorder(nodes, context)
         if executor_kind == 'threads':
             executors = [SingleThreadedExecutor(context=context) for _ in nodes]
             for executor, node in zip(executors, nodes):
@@ -190,8 +225,18 @@ def main(args=None):
                         help='single: one SingleThreadedExecutor for all three (default); '
                         'threads: one executor thread per node; multi: a '
                         'MultiThreadedExecutor (2 worker threads)')
+    parser.add_argument('--record', metavar='DIR', default=None,
+                        help='also record all topics into a rosbag2 bag (MCAP) in DIR, '
+                        'which must not exist')
     options = parser.parse_args(non_ros[1:])
-    run(options.executor, bringup_args(argv, default_config_path()))
+    record = None
+    if options.record is not None:
+        from .bag import BagError, check_new_bag_dir
+        try:
+            record = check_new_bag_dir(options.record, '--record')
+        except BagError as error:
+            parser.error(str(error))
+    run(options.executor, bringup_args(argv, default_config_path()), record)
 
 
 if __name__ == '__main__':

@@ -71,6 +71,15 @@ CLOCK_SUBSCRIBER_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
+# robot_description (std_msgs/String), as robot_state_publisher offers it: reliable,
+# transient local, depth 1, so a subscriber that comes later (RViz) still gets the URDF.
+DESCRIPTION_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
 __all__ = [
-    'STATE_QOS', 'STATE_SUBSCRIBER_QOS', 'TRAJECTORY_QOS', 'COMMAND_QOS', 'CLOCK_QOS', 'CLOCK_SUBSCRIBER_QOS',
+    'DESCRIPTION_QOS', 'STATE_QOS', 'STATE_SUBSCRIBER_QOS', 'TRAJECTORY_QOS', 'COMMAND_QOS', 'CLOCK_QOS', 'CLOCK_SUBSCRIBER_QOS',
 ]

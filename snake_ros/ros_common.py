@@ -23,7 +23,7 @@ from typing import Callable, Optional, Sequence
 # main() then ends the process cleanly with exit code 0 (see "main()" below).
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-NODE_EXECUTABLES = ('simulator', 'gait', 'adaptation', 'bringup')
+NODE_EXECUTABLES = ('simulator', 'gait', 'adaptation', 'bringup', 'recorder')
 
 
 class _StopSignals:

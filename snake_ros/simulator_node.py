@@ -55,6 +55,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import Empty
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import Marker
@@ -66,6 +67,7 @@ from snake_ros.dynamics import SnakeSimulation
 from snake_ros.params import FrictionZones
 from snake_ros.params import RobotParams
 from snake_ros.qos import CLOCK_QOS
+from snake_ros.qos import DESCRIPTION_QOS
 from snake_ros.qos import STATE_QOS
 from snake_ros.qos import TRAJECTORY_QOS
 from snake_ros.ros_common import SerializedTemplate
@@ -74,6 +76,7 @@ from snake_ros.trajectory import DEFAULT_JOINT_LIMIT
 from snake_ros.trajectory import resolve_start_time
 from snake_ros.trajectory import Trajectory
 from snake_ros.trajectory import validate_trajectory
+from snake_ros.urdf import robot_urdf
 
 NODE_NAME = 'snake_simulator'
 ODOM_FRAME = 'odom'
@@ -177,6 +180,10 @@ class SimulatorNode(Node):
         self._com_pub = self.create_publisher(PointStamped, 'com', STATE_QOS)
         self._poses_pub = self.create_publisher(PoseArray, 'module_poses', STATE_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, 'markers', STATE_QOS)
+        # The URDF (snake_ros.urdf), latched, as robot_state_publisher offers it.
+        self._description_pub = self.create_publisher(String, 'robot_description',
+                                                      DESCRIPTION_QOS)
+        self._publish_description()
         self._trajectory_sub = self.create_subscription(
             JointTrajectory, 'joint_trajectory', self._on_trajectory, TRAJECTORY_QOS)
         self.create_service(Empty, 'reset_simulation', self._on_reset)
@@ -340,6 +347,7 @@ class SimulatorNode(Node):
                 self._trajectory_wait = get('trajectory_wait')
             if 'joint_limit' in names:
                 self._joint_limit = get('joint_limit')
+                self._publish_description()
             if 'publish_clock' in names:
                 self._publish_clock = get('publish_clock')
             if names & {'initial_x', 'initial_y', 'initial_yaw'}:
@@ -348,6 +356,11 @@ class SimulatorNode(Node):
                 self._real_time_factor = get('real_time_factor')
                 self._timer.timer_period_ns = int(self._timer_period() * 1e9)
                 self._restart_pacing()
+
+    def _publish_description(self):
+        """robot_description: the URDF of the robot in force, joint limits ±joint_limit."""
+        self._description_pub.publish(String(data=robot_urdf(self._sim.robot,
+                                                             self._joint_limit)))
 
     # ------------------------------------------------------------ commands
 

@@ -1,0 +1,226 @@
+"""Node ``snake_recorder``: the package's topics into a rosbag2 bag (MCAP, metadata.yaml).
+
+    recorder -o DIR [--ros-args -p topics:="['odom', 'slip_factor']"]
+
+Every topic of ``topics`` (default: all of the package's, names relative to the node's
+namespace) is stored as it arrives, serialized CDR, with the QoS its publishers offered;
+a topic is added to the bag at its first message (one that never appears is not in
+the bag). Log and receive times are sim time: the message's header stamp when it has
+one, else the latest sim time seen (``/clock`` or any stamp), so the first message is
+never at time 0; a message that comes before any time is known waits for the first one.
+With ``use_sim_time`` false and no time seen yet, the node's clock is used.
+
+Subscriptions are reliable with a deep queue (RECORD_DEPTH), and each callback also
+takes whatever else is already queued on its topic, so the recorder keeps up with the
+bursts of the simulator at real_time_factor 0. Topics of the package have their types
+built in; another topic is subscribed once discovery shows its type.
+
+The bag directory must not exist (as ``ros2 bag record``): an existing one is refused
+at start-up. SIGINT and SIGTERM close the bag (MCAP summary and metadata.yaml).
+"""
+
+# ros_common first: it notes a SIGINT/SIGTERM that lands while the rest is imported.
+from snake_ros import ros_common  # noqa: I100
+
+import argparse  # noqa: I100
+import importlib
+import sys
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy
+from rclpy.qos import HistoryPolicy
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
+from rclpy.utilities import remove_ros_args
+from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterType
+
+from snake_ros.bag import BagError
+from snake_ros.bag import BagWriter
+from snake_ros.bag import check_new_bag_dir
+from snake_ros.bag import header_stamp_ns
+from snake_ros.bag import OfferedQos
+from snake_ros.bag import PACKAGE_TOPICS
+
+NODE_NAME = 'snake_recorder'
+# Queue of each subscription: at real_time_factor 0 the simulator publishes bursts of
+# up to a second of sim time (100 messages per topic) between two turns of an executor.
+RECORD_DEPTH = 1000
+# Topics published transient local (latched): subscribed the same way to get the sample.
+LATCHED_TOPICS = ('robot_description',)
+DISCOVERY_PERIOD_S = 0.5      # wall time between two looks for topics of unknown type
+CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
+
+
+def message_class(msgtype: str):
+    """The rclpy message class of 'pkg/msg/Name'."""
+    package, _, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+def offered_qos(info) -> OfferedQos:
+    """OfferedQos of an rclpy TopicEndpointInfo (one publisher)."""
+    qos = info.qos_profile
+    return OfferedQos(
+        history=int(qos.history), depth=int(qos.depth), reliability=int(qos.reliability),
+        durability=int(qos.durability), deadline_ns=qos.deadline.nanoseconds,
+        lifespan_ns=qos.lifespan.nanoseconds, liveliness=int(qos.liveliness),
+        liveliness_lease_duration_ns=qos.liveliness_lease_duration.nanoseconds,
+        avoid_ros_namespace_conventions=bool(qos.avoid_ros_namespace_conventions))
+
+
+class RecorderNode(Node):
+    """Subscribes to ``topics`` and writes every message into the bag at ``output``."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        read_only = ParameterDescriptor(read_only=True)
+        self.declare_parameter('output', '', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING, read_only=True,
+            description='bag directory to create (must not exist)'))
+        self.declare_parameter('topics', list(PACKAGE_TOPICS), ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
+            description='topics to record, relative to the namespace (default: all of the '
+                        'package)'))
+        self.declare_parameter('custom_data', [''], ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
+            description='KEY=VALUE entries for custom_data of metadata.yaml'))
+        del read_only
+        output = self.get_parameter('output').value
+        custom = {}
+        for entry in self.get_parameter('custom_data').value:
+            if entry:
+                key, sep, value = entry.partition('=')
+                if not sep or not key:
+                    raise ValueError(f'custom_data entry {entry!r} is not allowed: must be '
+                                     'KEY=VALUE')
+                custom[key] = value
+        # BagError (a ValueError) names the directory when it exists already.
+        self._bag = BagWriter(check_new_bag_dir(output, 'output'), custom).open()
+        self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._latest_ns = 0             # latest sim time seen (ns)
+        self._waiting = []              # (topic, msgtype, data) before any time is known
+        self.received = {}              # resolved topic -> messages received
+        self._subscriptions_by_topic = {}
+        self._unknown = []              # resolved names whose type discovery must give
+        for name in self.get_parameter('topics').value:
+            resolved = self.resolve_topic_name(name)
+            msgtype = PACKAGE_TOPICS.get(name) or PACKAGE_TOPICS.get(resolved.lstrip('/'))
+            if name == '/clock' or resolved == '/clock':
+                msgtype = CLOCK_TYPE
+            if msgtype is None:
+                self._unknown.append(resolved)
+            else:
+                self._subscribe(resolved, msgtype, latched=name in LATCHED_TOPICS)
+        if self._unknown:
+            self._discovery = self.create_timer(DISCOVERY_PERIOD_S, self._discover)
+        self.get_logger().info(f'recording {len(self._subscriptions_by_topic)} topics '
+                               f'(+{len(self._unknown)} of unknown type) to {self._bag.path}')
+
+    @property
+    def bag_path(self) -> str:
+        return self._bag.path
+
+    def _subscribe(self, topic: str, msgtype: str, latched: bool = False):
+        cls = message_class(msgtype)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=1 if latched else RECORD_DEPTH,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else
+            DurabilityPolicy.VOLATILE)
+        self.received[topic] = 0
+
+        def on_message(data):
+            self._store(topic, msgtype, data)
+            handle = subscription.handle
+            with handle:              # take what is already queued: one wake per burst
+                while True:
+                    taken = handle.take_message(cls, True)
+                    if taken is None:
+                        return
+                    self._store(topic, msgtype, taken[0])
+
+        subscription = self.create_subscription(cls, topic, on_message, qos, raw=True)
+        self._subscriptions_by_topic[topic] = subscription
+
+    def _discover(self):
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._unknown and types:
+                self._unknown.remove(topic)
+                try:
+                    self._subscribe(topic, types[0])
+                except (ImportError, AttributeError, ValueError) as error:
+                    self.get_logger().warning(f'{topic} ({types[0]}) cannot be recorded: '
+                                              f'{error}')
+        if not self._unknown:
+            self._discovery.cancel()
+
+    def _store(self, topic: str, msgtype: str, data) -> None:
+        self.received[topic] += 1
+        stamp = header_stamp_ns(msgtype, data)
+        if stamp is not None:
+            if stamp > self._latest_ns:
+                self._latest_ns = stamp
+        elif self._latest_ns > 0:
+            stamp = self._latest_ns
+        elif not self._use_sim_time:
+            stamp = self.get_clock().now().nanoseconds
+        else:
+            self._waiting.append((topic, msgtype, data))
+            return
+        if self._waiting:
+            waiting, self._waiting = self._waiting, []
+            for item in waiting:
+                self._write(*item, stamp)
+        self._write(topic, msgtype, data, stamp)
+
+    def _write(self, topic, msgtype, data, stamp):
+        if not self._bag.has_topic(topic):
+            infos = self.get_publishers_info_by_topic(topic)
+            self._bag.add_topic(topic, msgtype, [offered_qos(i) for i in infos])
+        self._bag.write(topic, stamp, data)
+
+    def close(self) -> None:
+        """Close the bag (once); messages still waiting for a time are dropped."""
+        if self._bag.is_open:
+            self._bag.close()
+            total = sum(self._bag.counts.values())
+            dropped = f', {len(self._waiting)} without a time dropped' if self._waiting else ''
+            self.get_logger().info(f'closed {self._bag.path}: {total} messages on '
+                                   f'{len(self._bag.counts)} topics{dropped}')
+
+    def destroy_node(self):
+        self.close()
+        return super().destroy_node()
+
+
+def output_override(argv):
+    """(argv without -o/--output, Parameter overrides); SystemExit(2) on a bad directory."""
+    non_ros = remove_ros_args(list(argv))
+    parser = argparse.ArgumentParser(
+        prog='recorder', description='Record the snake_ros topics into a rosbag2 bag '
+        '(MCAP storage) in sim time.')
+    parser.add_argument('-o', '--output', default=None,
+                        help='bag directory to create; it must not exist (or -p output:=DIR)')
+    options = parser.parse_args(non_ros[1:])
+    if options.output is None:
+        return []
+    try:
+        path = check_new_bag_dir(options.output, '--output')
+    except BagError as error:
+        parser.exit(2, f'recorder: {error}\n')
+    return [Parameter('output', value=path)]
+
+
+def main(args=None):
+    argv = list(sys.argv if args is None else args)
+    overrides = output_override(argv)
+    try:
+        ros_common.spin_node(lambda: RecorderNode(parameter_overrides=overrides), argv)
+    except BagError as error:          # e.g. -p output:=DIR that exists
+        sys.exit(f'recorder: {error}')
+
+
+if __name__ == '__main__':
+    main()
