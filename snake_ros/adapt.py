@@ -257,7 +257,7 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
               dt: float = DEFAULT_DT, ramp_time: float = DEFAULT_RAMP_TIME,
               lead_time: float = DEFAULT_LEAD_TIME, cycles: Optional[int] = None,
               progress: bool = False,
-              measurement_hook: Optional[Callable] = None) -> list[CycleRow]:
+              measurement_hook: Optional[Callable] = None, bag=None) -> list[CycleRow]:
     """Closed loop on the model, one cycle at a time.
 
     After each cycle the strategy's ω is commanded as the gait node does it: a
@@ -265,7 +265,7 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
     (``gait.OmegaSchedule``); the next cycle, 2π of phase at the new ω, starts when
     the ramp ends, as the adaptation node starts a fresh cycle at each change of the
     ω in use.  ``measurement_hook(measurement) -> measurement`` may alter what the
-    strategy sees.
+    strategy sees.  ``bag`` (adapt_bag.ModelBagRecorder) records the run's topics.
     """
     robot = (robot or RobotParams()).replace(mu_s=scenario.mu_s,
                                              mu_k=scenario.mu_k(scenario.mu_s))
@@ -287,7 +287,8 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
 
     def advance(count):
         times = sim.t + dt * np.arange(1, count + 1)
-        q, qd, qdd = serpenoid.joint_motion(*omegas.sample(times))     # Eqs. 16-18
+        phase, omega_now, omega_dot = omegas.sample(times)
+        q, qd, qdd = serpenoid.joint_motion(phase, omega_now, omega_dot)   # Eqs. 16-18
         speeds = []
         start = 0
         while start < count:
@@ -299,6 +300,9 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
             if stop > start:
                 record = sim.advance(q[start:stop], qd[start:stop], qdd[start:stop])
                 speeds.append(-record.eta[:, 0])
+                if bag is not None:
+                    bag.steps(record, q[start:stop], qd[start:stop], qdd[start:stop],
+                              np.broadcast_to(omega_now, (count,))[start:stop], sim.robot)
             while schedule and sim.t >= schedule[0][0] - 1e-6 * dt:
                 _, mu = schedule.pop(0)
                 sim.set_robot(sim.robot.replace(mu_s=mu, mu_k=scenario.mu_k(mu)))
@@ -329,6 +333,8 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
             state=state, t_start=t_start,
             com_speed=float(np.hypot(*(sim.com() - com_start))) / period,
             head_x=head_x, next_omega=decision.omega, next_state=decision.state))
+        if bag is not None:
+            bag.cycle(sim.t, rows[-1].slip_percent)
         bar.update(1)
         omega, state = decision.omega, decision.state
         if _finished(scenario, sim.t, head_x):
@@ -490,7 +496,8 @@ def _pick_domain() -> tuple:
 def run_ros(scenario: Scenario, params_path: Optional[str] = None, cycles: Optional[int] = None,
             domain: Optional[int] = None, real_time_factor: float = ROS_REAL_TIME_FACTOR,
             progress: bool = False, timeout: float = 900.0,
-            info: Optional[dict] = None) -> list[CycleRow]:
+            info: Optional[dict] = None, bag: Optional[str] = None,
+            bag_custom_data: Optional[dict] = None) -> list[CycleRow]:
     """Closed loop through the installed simulator, gait and adaptation executables.
 
     The adaptation node runs the scenario's strategy; one row per ``slip_factor`` it
@@ -502,6 +509,8 @@ def run_ros(scenario: Scenario, params_path: Optional[str] = None, cycles: Optio
     that differ from the twin's (0 when both run the same controller).  ``step``
     changes μ through SetParameters on ``snake_simulator`` (one parameter per call, as
     ``ros2 param set``, in the order that keeps μ_k ≤ μ_s).  Wall-clock ``timeout`` (s).
+    ``bag``: a directory (must not exist) that the installed ``recorder`` fills with every
+    topic, with ``bag_custom_data`` in its metadata.
     """
     import tempfile
     import time
@@ -611,12 +620,24 @@ def run_ros(scenario: Scenario, params_path: Optional[str] = None, cycles: Optio
         # The simulator first, paused; then the gait and the adaptation.  Physics starts
         # once everyone listens, so no cycle and no reading goes unrecorded.
         deadline = time.monotonic() + timeout
+        recorders = 0
+        if bag is not None:
+            from .adapt_bag import KEY
+            recorder_yaml = os.path.join(log_dir, "recorder.yaml")
+            with open(recorder_yaml, "w", encoding="utf-8") as stream:
+                yaml.safe_dump({"snake_recorder": {"ros__parameters": {
+                    "use_sim_time": True, "output": os.path.abspath(bag),
+                    "custom_data": [f"{KEY}{k}={v}" for k, v in
+                                    (bag_custom_data or {}).items()] or [""]}}}, stream)
+            processes.append(_NodeProcess("recorder", [recorder_yaml], env, log_dir))
+            recorders = 1
         processes.append(_NodeProcess("simulator", [params_path, overrides], env, log_dir))
         _call_empty(node, executor, "pause_physics", deadline, processes)
         for name in ("gait", "adaptation"):
             processes.append(_NodeProcess(name, [params_path, overrides], env, log_dir))
-        _spin_until(executor, lambda: node.count_subscribers("odom") >= 2
-                    and node.count_subscribers("gait/omega") >= 2
+        _spin_until(executor, lambda: node.count_subscribers("odom") >= 2 + recorders
+                    and node.count_subscribers("gait/omega") >= 2 + recorders
+                    and node.count_subscribers("joint_states") >= recorders
                     and node.count_publishers("gait/omega") >= 1
                     and node.count_subscribers("gait/omega_cmd") >= 2
                     and node.count_publishers("slip_factor") >= 1,
@@ -672,7 +693,9 @@ def run_ros(scenario: Scenario, params_path: Optional[str] = None, cycles: Optio
     finally:
         bar.close()
         # the simulator first: with its odom stream gone the others stop while idle
-        info["exit_codes"] = {proc.name: proc.stop() for proc in processes}
+        # (the recorder last, so that it has everything the others sent)
+        info["exit_codes"] = {proc.name: proc.stop() for proc in
+                              sorted(processes, key=lambda proc: proc.name == "recorder")}
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
@@ -911,7 +934,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="snake-adapt", description="Run the ground-adaptive gait in closed loop on a "
         "named scenario (issue 4) and write DIR/adapt.csv and DIR/adapt.png.")
-    parser.add_argument("--scenario", required=True,
+    parser.add_argument("--scenario", default=None,
                         help=f"{', '.join(SCENARIOS)} (config/scenarios/NAME.yaml) or a path")
     parser.add_argument("--mu-s", type=float, default=None,
                         help="uniform static friction for 'constant' (documented: 0.2, 0.6, "
@@ -942,12 +965,30 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-reference", action="store_true",
                         help="skip the sweep that gives omega_sep for the figure and summary")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--bag", metavar="DIR", default=None,
+                        help="also record the run as a rosbag2 bag (MCAP) in DIR, which "
+                        "must not exist")
+    parser.add_argument("--from-bag", metavar="DIR", default=None,
+                        help="no run: rebuild adapt.csv and adapt.png in --out from a bag "
+                        "that snake-adapt --bag recorded (either engine)")
     return parser
 
 
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.from_bag is not None:
+        from .adapt_bag import replay_main
+        return replay_main(parser, args)
+    if args.scenario is None:
+        parser.error("--scenario is required (unless --from-bag)")
+    bag = None
+    if args.bag is not None:
+        from .bag import BagError, check_new_bag_dir
+        try:
+            args.bag = check_new_bag_dir(args.bag, "--bag")
+        except BagError as error:
+            parser.error(str(error))
     try:
         scenario = load_scenario(args.scenario, args.mu_s)
         if args.strategy:
@@ -966,14 +1007,29 @@ def main(argv=None) -> int:
     except ValueError as error:
         parser.error(str(error))
     if args.engine == "model":
-        rows = run_model(scenario, robot, gait, dt=dt, ramp_time=ramp_time,
-                         lead_time=lead_time, progress=not args.no_progress,
-                         measurement_hook=noise_hook(args.noise_pp, args.seed))
+        if args.bag is not None:
+            from .adapt_bag import custom_data, ModelBagRecorder
+            bag = ModelBagRecorder(args.bag, robot, SerpenoidGait(robot, gait),
+                                   custom_data(args, "model"),
+                                   publish_rate=float(params.get("publish_rate", 100.0)),
+                                   gait_period=float(params.get("publish_period", 0.1)), dt=dt)
+        try:
+            rows = run_model(scenario, robot, gait, dt=dt, ramp_time=ramp_time,
+                             lead_time=lead_time, progress=not args.no_progress,
+                             measurement_hook=noise_hook(args.noise_pp, args.seed), bag=bag)
+        finally:
+            if bag is not None:
+                bag.close()
     else:
         try:
+            custom = None
+            if args.bag is not None:
+                from .adapt_bag import custom_data
+                custom = custom_data(args, "ros")
             rows = run_ros(scenario, args.params, cycles=scenario.cycles, domain=args.domain_id,
                            real_time_factor=args.real_time_factor,
-                           progress=not args.no_progress)
+                           progress=not args.no_progress, bag=args.bag,
+                           bag_custom_data=custom)
         except (RuntimeError, ValueError) as error:
             print(f"snake-adapt: {error}", file=sys.stderr)
             return 1

@@ -1,0 +1,272 @@
+"""snake-adapt and bags: the model engine's topics into a bag, and a bag back into rows.
+
+``ModelBagRecorder`` writes, straight from the model loop of ``adapt.run_model``, the
+topics and types the nodes publish at their rates: ``joint_states``, ``odom``, ``com``
+at the simulator's publish_rate (100 Hz of sim time), ``gait/omega`` and
+``gait/celerity`` at the gait's publish_period (0.1 s), ``slip_factor`` once per cycle,
+each stamped (and logged) at its sim time, so a model run opens in the same tools as a
+ROS run. ``joint_states.effort`` is the joint torque (Nm) at the uniform μ of the robot
+in force (with friction zones, as the model's μ there, not the zone's).
+
+``rows_from_bag`` rebuilds the rows of adapt.csv from a bag of either engine: one row per
+``slip_factor`` (one per judged cycle), ω from ``gait/omega``, c = ω/k, v1x = c (1 − ε/100)
+(Eq. 21 inverted), the time and head position from the latest stamp and ``odom``, the
+state from a twin of the strategy fed the same cycles (as the ros engine does live). The
+scenario comes from the bag's custom_data (``snake_adapt.*`` keys).
+
+No rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import replace
+from typing import Optional
+
+import numpy as np
+
+from .bag import BagWriter, OfferedQos, read_messages
+from .dynamics import joint_torques, module_frames
+
+# The nodes' QoS (snake_ros.qos), as the ROS engine's bag records them as offered.
+_STATE = OfferedQos(depth=10)
+_COMMAND = OfferedQos(depth=10)
+KEY = "snake_adapt."                       # prefix of the custom_data keys
+
+
+def _stamp(t: float):
+    """(sec, nanosec) of sim time ``t`` on the microsecond grid (as the simulator)."""
+    seconds, microseconds = divmod(round(float(t) * 1e6), 1_000_000)
+    return int(seconds), int(microseconds) * 1000
+
+
+def _ns(t: float) -> int:
+    sec, nanosec = _stamp(t)
+    return sec * 1_000_000_000 + nanosec
+
+
+class ModelBagRecorder:
+    """A bag of the model engine's run (see the module docstring)."""
+
+    def __init__(self, path: str, robot, serpenoid, custom_data: dict,
+                 publish_rate: float = 100.0, gait_period: float = 0.1, dt: float = 1e-3):
+        self._bag = BagWriter(path, {KEY + k: v for k, v in custom_data.items()}).open()
+        self._serpenoid = serpenoid
+        self._joint_names = list(robot.joint_names)
+        self._substeps = max(1, int(round(1.0 / (publish_rate * dt))))
+        self._period = self._substeps * dt
+        self._gait_every = max(1, int(round(gait_period / self._period)))
+        types = self._bag.message_types()
+        self._T = types
+        for topic, msgtype, qos in (
+                ("/joint_states", "sensor_msgs/msg/JointState", _STATE),
+                ("/odom", "nav_msgs/msg/Odometry", _STATE),
+                ("/com", "geometry_msgs/msg/PointStamped", _STATE),
+                ("/gait/omega", "std_msgs/msg/Float64", _COMMAND),
+                ("/gait/celerity", "std_msgs/msg/Float64", _COMMAND),
+                ("/slip_factor", "std_msgs/msg/Float64", _COMMAND)):
+            self._bag.add_topic(topic, msgtype, [qos])
+
+    @property
+    def path(self) -> str:
+        return self._bag.path
+
+    def _header(self, t: float, frame_id: str):
+        T = self._T
+        sec, nanosec = _stamp(t)
+        return T["std_msgs/msg/Header"](
+            stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec), frame_id=frame_id)
+
+    def _float(self, topic: str, t: float, value: float):
+        self._bag.write_message(topic, _ns(t), self._T["std_msgs/msg/Float64"](data=float(value)))
+
+    def steps(self, record, q, qd, qdd, omega, robot) -> None:
+        """Publish the states of the steps of ``record`` (SnakeSimulation.advance) that end
+        a publish period: ``q``, ``q̇``, ``q̈``, ``omega`` are the steps' joint motion and ω."""
+        T = self._T
+        times = np.asarray(record.t, dtype=float)
+        periods = times / self._period
+        index = np.nonzero(np.abs(periods - np.round(periods)) < 1e-6)[0]
+        for i in index:
+            t = float(times[i])
+            n = int(round(periods[i]))
+            pose, eta = record.pose[i], record.eta[i]
+            x, y, theta = (float(v) for v in pose)
+            torques = joint_torques(robot, eta, q[i], qd[i], qdd[i])
+            self._bag.write_message("/joint_states", _ns(t), T["sensor_msgs/msg/JointState"](
+                header=self._header(t, ""), name=self._joint_names,
+                position=np.array(q[i], dtype=float), velocity=np.array(qd[i], dtype=float),
+                effort=np.array(torques, dtype=float)))
+            # head_link = F_1 turned by π about z; twist in head_link.
+            yaw = theta + math.pi
+            vec, pnt = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Point"]
+            odom = T["nav_msgs/msg/Odometry"](
+                header=self._header(t, "odom"), child_frame_id="head_link",
+                pose=T["geometry_msgs/msg/PoseWithCovariance"](
+                    pose=T["geometry_msgs/msg/Pose"](
+                        position=pnt(x=x, y=y, z=0.0),
+                        orientation=T["geometry_msgs/msg/Quaternion"](
+                            x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))),
+                    covariance=np.zeros(36)),
+                twist=T["geometry_msgs/msg/TwistWithCovariance"](
+                    twist=T["geometry_msgs/msg/Twist"](
+                        linear=vec(x=-float(eta[0]), y=-float(eta[1]), z=0.0),
+                        angular=vec(x=0.0, y=0.0, z=float(eta[2]))),
+                    covariance=np.zeros(36)))
+            self._bag.write_message("/odom", _ns(t), odom)
+            centres = module_frames(pose, q[i], robot.module_length, robot.contact_offset)[2]
+            com = centres.mean(axis=0)                                     # Eq. 28
+            self._bag.write_message("/com", _ns(t), T["geometry_msgs/msg/PointStamped"](
+                header=self._header(t, "odom"),
+                point=pnt(x=float(com[0]), y=float(com[1]), z=0.0)))
+            if n % self._gait_every == 0:
+                self._float("/gait/omega", t, omega[i])
+                self._float("/gait/celerity", t, self._serpenoid.celerity(float(omega[i])))
+
+    def cycle(self, t: float, slip_percent: float) -> None:
+        """slip_factor of the cycle that ended at sim time ``t`` (s)."""
+        self._float("/slip_factor", t, slip_percent)
+
+    def close(self) -> None:
+        self._bag.close()
+
+
+def custom_data(args, engine: str) -> dict:
+    """The snake-adapt options that rebuild a run's rows (custom_data, without prefix)."""
+    return {"engine": engine, "scenario": str(args.scenario),
+            "mu_s": "" if args.mu_s is None else repr(float(args.mu_s)),
+            "strategy": args.strategy or "", "cycles": "" if args.cycles is None else
+            str(args.cycles), "noise_pp": repr(float(args.noise_pp)),
+            "seed": str(int(args.seed)), "params": args.params or ""}
+
+
+def scenario_from_custom(custom: dict):
+    """(scenario, options dict) of a bag written by snake-adapt."""
+    from .adapt import build_strategy, load_scenario
+    options = {k[len(KEY):]: v for k, v in custom.items() if k.startswith(KEY)}
+    if "scenario" not in options:
+        raise ValueError("the bag has no snake_adapt.scenario in its custom_data: it was not "
+                         "recorded by snake-adapt --bag")
+    scenario = load_scenario(options["scenario"],
+                             float(options["mu_s"]) if options.get("mu_s") else None)
+    if options.get("strategy"):
+        scenario = replace(scenario, strategy=options["strategy"])
+        build_strategy(scenario)
+    return scenario, options
+
+
+def rows_from_bag(path: str, robot=None, gait=None, contact_offset: Optional[float] = None):
+    """(scenario, options, rows) rebuilt from the bag at ``path`` (see the module docstring).
+
+    ``robot`` and ``gait`` default to those of the bag's ``--params`` file (the package's
+    config/snake.yaml when it had none).
+    """
+    from .adapt import CycleRow, _com_speed, build_strategy, noise_hook
+    from .gait import SerpenoidGait
+    from .params import default_config_path, gait_params_from, load_param_file, \
+        robot_params_from
+    from .strategy import CycleMeasurement
+
+    topics = ("/slip_factor", "/gait/omega", "/odom", "/com", "/clock", "/joint_states")
+    custom, messages = read_messages(path, topics)
+    scenario, options = scenario_from_custom(custom)
+    if robot is None or gait is None:
+        values = load_param_file(options.get("params") or default_config_path())
+        robot = robot or robot_params_from(values)
+        gait = gait or gait_params_from(values)
+    serpenoid = SerpenoidGait(robot, gait)
+    offset = robot.contact_offset if contact_offset is None else contact_offset
+    hook = noise_hook(float(options.get("noise_pp") or 0.0), int(options.get("seed") or 0))
+    twin = build_strategy(scenario)
+    twin.reset(scenario.omega_start)
+    total = int(options["cycles"]) if options.get("cycles") else scenario.cycles
+    schedule = list(scenario.schedule)
+    mu_now = scenario.mu_s
+    live = {"omega": None, "seen": set(), "t": None, "x": 0.0}
+    com = []
+    rows = []
+    for item in messages:
+        msg, t = item.message, item.log_time_ns * 1e-9
+        if item.topic == "/gait/omega":
+            live["omega"] = float(msg.data)
+            live["seen"].add(float(msg.data))
+        elif item.topic == "/odom":
+            pose = msg.pose.pose
+            yaw = 2.0 * math.atan2(pose.orientation.z, pose.orientation.w)
+            live["x"] = pose.position.x - offset * math.cos(yaw)     # head wheel G_1
+            live["t"] = t
+        elif item.topic == "/com":
+            com.append((t, msg.point.x, msg.point.y))
+        elif item.topic == "/slip_factor":
+            if live["omega"] is None or len(rows) >= total:
+                continue
+            while schedule and t >= schedule[0][0] - 1e-9:
+                mu_now = schedule.pop(0)[1]
+            omega = twin.omega if twin.omega in live["seen"] else live["omega"]
+            celerity = serpenoid.celerity(omega)                          # Eq. 13
+            slip = float(msg.data)
+            v1x = celerity * (1.0 - slip / 100.0)                         # Eq. 21 inverted
+            time_s = t if options.get("engine") == "model" or live["t"] is None \
+                else max(live["t"], t)
+            state = twin.state
+            measurement = CycleMeasurement(time_s, omega, celerity, v1x)
+            decision = twin.update(hook(measurement) if hook else measurement)
+            if decision.omega != omega:
+                live["seen"] = set()
+            head_x = live["x"]
+            mu_head = (scenario.zones.lookup(head_x)[0] if not scenario.zones.is_uniform
+                       else mu_now)
+            period = 2.0 * math.pi / omega
+            rows.append(CycleRow(
+                time_s=time_s, omega_rad_s=omega, celerity_m_s=celerity, v1x_m_s=v1x,
+                slip_percent=slip,
+                mu_s_head=mu_head, state=state, t_start=time_s - period,
+                head_x=head_x, next_omega=decision.omega, next_state=decision.state))
+    rows = [replace(r, com_speed=_com_speed(com, r.t_start, r.time_s)) for r in rows]
+    return scenario, options, rows
+
+
+def replay_main(parser, args) -> int:
+    """snake-adapt --from-bag DIR --out OUT: adapt.csv and adapt.png from the bag."""
+    import os
+
+    from .adapt import plot, reference_separations, summary, write_csv
+    from .bag import BagError
+    from .output import check_output_dir, OutputError
+
+    if args.bag is not None:
+        parser.error("--bag and --from-bag exclude each other")
+    if not os.path.isfile(os.path.join(args.from_bag, "metadata.yaml")):
+        parser.error(f"--from-bag = {args.from_bag!r} is not allowed: no metadata.yaml there "
+                     "(give a rosbag2 directory)")
+    try:
+        out = check_output_dir(args.out, "--out")
+        scenario, options, rows = rows_from_bag(args.from_bag)
+    except (BagError, OutputError, ValueError) as error:
+        parser.error(str(error))
+    if not rows:
+        print(f"snake-adapt: the bag {args.from_bag} holds no complete cycle", file=sys.stderr)
+        return 1
+    write_csv(os.path.join(out, "adapt.csv"), rows)
+    seps = {} if args.no_reference else reference_separations(
+        *_robot_gait(options), scenario.course_mu_s(), scenario.mu_k_ratio)
+    engine = options.get("engine", "?")
+    plot(rows, scenario, os.path.join(out, "adapt.png"), seps,
+         title=f"snake-adapt --scenario {scenario.name} --engine {engine} (from bag)"
+               + (f" (mu_s = {scenario.mu_s:g})" if scenario.uniform else ""))
+    for line in summary(scenario, rows, seps):
+        print(line)
+    print(f"rebuilt {len(rows)} cycles from {os.path.abspath(args.from_bag)} into {out}")
+    return 0
+
+
+def _robot_gait(options):
+    from .params import default_config_path, gait_params_from, load_param_file, \
+        robot_params_from
+    values = load_param_file(options.get("params") or default_config_path())
+    return robot_params_from(values), gait_params_from(values)
+
+
+__all__ = ["ModelBagRecorder", "custom_data", "scenario_from_custom", "rows_from_bag",
+           "replay_main"]
