@@ -142,6 +142,7 @@ class RecorderNode(Node):
                     self._store(topic, msgtype, taken[0])
 
         subscription = self.create_subscription(cls, topic, on_message, qos, raw=True)
+        subscription.record_type = (msgtype, cls)
         self._subscriptions_by_topic[topic] = subscription
 
     def _discover(self):
@@ -181,9 +182,35 @@ class RecorderNode(Node):
             self._bag.add_topic(topic, msgtype, [offered_qos(i) for i in infos])
         self._bag.write(topic, stamp, data)
 
+    def drain(self) -> int:
+        """Store every message already queued on the subscriptions; how many.
+
+        Called at close, after the executor has stopped: what the publishers sent before
+        the stop signal is in the bag too (rcl still takes from a subscription after its
+        context is shut down, until the node is destroyed).
+        """
+        count = 0
+        for topic, subscription in list(self._subscriptions_by_topic.items()):
+            msgtype, cls = subscription.record_type
+            try:
+                with subscription.handle:
+                    while True:
+                        taken = subscription.handle.take_message(cls, True)
+                        if taken is None:
+                            break
+                        self._store(topic, msgtype, taken[0])
+                        count += 1
+            except Exception as error:      # noqa: B902 (rclpy raises several kinds here)
+                self.get_logger().warning(f'{topic}: queued messages not taken at close '
+                                          f'({type(error).__name__}: {error})')
+        return count
+
     def close(self) -> None:
         """Close the bag (once); messages still waiting for a time are dropped."""
         if self._bag.is_open:
+            drained = self.drain()
+            if drained:
+                self.get_logger().info(f'{drained} queued messages taken at close')
             self._bag.close()
             total = sum(self._bag.counts.values())
             dropped = f', {len(self._waiting)} without a time dropped' if self._waiting else ''
