@@ -16,12 +16,17 @@ domain of its own (localhost discovery).
   velocities are not all zero, i.e. the gait kept the simulator supplied;
 - the load average before and after each mode: other processes share the 2 cores.
 
+Mode ``record`` is ``bringup --record DIR`` (the recorder node in the same process, all
+topics): besides the above it prints the speed against plain ``bringup`` when both ran,
+the bag's size per simulated minute, and whether messages were lost, counted from the
+bag (joint_states, odom and com against sim time x publish rate, from the first period).
+
 ``--tree DIR`` runs the nodes from the source tree DIR (``python -m
 snake_ros.<node>``, DIR first on the path) instead of the installed executables,
 e.g. to compare with an older version exported by ``git archive``.
 
 Usage:  .venv/bin/python benchmarks/bench_bringup.py [--duration 20] [--warmup 5]
-        [--modes bringup,separate] [--executor single|threads|multi]
+        [--modes bringup,record,separate] [--executor single|threads|multi]
         [--real-time-factor 0] [--tree DIR]
 """
 
@@ -118,11 +123,15 @@ def run_mode(mode, args):
     sim_parameters = {'real_time_factor': args.real_time_factor, 'publish_rate': 100.0,
                       'num_modules': 10}
     load_before = os.getloadavg()
+    bag_dir = None
     with reserved_domain() as domain:
-        if mode == 'bringup':
+        if mode in ('bringup', 'record'):
             # bringup loads config/snake.yaml; node-prefixed overrides reach one node only.
             parameters = {f'snake_simulator:{k}': v for k, v in sim_parameters.items()}
             extra = ['--executor', args.executor] if args.executor else []
+            if mode == 'record':
+                bag_dir = os.path.join(tempfile.mkdtemp(prefix='bench_bag_'), 'bag')
+                extra += ['--record', bag_dir]
             processes = [start('bringup', domain, parameters, args, extra)]
         else:
             processes = [start('simulator', domain, sim_parameters, args),
@@ -186,7 +195,36 @@ def run_mode(mode, args):
           f'nonzero joint velocity')
     print(f'exit codes on SIGINT: {codes}; all alive at the end: {alive}')
     print(f'load average after: {" ".join(f"{x:.2f}" for x in os.getloadavg())}')
+    if bag_dir is not None:
+        bag_report(bag_dir)
     return rtf
+
+
+def bag_report(bag_dir):
+    """Size per simulated minute and lost messages, counted from the bag (mcap reader)."""
+    import glob
+    import shutil
+
+    from mcap.reader import make_reader
+    path = glob.glob(os.path.join(bag_dir, '*.mcap'))[0]
+    times = {}
+    with open(path, 'rb') as stream:
+        for _, channel, message in make_reader(stream).iter_messages(log_time_order=False):
+            times.setdefault(channel.topic, []).append(message.log_time)
+    size = sum(os.path.getsize(f) for f in glob.glob(os.path.join(bag_dir, '*')))
+    span = max(max(v) for v in times.values()) * 1e-9
+    print(f'bag: {size / 1e6:.1f} MB for {span:.1f} s of sim time = '
+          f'{size / 1e6 / (span / 60.0):.2f} MB per simulated minute; '
+          f'{sum(len(v) for v in times.values())} messages on {len(times)} topics')
+    for topic in ('/joint_states', '/odom', '/com'):
+        stamps = sorted(times.get(topic, []))
+        if not stamps:
+            print(f'bag: {topic} missing')
+            continue
+        expected = round((stamps[-1] - 10_000_000) / 10_000_000) + 1   # from t = 0.01 s
+        print(f'bag: {topic}: {len(stamps)} messages, {expected} publish periods from '
+              f'0.01 s to {stamps[-1] * 1e-9:.2f} s -> {expected - len(stamps)} lost')
+    shutil.rmtree(os.path.dirname(bag_dir), ignore_errors=True)
 
 
 def main(argv=None):
@@ -194,7 +232,7 @@ def main(argv=None):
     parser.add_argument('--duration', type=float, default=20.0, help='wall s measured per mode')
     parser.add_argument('--warmup', type=float, default=5.0, help='wall s before measuring')
     parser.add_argument('--modes', default='bringup,separate',
-                        help='comma list of bringup, separate')
+                        help='comma list of bringup, record (bringup --record), separate')
     parser.add_argument('--real-time-factor', type=float, default=0.0,
                         help='the simulator\'s real_time_factor (0 = as fast as possible)')
     parser.add_argument('--executor', choices=('single', 'threads', 'multi'), default=None,
@@ -208,8 +246,12 @@ def main(argv=None):
         if not os.path.isfile(os.path.join(args.tree, 'snake_ros', 'bringup.py')):
             parser.error(f'--tree {args.tree}: no snake_ros/bringup.py there')
     print(f'machine: {os.cpu_count()} CPUs, load average {os.getloadavg()}')
+    speeds = {}
     for mode in args.modes.split(','):
-        run_mode(mode.strip(), args)
+        speeds[mode.strip()] = run_mode(mode.strip(), args)
+    if 'bringup' in speeds and 'record' in speeds:
+        print(f'\nrecording: {speeds["record"]:.1f}x against {speeds["bringup"]:.1f}x without = '
+              f'{100.0 * (1.0 - speeds["record"] / speeds["bringup"]):.0f} % of the speed lost')
     print(f'\nload average at the end {os.getloadavg()}')
 
 
