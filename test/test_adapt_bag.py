@@ -1,0 +1,108 @@
+"""snake-adapt --bag and --from-bag: a recorded run rebuilds its adapt.csv.
+
+Model engine: the rebuilt CSV equals the live one within float formatting (the times
+go through integer nanoseconds). ROS engine: the cycles, ω, slip and states are the
+live ones, the times within the cycle-cutting tolerance (the latency with which a
+cycle's slip_factor reaches a subscriber, see the test).
+Every bag is read with rosbags and mcap (test/bag_readers.py).
+"""
+
+import csv
+import math
+
+import numpy as np
+import pytest
+from bag_readers import metadata, read_both
+from std_msgs.msg import Float64
+
+from snake_ros import adapt
+from snake_ros.output import format_float
+
+
+def read_rows(path):
+    with open(path, newline='', encoding='utf-8') as stream:
+        return list(csv.DictReader(stream))
+
+
+def test_model_run_rebuilds_from_its_bag(tmp_path, capsys):
+    live, bag, rebuilt = tmp_path / 'live', tmp_path / 'bag', tmp_path / 'rebuilt'
+    assert adapt.main(['--scenario', 'step', '--engine', 'model', '--cycles', '30',
+                       '--out', str(live), '--bag', str(bag), '--no-reference',
+                       '--no-progress']) == 0
+    assert adapt.main(['--from-bag', str(bag), '--out', str(rebuilt),
+                       '--no-reference']) == 0
+    assert (rebuilt / 'adapt.png').stat().st_size > 0
+    a, b = read_rows(live / 'adapt.csv'), read_rows(rebuilt / 'adapt.csv')
+    assert len(a) == len(b) == 30
+    for row_a, row_b in zip(a, b):
+        assert row_a['state'] == row_b['state']
+        for column in adapt.CSV_COLUMNS[:-1]:
+            assert format_float(float(row_a[column])) == format_float(float(row_b[column])), (
+                column, row_a, row_b)
+    states = {r['state'] for r in a}
+    assert len(states) >= 2          # the run did adapt, so the state column is tested
+
+    # The bag: the nodes' topics and types, at their rates, monotonic sim-time stamps.
+    info = metadata(str(bag))
+    assert info['custom_data']['snake_adapt.scenario'] == 'step'
+    topics = {t['topic_metadata']['name']: t['topic_metadata']['type']
+              for t in info['topics_with_message_count']}
+    assert topics == {'/joint_states': 'sensor_msgs/msg/JointState',
+                      '/odom': 'nav_msgs/msg/Odometry', '/com': 'geometry_msgs/msg/PointStamped',
+                      '/gait/omega': 'std_msgs/msg/Float64',
+                      '/gait/celerity': 'std_msgs/msg/Float64',
+                      '/slip_factor': 'std_msgs/msg/Float64'}
+    messages = read_both(str(bag))
+    end = float(a[-1]['time_s'])
+    for topic, rate in (('/joint_states', 100.0), ('/odom', 100.0), ('/com', 100.0),
+                        ('/gait/omega', 10.0), ('/gait/celerity', 10.0)):
+        times = np.array([t for t, _ in messages[topic]]) * 1e-9
+        assert times[0] == pytest.approx(1.0 / rate)
+        assert np.all(np.diff(times) > 0), topic
+        assert len(times) == math.floor(end * rate + 1e-6), (topic, len(times), end)
+    slips = [t for t, _ in messages['/slip_factor']]
+    assert len(slips) == 30
+    from rclpy.serialization import deserialize_message
+    assert [deserialize_message(raw, Float64).data for _, raw in messages['/slip_factor']] \
+        == [float(r['slip_percent']) for r in a]
+
+
+def test_from_bag_refuses_a_directory_without_a_bag(tmp_path):
+    with pytest.raises(SystemExit) as error:
+        adapt.main(['--from-bag', str(tmp_path), '--out', str(tmp_path / 'out')])
+    assert error.value.code == 2
+    with pytest.raises(SystemExit):
+        adapt.main(['--scenario', 'constant', '--bag', str(tmp_path), '--out',
+                    str(tmp_path / 'out')])     # exists already
+
+
+def test_ros_run_rebuilds_from_its_bag(tmp_path):
+    from domain_coordinator import domain_id
+    from snake_ros.adapt_bag import custom_data, rows_from_bag
+
+    scenario = adapt.load_scenario('constant', 0.6)
+    bag = tmp_path / 'bag'
+    options = adapt.build_parser().parse_args(['--scenario', 'constant', '--mu-s', '0.6',
+                                               '--engine', 'ros', '--cycles', '8'])
+    info = {}
+    with domain_id() as domain:
+        live = adapt.run_ros(scenario, cycles=8, domain=int(domain), info=info,
+                             bag=str(bag), bag_custom_data=custom_data(options, 'ros'))
+    assert all(code == 0 for code in info['exit_codes'].values()), info
+    assert len(live) == 8
+    _, _, rebuilt = rows_from_bag(str(bag))
+    assert len(rebuilt) == len(live)
+    # slip_factor carries no stamp: live, the time of a cycle is the latest odom stamp
+    # snake-adapt has when the reading arrives, in the bag the latest sim time the
+    # recorder has; each lags the cycle's end by its own delivery latency (~10 ms of wall
+    # at real_time_factor 5 = 0.05 s of sim). Tolerance: 0.1 s of sim time.
+    cut = 0.1
+    for a, b in zip(live, rebuilt):
+        assert b.slip_percent == a.slip_percent
+        assert b.omega_rad_s == a.omega_rad_s and b.state == a.state
+        assert abs(b.time_s - a.time_s) <= cut, (a.time_s, b.time_s)
+        assert b.mu_s_head == a.mu_s_head
+    messages = read_both(str(bag))
+    assert len(messages['/slip_factor']) >= 8
+    odom = np.array([t for t, _ in messages['/odom']]) * 1e-9
+    assert np.allclose(np.diff(odom), 0.01, atol=1e-6)            # none lost at rtf 5
