@@ -95,3 +95,17 @@ def test_snake_urdf_prints_the_robot_of_a_parameter_file(tmp_path, snake_executa
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2
     assert 'joint_limit = 4.0 is not allowed' in bad.stderr.strip().splitlines()[-1]
+
+
+def test_rviz_config_is_installed_with_the_displays(share_dir):
+    import yaml
+    config = yaml.safe_load((share_dir / 'rviz' / 'snake.rviz').read_text(encoding='utf-8'))
+    manager = config['Visualization Manager']
+    assert manager['Global Options']['Fixed Frame'] == 'odom'
+    displays = {d['Class']: d for d in manager['Displays']}
+    assert displays['rviz_default_plugins/MarkerArray']['Topic']['Value'] == '/markers'
+    assert displays['rviz_default_plugins/Odometry']['Topic']['Value'] == '/odom'
+    model = displays['rviz_default_plugins/RobotModel']
+    assert model['Description Source'] == 'Topic'
+    assert model['Description Topic']['Value'] == '/robot_description'
+    assert model['Description Topic']['Durability Policy'] == 'Transient Local'
