@@ -20,6 +20,7 @@ No rclpy.
 from __future__ import annotations
 
 import math
+import struct
 import sys
 from dataclasses import replace
 from typing import Optional
@@ -33,6 +34,41 @@ from .dynamics import joint_torques, module_frames
 _STATE = OfferedQos(depth=10)
 _COMMAND = OfferedQos(depth=10)
 KEY = "snake_adapt."                       # prefix of the custom_data keys
+
+
+class _CdrTemplate:
+    """A message serialized once (rosbags' CDR serializer), then refilled in place.
+
+    Every field to refill is a run of float64 that the template holds as sentinel values;
+    their byte offsets are found in the serialized bytes, so no offset is computed by
+    hand. ``fill`` writes the header stamp (right after the 4-byte CDR encapsulation
+    header, as for every std_msgs/Header-first message) and the fields, and returns bytes.
+    """
+
+    def __init__(self, store, message, msgtype: str, fields: dict, stamped: bool = True):
+        self._buffer = bytearray(store.serialize_cdr(message, msgtype))
+        self._stamped = stamped
+        self._views = {}
+        for name, sentinels in fields.items():
+            raw = np.asarray(sentinels, dtype="<f8").tobytes()
+            offset = bytes(self._buffer).find(raw)
+            if offset < 0 or bytes(self._buffer).find(raw, offset + 1) >= 0:
+                raise ValueError(f"{msgtype}.{name}: sentinels not found once in the CDR")
+            self._views[name] = np.frombuffer(self._buffer, dtype="<f8",
+                                              count=len(sentinels), offset=offset)
+
+    def fill(self, t: float, **values) -> bytes:
+        if self._stamped:
+            sec, nanosec = _stamp(t)
+            struct.pack_into("<iI", self._buffer, 4, sec, nanosec)
+        for name, value in values.items():
+            self._views[name][:] = value
+        return bytes(self._buffer)
+
+
+def _sentinels(start: float, count: int) -> list:
+    """``count`` distinct float64 values that no real field holds."""
+    return [start * (1.0 + i / 1024.0) for i in range(count)]
 
 
 def _stamp(t: float):
@@ -59,6 +95,7 @@ class ModelBagRecorder:
         self._gait_every = max(1, int(round(gait_period / self._period)))
         types = self._bag.message_types()
         self._T = types
+        self._build_templates(robot)
         for topic, msgtype, qos in (
                 ("/joint_states", "sensor_msgs/msg/JointState", _STATE),
                 ("/odom", "nav_msgs/msg/Odometry", _STATE),
@@ -72,6 +109,39 @@ class ModelBagRecorder:
     def path(self) -> str:
         return self._bag.path
 
+    def _build_templates(self, robot):
+        T, store = self._T, self._bag._types
+        n = robot.num_joints
+        vec, pnt = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Point"]
+        position, velocity, effort = (_sentinels(1e300 * k, n) for k in (1, 2, 3))
+        self._joints = _CdrTemplate(store, T["sensor_msgs/msg/JointState"](
+            header=self._header(0.0, ""), name=self._joint_names,
+            position=np.array(position), velocity=np.array(velocity),
+            effort=np.array(effort)), "sensor_msgs/msg/JointState",
+            {"position": position, "velocity": velocity, "effort": effort})
+        pose, quat, twist = _sentinels(4e300, 2), _sentinels(5e300, 2), _sentinels(6e300, 3)
+        self._odom = _CdrTemplate(store, T["nav_msgs/msg/Odometry"](
+            header=self._header(0.0, "odom"), child_frame_id="head_link",
+            pose=T["geometry_msgs/msg/PoseWithCovariance"](
+                pose=T["geometry_msgs/msg/Pose"](
+                    position=pnt(x=pose[0], y=pose[1], z=0.0),
+                    orientation=T["geometry_msgs/msg/Quaternion"](
+                        x=0.0, y=0.0, z=quat[0], w=quat[1])),
+                covariance=np.zeros(36)),
+            twist=T["geometry_msgs/msg/TwistWithCovariance"](
+                twist=T["geometry_msgs/msg/Twist"](
+                    linear=vec(x=twist[0], y=twist[1], z=0.0),
+                    angular=vec(x=0.0, y=0.0, z=twist[2])),
+                covariance=np.zeros(36))), "nav_msgs/msg/Odometry",
+            {"position": pose, "orientation": quat, "linear": twist[:2], "angular": twist[2:]})
+        com = _sentinels(7e300, 2)
+        self._com = _CdrTemplate(store, T["geometry_msgs/msg/PointStamped"](
+            header=self._header(0.0, "odom"), point=pnt(x=com[0], y=com[1], z=0.0)),
+            "geometry_msgs/msg/PointStamped", {"point": com})
+        value = _sentinels(8e300, 1)
+        self._scalar = _CdrTemplate(store, T["std_msgs/msg/Float64"](data=value[0]),
+                                    "std_msgs/msg/Float64", {"data": value}, stamped=False)
+
     def _header(self, t: float, frame_id: str):
         T = self._T
         sec, nanosec = _stamp(t)
@@ -79,12 +149,11 @@ class ModelBagRecorder:
             stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec), frame_id=frame_id)
 
     def _float(self, topic: str, t: float, value: float):
-        self._bag.write_message(topic, _ns(t), self._T["std_msgs/msg/Float64"](data=float(value)))
+        self._bag.write(topic, _ns(t), self._scalar.fill(t, data=float(value)))
 
     def steps(self, record, q, qd, qdd, omega, robot) -> None:
         """Publish the states of the steps of ``record`` (SnakeSimulation.advance) that end
         a publish period: ``q``, ``q̇``, ``q̈``, ``omega`` are the steps' joint motion and ω."""
-        T = self._T
         times = np.asarray(record.t, dtype=float)
         periods = times / self._period
         index = np.nonzero(np.abs(periods - np.round(periods)) < 1e-6)[0]
@@ -93,33 +162,17 @@ class ModelBagRecorder:
             n = int(round(periods[i]))
             pose, eta = record.pose[i], record.eta[i]
             x, y, theta = (float(v) for v in pose)
+            stamp = _ns(t)
             torques = joint_torques(robot, eta, q[i], qd[i], qdd[i])
-            self._bag.write_message("/joint_states", _ns(t), T["sensor_msgs/msg/JointState"](
-                header=self._header(t, ""), name=self._joint_names,
-                position=np.array(q[i], dtype=float), velocity=np.array(qd[i], dtype=float),
-                effort=np.array(torques, dtype=float)))
+            self._bag.write("/joint_states", stamp, self._joints.fill(
+                t, position=q[i], velocity=qd[i], effort=torques))
             # head_link = F_1 turned by π about z; twist in head_link.
             yaw = theta + math.pi
-            vec, pnt = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Point"]
-            odom = T["nav_msgs/msg/Odometry"](
-                header=self._header(t, "odom"), child_frame_id="head_link",
-                pose=T["geometry_msgs/msg/PoseWithCovariance"](
-                    pose=T["geometry_msgs/msg/Pose"](
-                        position=pnt(x=x, y=y, z=0.0),
-                        orientation=T["geometry_msgs/msg/Quaternion"](
-                            x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))),
-                    covariance=np.zeros(36)),
-                twist=T["geometry_msgs/msg/TwistWithCovariance"](
-                    twist=T["geometry_msgs/msg/Twist"](
-                        linear=vec(x=-float(eta[0]), y=-float(eta[1]), z=0.0),
-                        angular=vec(x=0.0, y=0.0, z=float(eta[2]))),
-                    covariance=np.zeros(36)))
-            self._bag.write_message("/odom", _ns(t), odom)
+            self._bag.write("/odom", stamp, self._odom.fill(
+                t, position=(x, y), orientation=(math.sin(0.5 * yaw), math.cos(0.5 * yaw)),
+                linear=(-eta[0], -eta[1]), angular=(eta[2],)))
             centres = module_frames(pose, q[i], robot.module_length, robot.contact_offset)[2]
-            com = centres.mean(axis=0)                                     # Eq. 28
-            self._bag.write_message("/com", _ns(t), T["geometry_msgs/msg/PointStamped"](
-                header=self._header(t, "odom"),
-                point=pnt(x=float(com[0]), y=float(com[1]), z=0.0)))
+            self._bag.write("/com", stamp, self._com.fill(t, point=centres.mean(axis=0)))  # Eq. 28
             if n % self._gait_every == 0:
                 self._float("/gait/omega", t, omega[i])
                 self._float("/gait/celerity", t, self._serpenoid.celerity(float(omega[i])))
