@@ -6,8 +6,9 @@ Every topic of ``topics`` (default: all of the package's, names relative to the 
 namespace) is stored as it arrives, serialized CDR, with the QoS its publishers offered;
 a topic is added to the bag at its first message (one that never appears is not in
 the bag). Log and receive times are sim time: the message's header stamp when it has
-one, else the latest sim time seen (``/clock`` or any stamp), so the first message is
-never at time 0; a message that comes before any time is known waits for the first one.
+one, else the latest ``/clock`` (the receive time in sim time; the latest stamp seen
+when no ``/clock`` is recorded), so the first message is never at time 0; a message
+that comes before any time is known waits for the first one.
 With ``use_sim_time`` false and no time seen yet, the node's clock is used.
 
 Subscriptions are reliable with a deep queue (RECORD_DEPTH), and each callback also
@@ -100,6 +101,7 @@ class RecorderNode(Node):
         self._bag = BagWriter(check_new_bag_dir(output, 'output'), custom).open()
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
         self._latest_ns = 0             # latest sim time seen (ns)
+        self._clock_ns = 0              # latest /clock (ns): the receive time in sim time
         self._waiting = []              # (topic, msgtype, data) before any time is known
         self.received = {}              # resolved topic -> messages received
         self._subscriptions_by_topic = {}
@@ -163,6 +165,10 @@ class RecorderNode(Node):
         if stamp is not None:
             if stamp > self._latest_ns:
                 self._latest_ns = stamp
+            if msgtype == CLOCK_TYPE and stamp > self._clock_ns:
+                self._clock_ns = stamp
+        elif self._clock_ns > 0:
+            stamp = self._clock_ns
         elif self._latest_ns > 0:
             stamp = self._latest_ns
         elif not self._use_sim_time:
