@@ -76,7 +76,6 @@ class RecorderNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        read_only = ParameterDescriptor(read_only=True)
         self.declare_parameter('output', '', ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING, read_only=True,
             description='bag directory to create (must not exist)'))
@@ -87,7 +86,6 @@ class RecorderNode(Node):
         self.declare_parameter('custom_data', [''], ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
             description='KEY=VALUE entries for custom_data of metadata.yaml'))
-        del read_only
         output = self.get_parameter('output').value
         custom = {}
         for entry in self.get_parameter('custom_data').value:

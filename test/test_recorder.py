@@ -7,6 +7,7 @@ Every bag is read back with rosbags and with mcap (test/bag_readers.py), which m
 import io
 import math
 import subprocess
+import time
 
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
@@ -125,7 +126,6 @@ def test_recorder_survives_a_late_topic_and_one_that_never_appears(tmp_path):
         sent = 0
         clock_time = 5.0
         deadline = 2.0
-        import time
         start = time.monotonic()
         while late_pub is None or sent < 20:
             clock_time += 0.01
