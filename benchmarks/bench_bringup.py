@@ -132,6 +132,8 @@ def run_mode(mode, args):
             if mode == 'record':
                 bag_dir = os.path.join(tempfile.mkdtemp(prefix='bench_bag_'), 'bag')
                 extra += ['--record', bag_dir]
+                if args.record_topics:
+                    parameters['snake_recorder:topics'] = args.record_topics.split(',')
             processes = [start('bringup', domain, parameters, args, extra)]
         else:
             processes = [start('simulator', domain, sim_parameters, args),
@@ -219,7 +221,7 @@ def bag_report(bag_dir):
     for topic in ('/joint_states', '/odom', '/com'):
         stamps = sorted(times.get(topic, []))
         if not stamps:
-            print(f'bag: {topic} missing')
+            print(f'bag: {topic} not recorded')
             continue
         expected = round((stamps[-1] - 10_000_000) / 10_000_000) + 1   # from t = 0.01 s
         print(f'bag: {topic}: {len(stamps)} messages, {expected} publish periods from '
@@ -237,6 +239,8 @@ def main(argv=None):
                         help='the simulator\'s real_time_factor (0 = as fast as possible)')
     parser.add_argument('--executor', choices=('single', 'threads', 'multi'), default=None,
                         help='bringup --executor; default: bringup\'s default')
+    parser.add_argument('--record-topics', default=None,
+                        help='record mode: comma list of topics (default: all of them)')
     parser.add_argument('--tree', default=None,
                         help='run the nodes from this source tree instead of the installed '
                         'executables')

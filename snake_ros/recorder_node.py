@@ -104,6 +104,7 @@ class RecorderNode(Node):
         self.received = {}              # resolved topic -> messages received
         self._subscriptions_by_topic = {}
         self._unknown = []              # resolved names whose type discovery must give
+        self._refused = set()           # topics whose type the bag cannot describe
         for name in self.get_parameter('topics').value:
             resolved = self.resolve_topic_name(name)
             msgtype = PACKAGE_TOPICS.get(name) or PACKAGE_TOPICS.get(resolved.lstrip('/'))
@@ -181,9 +182,18 @@ class RecorderNode(Node):
         self._write(topic, msgtype, data, stamp)
 
     def _write(self, topic, msgtype, data, stamp):
+        if topic in self._refused:
+            return
         if not self._bag.has_topic(topic):
             infos = self.get_publishers_info_by_topic(topic)
-            self._bag.add_topic(topic, msgtype, [offered_qos(i) for i in infos])
+            try:
+                self._bag.add_topic(topic, msgtype, [offered_qos(i) for i in infos])
+            except Exception as error:      # noqa: B902 e.g. a type rosbags does not know
+                self._refused.add(topic)
+                self.get_logger().error(f'{topic} ({msgtype}) is not recorded: the bag '
+                                        f'cannot describe it ({type(error).__name__}: '
+                                        f'{error})')
+                return
         self._bag.write(topic, stamp, data)
 
     def drain(self) -> int:
