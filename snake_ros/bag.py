@@ -311,6 +311,85 @@ def read_messages(path: str, topics: Optional[Iterable[str]] = None):
     return custom, out
 
 
-__all__ = ["METADATA_VERSION", "PACKAGE_TOPICS", "BagError", "check_new_bag_dir",
+def _qos_from_text(text: str) -> list:
+    """OfferedQos list of an MCAP channel's offered_qos_profiles (metadata v8 or v9 YAML)."""
+    import yaml
+    from rosbags.interfaces import QosDurability, QosHistory, QosLiveliness, QosReliability
+    profiles = yaml.safe_load(text or "[]") or []
+
+    def number(enum, value):
+        return int(value) if isinstance(value, int) else enum[str(value).upper()].value
+
+    def ns(value):
+        return int(value.get("sec", 0)) * 1_000_000_000 + int(value.get("nsec", 0))
+
+    return [OfferedQos(
+        history=number(QosHistory, p["history"]), depth=int(p["depth"]),
+        reliability=number(QosReliability, p["reliability"]),
+        durability=number(QosDurability, p["durability"]), deadline_ns=ns(p["deadline"]),
+        lifespan_ns=ns(p["lifespan"]), liveliness=number(QosLiveliness, p["liveliness"]),
+        liveliness_lease_duration_ns=ns(p["liveliness_lease_duration"]),
+        avoid_ros_namespace_conventions=bool(p["avoid_ros_namespace_conventions"]))
+        for p in profiles]
+
+
+def recover(mcap_path: str, path: str) -> int:
+    """Copy the readable messages of an MCAP file without summary (a bag whose writer was
+    SIGKILLed) into a new bag at ``path``; returns how many.
+
+    The file is read as a stream up to its truncated end: every chunk closed before the
+    kill. Topics, types and offered QoS come from the file's channels; custom_data, which
+    only metadata.yaml held, is lost.
+    """
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+
+    schemas, channels, count = {}, {}, 0
+    with open(mcap_path, "rb") as stream, BagWriter(path) as bag:
+        try:
+            for record in StreamReader(stream).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record.name
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    channel = channels[record.channel_id]
+                    if not bag.has_topic(channel.topic):
+                        bag.add_topic(channel.topic, schemas[channel.schema_id], _qos_from_text(
+                            channel.metadata.get("offered_qos_profiles", "")))
+                    bag.write(channel.topic, record.log_time, record.data)
+                    count += 1
+        except Exception as error:       # noqa: B902 the truncated end (mcap EndOfFile)
+            if type(error).__name__ != "EndOfFile":
+                raise BagError(f"{mcap_path}: not readable after {count} messages "
+                               f"({type(error).__name__}: {error})") from None
+    return count
+
+
+__all__ = ["METADATA_VERSION", "recover", "PACKAGE_TOPICS", "BagError", "check_new_bag_dir",
            "header_stamp_ns", "OfferedQos", "typestore", "BagWriter", "BagMessage",
            "read_messages"]
+
+
+def main(argv=None) -> int:
+    """``python -m snake_ros.bag recover FILE.mcap NEW_DIR``: see :func:`recover`."""
+    import argparse
+    parser = argparse.ArgumentParser(
+        prog="python -m snake_ros.bag", description="Bag tools. recover: copy what a "
+        "SIGKILLed recording left (an .mcap without summary) into a new, complete bag.")
+    parser.add_argument("command", choices=("recover",))
+    parser.add_argument("mcap_file")
+    parser.add_argument("new_bag_dir")
+    args = parser.parse_args(argv)
+    try:
+        check_new_bag_dir(args.new_bag_dir, "new_bag_dir")
+        count = recover(args.mcap_file, args.new_bag_dir)
+    except (BagError, OSError) as error:
+        parser.exit(2, f"{parser.prog}: {error}\n")
+    print(f"recovered {count} messages into {os.path.abspath(args.new_bag_dir)}")
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+    sys.exit(main())

@@ -14,7 +14,7 @@ from std_msgs.msg import Float64, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from snake_ros.bag import (BagError, BagWriter, METADATA_VERSION, OfferedQos,
-                           check_new_bag_dir, header_stamp_ns, read_messages)
+                           check_new_bag_dir, header_stamp_ns, read_messages, recover)
 
 
 def test_stamps_come_from_the_serialized_header():
@@ -120,6 +120,14 @@ def test_sigkill_leaves_every_closed_chunk_readable(tmp_path):
             assert type(error).__name__ == 'EndOfFile'
     # ~1040 bytes per message: two full 1 MiB chunks, the third one lost
     assert 1900 <= count < 2500, count
+    # recover(): those messages into a bag that both readers open
+    recovered = str(tmp_path / 'recovered')
+    assert recover(mcap_path, recovered) == count
+    messages = read_both(recovered)
+    assert [t for t, _ in messages['/x']] == [(i + 1) * 10**7 for i in range(count)]
+    offered = metadata(recovered)['topics_with_message_count'][0]['topic_metadata']
+    assert offered['type'] == 'std_msgs/msg/String'
+    assert offered['offered_qos_profiles'][0]['reliability'] == 'reliable'
 
 
 def test_mcap_reader_sees_the_channel_qos(tmp_path):
