@@ -1,7 +1,12 @@
 """Executable ``bringup``: snake_simulator, snake_gait and snake_adaptation in one process.
 
-    bringup [--executor {single,threads,multi}] [--ros-args --params-file other.yaml
-             -p snake_gait:omega:=3.0 ...]
+    bringup [--executor {single,threads,multi}] [--record DIR]
+            [--ros-args --params-file other.yaml -p snake_gait:omega:=3.0 ...]
+
+``--record DIR`` adds the recorder node (snake_recorder, all of the package's topics) to
+the process and writes a rosbag2 bag (MCAP) into DIR, which must not exist; the physics
+starts once the recorder is subscribed to the simulator's outputs, so the bag begins
+at the first publish period.
 
 Parameters come from config/snake.yaml of the installed share directory (the source
 tree's when the package is not installed), then from the command line, which wins.
@@ -63,12 +68,13 @@ def bringup_args(argv, config_path):
             *argv[1:]]
 
 
-def node_factories(overrides=None):
+def node_factories(overrides=None, record=None):
     """Builders of the three nodes, in start order (the clock source first).
 
     ``overrides`` maps a node name to extra parameter values ({name: value}) that win
     over the command line and the parameter files (the user's global ``-p``, see
-    ``startup.global_overrides``).
+    ``startup.global_overrides``). With ``record`` (a bag directory that does not exist
+    yet) the recorder, snake_recorder, is built first, so it hears every first message.
     """
     from .adaptation_node import AdaptationNode
     from .gait_node import GaitNode
@@ -85,13 +91,41 @@ def node_factories(overrides=None):
             raise ValueError(f'{node_name}: a value given with -p cannot be a ROS '
                              f'parameter ({error})') from None
 
-    return [
+    factories = [
         lambda: SimulatorNode(parameter_overrides=extra('snake_simulator',
                                                         {'publish_clock': True})),
         lambda: GaitNode(parameter_overrides=extra('snake_gait', {'use_sim_time': True})),
         lambda: AdaptationNode(parameter_overrides=extra('snake_adaptation',
                                                          {'use_sim_time': True})),
     ]
+    if record is not None:
+        from .recorder_node import RecorderNode
+        factories.insert(0, lambda: RecorderNode(
+            parameter_overrides=[Parameter('use_sim_time', value=True),
+                                 Parameter('output', value=record)]))
+    return factories
+
+
+# Wall time bringup --record waits for the recorder to be matched to the simulator.
+RECORD_MATCH_TIMEOUT_S = 10.0
+
+
+def _wait_for_recorder(nodes, context):
+    """Block until the simulator's outputs count the recorder's subscriptions."""
+    import time
+    from .recorder_node import RecorderNode
+    recorders = [n for n in nodes if isinstance(n, RecorderNode)]
+    if not recorders:
+        return
+    simulator = next(n for n in nodes if n.get_name() == 'snake_simulator')
+    topics = [t for t in recorders[0].received if t in (
+        simulator.resolve_topic_name(name) for name in
+        ('joint_states', 'odom', 'com', 'module_poses', 'markers', '/clock'))]
+    deadline = time.monotonic() + RECORD_MATCH_TIMEOUT_S
+    while time.monotonic() < deadline and not ros_common.stopping(context):
+        if all(simulator.count_subscribers(t) >= 1 for t in topics):
+            return
+        time.sleep(0.01)
 
 
 NODE_NAMES = ('snake_simulator', 'snake_gait', 'snake_adaptation')
@@ -158,8 +192,9 @@ def _spin_thread(executor, context, errors):
         ros_common.try_shutdown(context)
 
 
-def run(executor_kind, ros_args, command_line=None, prog='bringup'):
-    """Start the three nodes and spin them until SIGINT/SIGTERM/SIGHUP.
+def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None):
+    """Start the three nodes (and the recorder into ``record``) and spin them until
+    SIGINT/SIGTERM/SIGHUP.
 
     ``command_line`` (startup.CommandLine of the user's arguments) gives the user's
     global ``-p`` values, which every node that declares them takes, and the
@@ -178,12 +213,13 @@ def run(executor_kind, ros_args, command_line=None, prog='bringup'):
     context = ros_common.start_ros_or_exit(ros_args, prog)
     nodes, executors, threads, errors = [], [], [], []
     try:
-        for factory in node_factories(overrides):
+        for factory in node_factories(overrides, record):
             node = ros_common.build_or_exit(factory, prog, context)
             if node is None:
                 return
             nodes.append(node)
         _report_start_up(nodes, assignments, namespace)
+        _wait_for_recorder(nodes, context)
         if executor_kind == 'threads':
             executors = [SingleThreadedExecutor(context=context) for _ in nodes]
             for executor, node in zip(executors, nodes):
@@ -253,10 +289,20 @@ def main(args=None):
                         help='single: one SingleThreadedExecutor for all three (default); '
                         'threads: one executor thread per node; multi: a '
                         'MultiThreadedExecutor (2 worker threads)')
+    parser.add_argument('--record', metavar='DIR', default=None,
+                        help='also record all topics into a rosbag2 bag (MCAP) in DIR, '
+                        'which must not exist')
     options = parser.parse_args(line.user_args)
     for text in line.warnings:
         sys.stderr.write(f'{prog}: warning: {text}\n')
-    run(options.executor, bringup_args(argv, default_config_path()), line, prog)
+    record = None
+    if options.record is not None:
+        from .bag import BagError, check_new_bag_dir
+        try:
+            record = check_new_bag_dir(options.record, '--record')
+        except BagError as error:
+            parser.error(str(error))
+    run(options.executor, bringup_args(argv, default_config_path()), line, prog, record)
 
 
 if __name__ == '__main__':

@@ -6,7 +6,7 @@ traceback (or kill it without clean-up). Each entry point here installs the stop
 signals (``snake_ros.stop_signals``, which imports nothing slow) and only then imports
 the module that does the work:
 
-- ``simulator``, ``gait``, ``adaptation``, ``bringup``: a stop signal is noted and the
+- ``simulator``, ``gait``, ``adaptation``, ``bringup``, ``recorder``: a stop signal is noted and the
   node exits with 0 once rclpy is up;
 - ``snake-adapt``: the first stop signal raises ``Stopped``; ``adapt.main`` keeps what
   finished, stops its child processes and exits with 128 + the signal number.
@@ -50,6 +50,11 @@ def bringup():
     return _run_node('snake_ros.bringup')
 
 
+def recorder():
+    """``recorder``: node snake_recorder."""
+    return _run_node('snake_ros.recorder_node')
+
+
 def adapt():
     """``snake-adapt`` / ``adapt``: the closed-loop run."""
     raise_on_stop_signals()
@@ -63,4 +68,4 @@ def adapt():
     return main()
 
 
-__all__ = ['simulator', 'gait', 'adaptation', 'bringup', 'adapt']
+__all__ = ['simulator', 'gait', 'adaptation', 'bringup', 'recorder', 'adapt']

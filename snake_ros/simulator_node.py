@@ -53,6 +53,7 @@ from rclpy.clock import ClockType
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import Empty
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import Marker
@@ -69,6 +70,7 @@ from snake_ros.params import MU_MAX
 from snake_ros.params import RobotParams
 from snake_ros.params import zone_array
 from snake_ros.qos import CLOCK_QOS
+from snake_ros.qos import DESCRIPTION_QOS
 from snake_ros.qos import STATE_HISTORY_DEPTH
 from snake_ros.qos import STATE_QOS
 from snake_ros.qos import TRAJECTORY_QOS
@@ -81,6 +83,7 @@ from snake_ros.trajectory import hold
 from snake_ros.trajectory import resolve_start_time
 from snake_ros.trajectory import Trajectory
 from snake_ros.trajectory import validate_trajectory
+from snake_ros.urdf import robot_urdf
 
 NODE_NAME = 'snake_simulator'
 ODOM_FRAME = 'odom'
@@ -187,6 +190,10 @@ class SimulatorNode(ros_common.SnakeNode):
         self._com_pub = self.create_publisher(PointStamped, 'com', STATE_QOS)
         self._poses_pub = self.create_publisher(PoseArray, 'module_poses', STATE_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, 'markers', STATE_QOS)
+        # The URDF (snake_ros.urdf), latched, as robot_state_publisher offers it.
+        self._description_pub = self.create_publisher(String, 'robot_description',
+                                                      DESCRIPTION_QOS)
+        self._publish_description()
         self._trajectory_sub = self.create_subscription(
             JointTrajectory, 'joint_trajectory', self._on_trajectory, TRAJECTORY_QOS)
         self.create_service(Empty, 'reset_simulation', self._on_reset)
@@ -457,6 +464,7 @@ class SimulatorNode(ros_common.SnakeNode):
                 self._trajectory_wait = get('trajectory_wait')
             if 'joint_limit' in names:
                 self._joint_limit = get('joint_limit')
+                self._publish_description()
             if 'max_joint_velocity' in names:
                 self._velocity_limit = get('max_joint_velocity')
             if 'max_joint_acceleration' in names:
@@ -469,6 +477,11 @@ class SimulatorNode(ros_common.SnakeNode):
                 self._real_time_factor = get('real_time_factor')
                 self._timer.timer_period_ns = int(self._timer_period() * 1e9)
                 self._restart_pacing()
+
+    def _publish_description(self):
+        """robot_description: the URDF of the robot in force, joint limits ±joint_limit."""
+        self._description_pub.publish(String(data=robot_urdf(self._sim.robot,
+                                                             self._joint_limit)))
 
     # ------------------------------------------------------------ commands
 

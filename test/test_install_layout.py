@@ -21,6 +21,8 @@ ENTRY_POINTS = {
     'snake-sweep': 'snake_ros.sweep:main',
     'adapt': 'snake_ros.entry:adapt',
     'snake-adapt': 'snake_ros.entry:adapt',
+    'recorder': 'snake_ros.entry:recorder',
+    'snake-urdf': 'snake_ros.urdf:main',
 }
 
 # SPEC §6 options of the sweep, and issue 4's of the adaptation run.
