@@ -30,6 +30,7 @@ from rclpy.qos import DurabilityPolicy
 from rclpy.qos import HistoryPolicy
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
+from rclpy.utilities import remove_ros_args
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
 
@@ -237,18 +238,22 @@ class RecorderNode(Node):
 def output_override(argv):
     """(argv without -o/--output DIR, Parameter overrides); SystemExit(2) on a bad directory.
 
-    Only the arguments before ``--ros-args`` are ours; the rest goes to rclpy as it is.
+    The option may stand before ``--ros-args`` or after its closing ``--``.
     """
-    argv = list(argv)
-    ros_start = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
-    own, ros = argv[1:ros_start], argv[ros_start:]
     parser = argparse.ArgumentParser(
         prog='recorder', description='Record the snake_ros topics into a rosbag2 bag '
         '(MCAP storage) in sim time.', add_help=False)
     parser.add_argument('-o', '--output', default=None,
                         help='bag directory to create; it must not exist (or -p output:=DIR)')
-    options, rest = parser.parse_known_args(own)
-    remaining = argv[:1] + rest + ros
+    options, _ = parser.parse_known_args(remove_ros_args(list(argv))[1:])
+    remaining, skip = [], False
+    for token in argv:
+        if skip:
+            skip = False
+        elif token in ('-o', '--output'):
+            skip = True
+        elif not token.startswith('--output='):
+            remaining.append(token)
     if options.output is None:
         return remaining, []
     try:

@@ -67,8 +67,10 @@ def test_model_run_rebuilds_from_its_bag(tmp_path, capsys):
     slips = [t for t, _ in messages['/slip_factor']]
     assert len(slips) == 30
     from rclpy.serialization import deserialize_message
-    assert [deserialize_message(raw, Float64).data for _, raw in messages['/slip_factor']] \
-        == [float(r['slip_percent']) for r in a]
+    # the CSV holds 12 significant digits (output.format_float), the bag every bit
+    assert [format_float(deserialize_message(raw, Float64).data)
+            for _, raw in messages['/slip_factor']] \
+        == [format_float(float(r['slip_percent'])) for r in a]
 
 
 def test_from_bag_refuses_a_directory_without_a_bag(tmp_path):
