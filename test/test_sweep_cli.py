@@ -264,6 +264,10 @@ def test_signals_at_many_moments_never_leave_a_traceback_or_a_partial_file(tmp_p
         out = tmp_path / f"o{i}"
         signum = (signal.SIGINT, signal.SIGTERM)[i % 2]
         run = Sweep(argv + ["--jobs", str(1 + i % 2), "--out", str(out)])
+        # Moments counted from the sweep's own handlers: before them (the interpreter and
+        # the generated entry script, ~50 ms idle, longer under load) Python's default
+        # applies, as the README says.
+        run.wait_for(Sweep.handles_sigterm, "the stop handlers")
         time.sleep(delay)
         run.process.send_signal(signum)
         code, stdout, stderr = run.finish()
