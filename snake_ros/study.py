@@ -1,0 +1,588 @@
+"""``study``: parameter studies over any grid of robot, gait and ground parameters.
+
+    study --grid mu_s=0.2:1.0:5 --grid winding_angle_deg=10,20,30,40 \
+          --grid omega_deg=20:3000:60 --protocol steady --out DIR
+          [--study FILE.yaml] [--params FILE.yaml] [--resume] [--no-progress]
+          [--jobs N | --local-cluster N | --scheduler tcp://HOST:PORT]
+
+Writes, in DIR:
+- ``study.csv``: one row per cell, the grid values, then the sweep's measures
+  (mu_s, mu_k, omega_deg_s, omega_rad_s, celerity_m_s, v1x_m_s, slip_percent,
+  com_speed_m_s, protocol, cycles, converged), in grid order;
+- ``separation.csv``: one row per group of non-ω values: ω_sep and the speeds there;
+- ``best.csv``: for each μ_s (and μ_k/μ_s), the group with the highest CoM speed at
+  separation;
+- ``journal.csv`` (cells in the order they finished, appended and flushed as each task
+  ends) and ``study.json`` (what the study is), which ``--resume`` reads.
+
+Cells run on a local process pool (default), a Dask LocalCluster (``--local-cluster N``)
+or an existing Dask cluster (``--scheduler``), through one code path; a cell's measures
+are the same bits in every mode.  No rclpy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import csv
+import json
+import math
+import os
+import signal
+import sys
+import time
+from dataclasses import asdict
+
+import numpy as np
+import yaml
+
+from .measures import find_separation
+from .output import OutputError, atomic_open, check_output_dir, write_csv_atomic
+from .params import (GaitParams, RobotParams, gait_params_from, load_param_file,
+                     robot_params_from)
+from .study_exec import (DEFAULT_MAX_CYCLES, DEFAULT_PROTOCOL, DEFAULT_SETTLE, PROTOCOLS,
+                         Runner, Task, validate_protocol)
+from .study_grid import OMEGA_AXIS, Axis, StudyGrid, format_value, parse_spec
+
+MEASURE_COLUMNS = ["mu_s", "mu_k", "omega_deg_s", "omega_rad_s", "celerity_m_s", "v1x_m_s",
+                   "slip_percent", "com_speed_m_s", "protocol", "cycles", "converged"]
+SEPARATION_COLUMNS = ["mu_s", "mu_k", "omega_sep_deg_s", "celerity_sep_m_s", "v1x_sep_m_s",
+                      "com_speed_sep_m_s"]
+GROUND_AXES = ("mu_s", "mu_k_ratio")
+JOURNAL = "journal.csv"
+MANIFEST = "study.json"
+STUDY_KEYS = ("grid", "protocol", "settle_cycles", "max_cycles", "params")
+_FLOATS = 6            # omega_deg_s ... com_speed_m_s: the float measures of a cell
+
+
+class StopRequest:
+    """Set by the SIGINT/SIGTERM handlers of ``main``; the study loop polls it."""
+
+    def __init__(self):
+        self.signal = None
+
+    @property
+    def requested(self) -> bool:
+        return self.signal is not None
+
+
+class StudyStopped(Exception):
+    """The study stopped on a signal; ``done`` of ``total`` cells are in the journal."""
+
+    def __init__(self, signum: int, done: int, total: int):
+        super().__init__(signum, done, total)
+        self.signum, self.done, self.total = signum, done, total
+
+
+class Study:
+    """One study: its grid, protocol, output directory and the cells done so far."""
+
+    def __init__(self, grid: StudyGrid, protocol: str, settle_cycles: int | None,
+                 max_cycles: int | None, out_dir: str):
+        validate_protocol(protocol, grid.omega_deg, settle_cycles, max_cycles)
+        self.grid = grid
+        self.protocol = protocol
+        self.settle_cycles = settle_cycles
+        self.max_cycles = max_cycles
+        self.out_dir = out_dir
+        self.columns = grid.names + [c for c in MEASURE_COLUMNS if c not in grid.names]
+        n = grid.num_cells
+        self.floats = np.full((n, _FLOATS), np.nan)
+        self.cycles = np.zeros(n, dtype=np.int64)
+        self.converged = np.zeros(n, dtype=bool)
+        self.done = np.zeros(n, dtype=bool)
+        self.lines: dict[int, str] = {}
+        self.manifest = {
+            "format": 1, "protocol": protocol, "settle_cycles": settle_cycles,
+            "max_cycles": max_cycles, "axes": grid.describe(),
+            "robot": asdict(grid.base_robot), "gait": asdict(grid.base_gait),
+            "columns": self.columns}
+
+    # ------------------------------------------------------------------ journal
+    @property
+    def journal_path(self) -> str:
+        return os.path.join(self.out_dir, JOURNAL)
+
+    def _header(self) -> str:
+        return ",".join(["cell"] + self.columns) + "\n"
+
+    def row(self, cell: int, measures: tuple) -> str:
+        """The study.csv line of one cell: grid values (as written), then its measures
+        (floats as ``repr``, which reads back as the same bits)."""
+        group, omega_deg = self.grid.cell(cell)
+        values = dict(group.values)
+        values[OMEGA_AXIS] = omega_deg
+        w_deg, w_rad, celerity, v1x, slip, com, cycles, converged = measures
+        named = {"mu_s": group.robot.mu_s, "mu_k": group.robot.mu_k}
+        fields = [format_value(values[name]) for name in self.grid.names]
+        for column in self.columns[len(self.grid.names):]:
+            if column in named:
+                fields.append(format_value(named[column]))
+            elif column == "protocol":
+                fields.append(self.protocol)
+            elif column == "cycles":
+                fields.append(str(int(cycles)))
+            elif column == "converged":
+                fields.append("true" if converged else "false")
+            else:
+                value = {"omega_deg_s": w_deg, "omega_rad_s": w_rad, "celerity_m_s": celerity,
+                         "v1x_m_s": v1x, "slip_percent": slip, "com_speed_m_s": com}[column]
+                fields.append(repr(float(value)))
+        return ",".join(fields) + "\n"
+
+    def record(self, cell: int, measures: tuple, line: str | None = None) -> None:
+        self.floats[cell] = measures[:_FLOATS]
+        self.cycles[cell] = measures[6]
+        self.converged[cell] = measures[7]
+        self.done[cell] = True
+        self.lines[cell] = line if line is not None else self.row(cell, measures)
+
+    def open_journal(self, resume: bool):
+        """Start (or, with ``resume``, reload and compact) the journal; return it open for
+        appending.  Raises ValueError when ``resume`` is not given but DIR holds a study,
+        or when ``resume`` finds a different study there."""
+        manifest_path = os.path.join(self.out_dir, MANIFEST)
+        existing = self._journal_lines()
+        if existing and not resume:
+            raise ValueError(f"--out {self.out_dir!r} already holds a study ({len(existing)} "
+                             f"cells in {JOURNAL}): add --resume to finish it, or choose "
+                             "another --out")
+        if resume and os.path.exists(manifest_path):
+            with open(manifest_path, encoding="utf-8") as stream:
+                try:
+                    old = json.load(stream)
+                except json.JSONDecodeError:
+                    old = None
+            new = json.loads(json.dumps(self.manifest))
+            if old != new:
+                what = [k for k in new if not isinstance(old, dict) or old.get(k) != new[k]]
+                raise ValueError(f"--resume: {manifest_path} describes a different study "
+                                 f"({', '.join(what) or 'unreadable'} differ): use the same "
+                                 "grid, protocol and parameters, or another --out")
+            for line in existing:
+                self._load_line(line)
+        with atomic_open(manifest_path, "w", encoding="utf-8") as stream:
+            json.dump(self.manifest, stream, indent=1)
+        # Compact: only whole, valid rows, in one pass, so a torn last line is dropped.
+        with atomic_open(self.journal_path, "w", encoding="utf-8") as stream:
+            stream.write(self._header())
+            for cell in sorted(self.lines):
+                stream.write(f"{cell},{self.lines[cell]}")
+        return open(self.journal_path, "a", encoding="utf-8")
+
+    def _journal_lines(self) -> list[str]:
+        if not os.path.exists(self.journal_path):
+            return []
+        with open(self.journal_path, encoding="utf-8") as stream:
+            lines = stream.readlines()
+        return lines[1:] if lines and lines[0] == self._header() else []
+
+    def _load_line(self, line: str) -> None:
+        if not line.endswith("\n"):
+            return                               # torn by a kill mid-write: rerun it
+        fields = line[:-1].split(",")
+        if len(fields) != len(self.columns) + 1:
+            return
+        try:
+            cell = int(fields[0])
+            if not 0 <= cell < self.grid.num_cells or self.done[cell]:
+                return
+            by_name = dict(zip(self.columns, fields[1:]))
+            measures = tuple(float(by_name[c]) for c in
+                             ("omega_deg_s", "omega_rad_s", "celerity_m_s", "v1x_m_s",
+                              "slip_percent", "com_speed_m_s")) + \
+                (int(by_name["cycles"]), by_name["converged"] == "true")
+        except (ValueError, KeyError):
+            return
+        text = line.split(",", 1)[1]
+        if text != self.row(cell, measures):     # grid values must match this cell
+            return
+        self.record(cell, measures, text)
+
+    # -------------------------------------------------------------------- tasks
+    def pending_tasks(self, seed: int = 0) -> list[Task]:
+        """Tasks for the cells not done, in a fixed shuffled order (so that the rate of
+        finished cells, hence the ETA, is unbiased while long and short cells mix)."""
+        grid = self.grid
+        tasks = []
+        if self.protocol == "ramp":
+            for group in grid.groups:
+                cells = grid.group_cells(group.index)
+                if not self.done[cells.start:cells.stop].all():
+                    tasks.append(Task(tuple(cells), group.robot, group.gait, self.protocol,
+                                      tuple(grid.omega_deg), self.settle_cycles, None))
+        else:
+            for cell in np.flatnonzero(~self.done):
+                group, omega_deg = grid.cell(int(cell))
+                tasks.append(Task((int(cell),), group.robot, group.gait, self.protocol,
+                                  (omega_deg,), self.settle_cycles, self.max_cycles))
+        order = np.random.default_rng(seed).permutation(len(tasks))
+        return [tasks[i] for i in order]
+
+    def run(self, runner: Runner, journal, stop: StopRequest | None = None,
+            progress: bool = True) -> dict:
+        """Run every pending task on ``runner``, appending each result to ``journal``.
+
+        Returns statistics (wall time, warm-ups, worker processes).  Raises StudyStopped
+        when ``stop`` is requested (finished results are kept), RuntimeError naming the
+        cell when a task fails.
+        """
+        stop = stop or StopRequest()
+        tasks = self.pending_tasks()
+        total = self.grid.num_cells
+        start = time.perf_counter()
+        warm_ups = {}
+        pids = {}
+        compute = 0.0
+        in_flight: dict[cf.Future, Task] = {}
+        runner.wait_for_workers()
+        window = 4 * runner.workers() + 4
+        next_task = 0
+        bar = None
+        last_window_check = time.monotonic()
+
+        def collect(future, task):
+            nonlocal compute
+            try:
+                result = future.result()
+            except Exception as error:  # a task's own error, or Dask giving up on it
+                values = self._describe_cell(task.cells[0])
+                raise RuntimeError(f"cell {task.cells[0]} ({values}) failed: "
+                                   f"{type(error).__name__}: {error}") from error
+            for cell, measures in zip(result.cells, result.measures):
+                self.record(cell, measures)
+                journal.write(f"{cell},{self.lines[cell]}")
+            journal.flush()
+            key = (result.host, result.pid)
+            pids[key] = pids.get(key, 0) + len(result.cells)
+            if result.warm_up_s > 0:
+                warm_ups[key] = result.warm_up_s
+            compute += result.compute_s
+            if bar is not None:
+                bar.update(len(result.cells))
+
+        try:
+            while next_task < len(tasks) or in_flight:
+                if stop.requested:
+                    break
+                while next_task < len(tasks) and len(in_flight) < window:
+                    task = tasks[next_task]
+                    in_flight[runner.submit(task)] = task
+                    next_task += 1
+                if bar is None:
+                    bar = _progress(total, int(self.done.sum()), progress)
+                finished, _ = cf.wait(list(in_flight), timeout=0.25,
+                                      return_when=cf.FIRST_COMPLETED)
+                for future in finished:
+                    collect(future, in_flight.pop(future))
+                if time.monotonic() - last_window_check > 2.0:   # workers may come and go
+                    window = 4 * runner.workers() + 4
+                    last_window_check = time.monotonic()
+            if stop.requested:
+                runner.close(cancel=True)
+                for future, task in list(in_flight.items()):
+                    if future.done() and not future.cancelled() and future.exception() is None:
+                        collect(future, task)
+                raise StudyStopped(stop.signal, int(self.done.sum()), total)
+        finally:
+            if bar is not None:
+                bar.close()
+        return {"wall_s": time.perf_counter() - start, "warm_ups": warm_ups,
+                "processes": pids, "compute_s": compute, "tasks": len(tasks)}
+
+    def _describe_cell(self, cell: int) -> str:
+        group, omega_deg = self.grid.cell(cell)
+        values = dict(group.values)
+        values[OMEGA_AXIS] = omega_deg
+        return ", ".join(f"{k} = {format_value(v)}" for k, v in values.items())
+
+    # ------------------------------------------------------------------ results
+    def write_study_csv(self) -> str:
+        """study.csv: every cell in grid order (atomically)."""
+        if not self.done.all():
+            raise RuntimeError(f"{int((~self.done).sum())} cells are not done")
+        path = os.path.join(self.out_dir, "study.csv")
+        with atomic_open(path, "w", encoding="utf-8") as stream:
+            stream.write(",".join(self.columns) + "\n")
+            for cell in range(self.grid.num_cells):
+                stream.write(self.lines[cell])
+        return path
+
+    def separations(self) -> list[dict]:
+        """One row per group: ω_sep (the measured protocol's) and the measures there."""
+        rows = []
+        omegas = list(self.grid.omega_deg)
+        for group in self.grid.groups:
+            cells = self.grid.group_cells(group.index)
+            block = self.floats[cells.start:cells.stop]
+            index = (find_separation(omegas, block[:, 4]) if len(omegas) >= 2 else None)
+            row = dict(group.values)
+            row.setdefault("mu_s", group.robot.mu_s)
+            row["mu_k"] = group.robot.mu_k
+            sep = None if index is None else block[index]
+            row["omega_sep_deg_s"] = None if sep is None else float(sep[0])
+            row["celerity_sep_m_s"] = None if sep is None else float(sep[2])
+            row["v1x_sep_m_s"] = None if sep is None else float(sep[3])
+            row["com_speed_sep_m_s"] = None if sep is None else float(sep[5])
+            row["protocol"] = self.protocol
+            row["unconverged_cells"] = int((~self.converged[cells.start:cells.stop]).sum())
+            rows.append(row)
+        return rows
+
+    def separation_columns(self) -> list[str]:
+        names = [a.name for a in self.grid.group_axes]
+        return names + [c for c in SEPARATION_COLUMNS if c not in names] + \
+            ["protocol", "unconverged_cells"]
+
+    def best(self, separations: list[dict]) -> tuple[list[str], list[dict]]:
+        """For each ground (μ_s, and μ_k/μ_s if on the grid): the group with the highest
+        CoM speed at separation; ties go to the first in grid order."""
+        names = [a.name for a in self.grid.group_axes]
+        ground = [n for n in names if n in GROUND_AXES] or ["mu_s"]
+        others = [n for n in names if n not in GROUND_AXES]
+        columns = ground + [c for c in ("mu_k",) if c not in ground] + others + \
+            ["omega_sep_deg_s", "celerity_sep_m_s", "v1x_sep_m_s", "com_speed_sep_m_s",
+             "protocol", "groups", "groups_with_separation"]
+        by_ground: dict[tuple, list[dict]] = {}
+        for row in separations:
+            by_ground.setdefault(tuple(row[n] for n in ground), []).append(row)
+        table = []
+        for key, rows in by_ground.items():
+            found = [r for r in rows if r["com_speed_sep_m_s"] is not None]
+            winner = max(found, key=lambda r: r["com_speed_sep_m_s"]) if found else None
+            out = {n: v for n, v in zip(ground, key)}
+            out["mu_k"] = rows[0]["mu_k"]
+            for column in columns[len(ground) + (0 if "mu_k" in ground else 1):]:
+                out[column] = None if winner is None else winner.get(column)
+            out["protocol"] = self.protocol
+            out["groups"] = len(rows)
+            out["groups_with_separation"] = len(found)
+            table.append(out)
+        return columns, table
+
+    def write_results(self) -> dict:
+        """study.csv, separation.csv and best.csv (each atomically); returns the tables."""
+        self.write_study_csv()
+        seps = self.separations()
+        write_csv_atomic(os.path.join(self.out_dir, "separation.csv"),
+                         self.separation_columns(), seps)
+        best_columns, best = self.best(seps)
+        write_csv_atomic(os.path.join(self.out_dir, "best.csv"), best_columns, best)
+        return {"separation": seps, "best": best, "best_columns": best_columns}
+
+
+def _progress(total: int, initial: int, enabled: bool):
+    from tqdm import tqdm
+    return tqdm(total=total, initial=initial, desc="study", unit="cell", file=sys.stderr,
+                dynamic_ncols=True, disable=not enabled, smoothing=0.05)
+
+
+# ----------------------------------------------------------------------- the CLI
+
+
+def load_study_file(path: str) -> dict:
+    """The settings of a study file (YAML mapping with keys of STUDY_KEYS)."""
+    try:
+        with open(path, encoding="utf-8") as stream:
+            document = yaml.safe_load(stream) or {}
+    except OSError as error:
+        raise ValueError(f"--study {path!r} cannot be read: {error.strerror}") from None
+    except yaml.YAMLError as error:
+        raise ValueError(f"--study {path!r} is not valid YAML: "
+                         f"{str(error).splitlines()[0]}") from None
+    if not isinstance(document, dict):
+        raise ValueError(f"--study {path!r} must be a mapping with keys {', '.join(STUDY_KEYS)}")
+    unknown = sorted(set(document) - set(STUDY_KEYS))
+    if unknown:
+        raise ValueError(f"--study {path!r}: key {unknown[0]!r} is not allowed: use "
+                         f"{', '.join(STUDY_KEYS)}")
+    grid = document.get("grid") or {}
+    if not isinstance(grid, dict):
+        raise ValueError(f"--study {path!r}: grid must map parameter names to "
+                         "start:stop:count or lists")
+    if document.get("params") is not None:
+        document["params"] = os.path.join(os.path.dirname(os.path.abspath(path)),
+                                          str(document["params"]))
+    document["grid"] = grid
+    return document
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="study", description="Parameter study of the snake model over any grid of "
+        "robot, gait and ground parameters, on a local process pool or a Dask cluster.")
+    parser.add_argument("--grid", action="append", default=[], metavar="NAME=SPEC",
+                        help="a grid axis: NAME is mu_s, mu_k_ratio, omega_deg (deg/s), "
+                        "winding_angle_deg, or a robot or gait parameter (SI units, e.g. "
+                        "num_modules, module_mass, wave_number); SPEC is start:stop:count "
+                        "(inclusive) or a comma list. Repeat for each axis. Default ω: "
+                        "20:3000:60")
+    parser.add_argument("--study", default=None, metavar="FILE.yaml",
+                        help=f"study file with keys {', '.join(STUDY_KEYS)}; command-line "
+                        "options override it")
+    parser.add_argument("--protocol", default=None,
+                        help=f"measurement protocol: {', '.join(PROTOCOLS)} "
+                        f"(default {DEFAULT_PROTOCOL})")
+    parser.add_argument("--settle-cycles", type=int, default=None,
+                        help="cycles before the measured one (default: the protocol's)")
+    parser.add_argument("--max-cycles", type=int, default=None,
+                        help="steady protocol: most cycles per cell before it is flagged "
+                        "unconverged")
+    parser.add_argument("--params", default=None, metavar="FILE.yaml",
+                        help="ROS 2 parameter file for the base robot and gait (default: the "
+                        "package's config/snake.yaml)")
+    parser.add_argument("--out", default="study_out", help="output directory (default "
+                        "study_out)")
+    parser.add_argument("--resume", action="store_true",
+                        help="finish the study in --out: run only the cells its journal lacks")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--jobs", type=int, default=None,
+                       help="local process pool size (default: all cores)")
+    where.add_argument("--local-cluster", type=int, default=None, metavar="N",
+                       help="run on a Dask LocalCluster of N single-threaded worker processes")
+    where.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                       help="run on the Dask cluster of this scheduler (started with "
+                       "`dask scheduler`; workers with `dask worker ADDRESS --nthreads 1`)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def prepare(args) -> Study:
+    """A validated Study from the parsed options (ValueError on any bad input)."""
+    settings = load_study_file(args.study) if args.study else {"grid": {}}
+    axes = {}
+    for name, spec in settings["grid"].items():
+        axes[str(name)] = spec
+    for item in args.grid:
+        if "=" not in item:
+            raise ValueError(f"--grid {item!r} is not NAME=SPEC (e.g. mu_s=0.2:1.0:5)")
+        name, spec = item.split("=", 1)
+        axes.pop(name.strip(), None)
+        axes[name.strip()] = spec.strip()
+    protocol = args.protocol or settings.get("protocol") or DEFAULT_PROTOCOL
+    settle = args.settle_cycles if args.settle_cycles is not None else \
+        settings.get("settle_cycles")
+    max_cycles = args.max_cycles if args.max_cycles is not None else settings.get("max_cycles")
+    if protocol in PROTOCOLS:
+        if settle is None:
+            settle = DEFAULT_SETTLE.get(protocol)
+        if max_cycles is None and protocol == "steady":
+            max_cycles = DEFAULT_MAX_CYCLES
+    from .params import default_config_path
+    params = load_param_file(args.params or settings.get("params") or default_config_path())
+    robot, gait = robot_params_from(params), gait_params_from(params)
+    from .study_grid import check_axis_name
+    parsed = []
+    for name, spec in axes.items():
+        check_axis_name(name)
+        parsed.append(Axis(name, parse_spec(name, spec)))
+    grid = StudyGrid(parsed, robot, gait)
+    validate_protocol(protocol, grid.omega_deg, settle, max_cycles)
+    if args.jobs is not None and args.jobs < 1:
+        raise ValueError(f"--jobs = {args.jobs} is not allowed: must be >= 1")
+    if args.local_cluster is not None and args.local_cluster < 1:
+        raise ValueError(f"--local-cluster = {args.local_cluster} is not allowed: must be >= 1")
+    if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://")):
+        raise ValueError(f"--scheduler = {args.scheduler!r} is not allowed: give "
+                         "tcp://HOST:PORT")
+    out = check_output_dir(args.out)
+    return Study(grid, protocol, settle, max_cycles, out)
+
+
+def _runner(args) -> Runner:
+    if args.scheduler:
+        return Runner("scheduler", scheduler=args.scheduler)
+    if args.local_cluster:
+        return Runner("local-cluster", jobs=args.local_cluster)
+    return Runner("pool", jobs=args.jobs or os.cpu_count() or 1)
+
+
+def _summary(study: Study, stats: dict, runner: Runner) -> list[str]:
+    lines = []
+    n = stats["tasks"]
+    cells = sum(stats["processes"].values())
+    rate = cells / stats["wall_s"] if stats["wall_s"] > 0 else float("nan")
+    lines.append(f"study: {cells} cells in {n} tasks ({study.protocol} protocol) in "
+                 f"{stats['wall_s']:.1f} s wall on {runner.address}: {rate:.1f} cells/s; "
+                 f"{len(stats['processes'])} worker processes ran them")
+    warm = dict(stats["warm_ups"])
+    if runner.parent_warm_up_s > 0:
+        lines.append(f"numba warm-up: {runner.parent_warm_up_s:.2f} s once in the study "
+                     "process, inherited by the forked pool workers")
+    elif warm:
+        values = list(warm.values())
+        lines.append(f"numba warm-up: {len(values)} worker processes, "
+                     f"{sum(values) / len(values):.2f} s each on average (max "
+                     f"{max(values):.2f} s), once per process, not per task")
+    else:
+        lines.append("numba warm-up: none needed (the workers were already warm)")
+    return lines
+
+
+def _print_best(study: Study, tables: dict) -> None:
+    for row in tables["best"]:
+        ground = ", ".join(f"{k} = {format_value(row[k])}" for k in tables["best_columns"]
+                           if k in GROUND_AXES and k in row)
+        if row["omega_sep_deg_s"] is None:
+            print(f"{ground}: no separation on the grid for any gait")
+            continue
+        gait = ", ".join(f"{a.name} = {format_value(row[a.name])}"
+                         for a in study.grid.group_axes if a.name not in GROUND_AXES)
+        print(f"{ground}: fastest {gait or 'gait'}: omega_sep = {row['omega_sep_deg_s']:.1f} "
+              f"deg/s, CoM speed {row['com_speed_sep_m_s']:.4f} m/s ({study.protocol})")
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        study = prepare(args)
+    except (ValueError, OutputError) as error:
+        parser.error(str(error))
+    stop = StopRequest()
+
+    def request_stop(signum, frame):
+        if stop.requested:               # a second Ctrl-C: stop now, the journal is whole
+            raise KeyboardInterrupt
+        stop.signal = signum
+    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    runner = None
+    try:
+        try:
+            journal = study.open_journal(args.resume)
+        except ValueError as error:
+            parser.error(str(error))
+        with journal:
+            done_before = int(study.done.sum())
+            if done_before:
+                print(f"study: resuming, {done_before} of {study.grid.num_cells} cells already "
+                      "done", flush=True)
+            runner = _runner(args)
+            try:
+                stats = study.run(runner, journal, stop, progress=not args.no_progress)
+            except StudyStopped as stopped:
+                runner = None    # run() closed it
+                name = signal.Signals(stopped.signum).name
+                print(f"study: stopped by {name}: {stopped.done} of {stopped.total} cells done "
+                      f"(kept in {study.journal_path}); run again with --resume to finish",
+                      flush=True)
+                return 128 + stopped.signum
+            except RuntimeError as error:
+                print(f"study: {error}", file=sys.stderr)
+                return 1
+        tables = study.write_results()
+        for line in _summary(study, stats, runner):
+            print(line)
+        _print_best(study, tables)
+        print(f"wrote {study.grid.num_cells} cells to {os.path.join(study.out_dir, 'study.csv')}, "
+              "separation.csv, best.csv")
+        return 0
+    finally:
+        if runner is not None:
+            runner.close(cancel=True)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,202 @@
+"""Where the cells of a study run: one task function, and one executor interface for a
+local process pool, a Dask LocalCluster and an existing Dask cluster.
+
+Every mode hands back ``concurrent.futures`` futures (Dask through
+``Client.get_executor``), so the study's loop is the same code in all three.  A task is
+one cell, or one μ-ramp (every ω of a group in one continuous run) for the ramp
+protocol; it is a pure function of its inputs, so a cell gives the same bits wherever
+and in whichever order it runs.  Numba's kernels are compiled (or loaded from numba's
+cache) once per worker process, by the first task that process runs, and that task
+reports the cost.  No rclpy.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import math
+import multiprocessing
+import os
+import signal
+import time
+from dataclasses import dataclass
+
+from .measures import run_gait
+from .params import GaitParams, RobotParams
+
+try:  # the sweep protocols (ramp, steady, rest); without them only today's `rest` runs
+    from . import protocols as _protocols
+except ImportError:  # pragma: no cover - depends on which branches are merged
+    _protocols = None
+
+PROTOCOLS = tuple(_protocols.PROTOCOLS) if _protocols is not None else ("rest",)
+DEFAULT_PROTOCOL = "steady" if "steady" in PROTOCOLS else PROTOCOLS[0]
+DEFAULT_SETTLE = dict(_protocols.DEFAULT_SETTLE) if _protocols is not None else {"rest": 1}
+DEFAULT_MAX_CYCLES = _protocols.DEFAULT_MAX_CYCLES if _protocols is not None else None
+
+
+@dataclass(frozen=True)
+class Task:
+    """Cells to simulate in one go: one cell, or a whole group for the ramp protocol."""
+
+    cells: tuple            # cell indices, ascending ω
+    robot: RobotParams
+    gait: GaitParams
+    protocol: str
+    omega_deg: tuple        # deg/s, one per cell
+    settle_cycles: int | None
+    max_cycles: int | None
+
+
+@dataclass(frozen=True)
+class TaskResult:
+    """Measures of a task's cells, and where and how long it ran."""
+
+    cells: tuple
+    measures: tuple         # per cell: (omega_deg_s, omega_rad_s, celerity_m_s, v1x_m_s,
+    #                                    slip_percent, com_speed_m_s, cycles, converged)
+    pid: int
+    host: str
+    warm_up_s: float        # numba warm-up paid by this task (0 after a process's first)
+    compute_s: float        # simulation time of the task itself, s (wall)
+
+
+def validate_protocol(protocol: str, omega_deg, settle_cycles, max_cycles) -> None:
+    """ValueError naming the option when the protocol or its options are not allowed."""
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"--protocol = {protocol!r} is not allowed: use one of "
+                         f"{', '.join(PROTOCOLS)}")
+    if _protocols is not None:
+        _protocols.validate_protocol_options(protocol, list(omega_deg), settle_cycles,
+                                             max_cycles)
+        return
+    if settle_cycles is not None and (isinstance(settle_cycles, bool) or
+                                      not isinstance(settle_cycles, int) or settle_cycles < 0):
+        raise ValueError(f"--settle-cycles = {settle_cycles!r} is not allowed: must be an "
+                         "integer >= 0")
+    if max_cycles is not None:
+        raise ValueError("--max-cycles is not allowed with the rest protocol: it measures "
+                         "a fixed number of cycles")
+
+
+def simulate(robot: RobotParams, gait: GaitParams, protocol: str, omega_deg, settle_cycles,
+             max_cycles) -> list[tuple]:
+    """Measures of each ω (deg/s) under ``protocol``: a list of tuples as in TaskResult."""
+    if _protocols is not None:
+        if protocol == "ramp":
+            cells = _protocols.run_ramp(robot, gait, list(omega_deg),
+                                        settle_cycles=settle_cycles or 0)
+        else:
+            cells = [_protocols.run_cell(robot, gait, protocol, w, settle_cycles=settle_cycles,
+                                         max_cycles=max_cycles) for w in omega_deg]
+        return [(c.omega_deg_s, c.omega_rad_s, c.celerity_m_s, c.v1x_m_s, c.slip_percent,
+                 c.com_speed_m_s, int(c.cycles), bool(c.converged)) for c in cells]
+    settle = 1 if settle_cycles is None else settle_cycles
+    out = []
+    for w in omega_deg:  # today's protocol: from rest, `settle` cycles, one measured cycle
+        r = run_gait(robot, gait, math.radians(w), settle)
+        out.append((float(w), r.omega, r.celerity, r.v1x, r.slip_percent, r.com_speed,
+                    settle + 1, True))
+    return out
+
+
+_WARM_PID = None        # pid of the process whose kernels are compiled (a fork inherits it)
+
+
+def warm_up() -> float:
+    """Compile (or load from numba's cache) the simulation kernels in this process, once.
+
+    Returns the seconds it took, 0.0 when this process (or the parent it was forked from)
+    has already done it.
+    """
+    global _WARM_PID
+    if _WARM_PID is not None:
+        return 0.0
+    start = time.perf_counter()
+    robot, gait = RobotParams(), GaitParams()
+    simulate(robot, gait, "rest" if "rest" in PROTOCOLS else PROTOCOLS[0], (2000.0,), 0, None)
+    if "ramp" in PROTOCOLS:
+        simulate(robot, gait, "ramp", (1500.0, 2000.0), 0, None)
+    if "steady" in PROTOCOLS:
+        simulate(robot, gait, "steady", (2000.0,), None, 3)
+    _WARM_PID = os.getpid()
+    return time.perf_counter() - start
+
+
+def run_task(task: Task) -> TaskResult:
+    """Run one task (in a worker process): warm up if this process has not, then simulate."""
+    warm = warm_up()
+    start = time.perf_counter()
+    measures = simulate(task.robot, task.gait, task.protocol, task.omega_deg,
+                        task.settle_cycles, task.max_cycles)
+    return TaskResult(task.cells, tuple(measures), os.getpid(), os.uname().nodename, warm,
+                      time.perf_counter() - start)
+
+
+def _pool_worker_init() -> None:
+    """Pool workers leave SIGINT to the study's main process, which stops them cleanly."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class Runner:
+    """A concurrent.futures executor plus what the study needs to know about it.
+
+    ``mode`` is 'pool', 'local-cluster' or 'scheduler'.  ``submit(task)`` returns a
+    concurrent.futures.Future of a TaskResult; ``workers()`` the number of worker
+    processes (threads for Dask) that can run tasks now; ``close(cancel)`` stops it.
+    """
+
+    def __init__(self, mode: str, jobs: int = 1, scheduler: str | None = None):
+        self.mode = mode
+        self.parent_warm_up_s = 0.0
+        self._cluster = None
+        self._client = None
+        if mode == "pool":
+            # Forked workers inherit the kernels compiled here: one compile for the pool.
+            self.parent_warm_up_s = warm_up()
+            self._jobs = jobs
+            self.executor = cf.ProcessPoolExecutor(
+                max_workers=jobs, mp_context=multiprocessing.get_context("fork"),
+                initializer=_pool_worker_init)
+            self.address = f"local process pool of {jobs}"
+            return
+        import logging
+
+        from distributed import Client, LocalCluster
+        if mode == "local-cluster":
+            self._cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+                                         host="127.0.0.1", dashboard_address=None,
+                                         silence_logs=logging.ERROR)
+            self._client = Client(self._cluster)
+            self.address = f"Dask LocalCluster of {jobs} at {self._cluster.scheduler_address}"
+        elif mode == "scheduler":
+            self._client = Client(scheduler, timeout="20s")
+            self.address = f"Dask scheduler {scheduler}"
+        else:
+            raise ValueError(f"mode = {mode!r} is not allowed: pool, local-cluster or scheduler")
+        # pure=False: every submission is a new task, never deduplicated by argument hash.
+        self.executor = self._client.get_executor(pure=False)
+
+    def workers(self) -> int:
+        if self._client is None:
+            return self._jobs
+        return max(1, sum(self._client.nthreads().values()))
+
+    def wait_for_workers(self, timeout: float = 60.0) -> None:
+        """Block until a Dask cluster has at least one worker (pool: returns at once)."""
+        if self._client is not None:
+            self._client.wait_for_workers(1, timeout=timeout)
+
+    def submit(self, task: Task) -> cf.Future:
+        return self.executor.submit(run_task, task)
+
+    def close(self, cancel: bool = False) -> None:
+        """Stop: ``cancel`` drops queued tasks (a pool still finishes the running ones)."""
+        try:
+            if self._client is None:
+                self.executor.shutdown(wait=True, cancel_futures=cancel)
+            else:
+                self.executor.shutdown(wait=not cancel)
+                self._client.close()
+        finally:
+            if self._cluster is not None:
+                self._cluster.close()
