@@ -27,6 +27,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
         ('share/' + package_name + '/config/scenarios', sorted(glob('config/scenarios/*.yaml'))),
+        ('share/' + package_name + '/config/studies', sorted(glob('config/studies/*.yaml'))),
         ('share/' + package_name + '/launch', sorted(glob('launch/*.py'))),
     ],
     install_requires=['setuptools'],
@@ -47,6 +48,8 @@ setup(
             'snake-sweep = snake_ros.sweep:main',
             'adapt = snake_ros.adapt:main',
             'snake-adapt = snake_ros.adapt:main',
+            'study = snake_ros.study:main',
+            'snake-study = snake_ros.study:main',
         ],
     },
 )

@@ -29,7 +29,7 @@ except ImportError:  # pragma: no cover - depends on which branches are merged
     _protocols = None
 
 PROTOCOLS = tuple(_protocols.PROTOCOLS) if _protocols is not None else ("rest",)
-DEFAULT_PROTOCOL = "steady" if "steady" in PROTOCOLS else PROTOCOLS[0]
+DEFAULT_PROTOCOL = "ramp" if "ramp" in PROTOCOLS else PROTOCOLS[0]   # as the sweep
 DEFAULT_SETTLE = dict(_protocols.DEFAULT_SETTLE) if _protocols is not None else {"rest": 1}
 DEFAULT_MAX_CYCLES = _protocols.DEFAULT_MAX_CYCLES if _protocols is not None else None
 

@@ -17,12 +17,17 @@ import numpy as np
 from .output import format_float
 from .params import GaitParams, RobotParams, check_range
 
+try:  # one cell's bounds on ω, as the sweep protocols have them
+    from .protocols import OMEGA_DEG_MAX, OMEGA_DEG_MIN
+except ImportError:  # pragma: no cover - depends on which branches are merged
+    OMEGA_DEG_MIN, OMEGA_DEG_MAX = 1.0, 36000.0
+
 OMEGA_AXIS = "omega_deg"
 DEFAULT_OMEGA_DEG = "20:3000:60"
 # Parameters that are not plain RobotParams/GaitParams fields.
 DERIVED_AXES = {
     "mu_k_ratio": "mu_k = mu_k_ratio * mu_s, in [0, 1]",
-    OMEGA_AXIS: "gait frequency in deg/s, > 0, strictly increasing",
+    OMEGA_AXIS: "gait frequency in deg/s, strictly increasing",
     "winding_angle_deg": "winding angle alpha_o in degrees, in (0, 90]",
 }
 # Fields that a grid cannot name directly, and what to use instead.
@@ -116,7 +121,7 @@ def check_axis_values(axis: Axis, robot: RobotParams, gait: GaitParams) -> None:
             if axis.name == "mu_k_ratio":
                 check_range("mu_k_ratio", value, 0.0, 1.0, units="mu_k = mu_k_ratio * mu_s")
             elif axis.name == OMEGA_AXIS:
-                check_range(OMEGA_AXIS, value, 0.0, low_open=True, units="deg/s")
+                check_range(OMEGA_AXIS, value, OMEGA_DEG_MIN, OMEGA_DEG_MAX, units="deg/s")
             elif axis.name == "winding_angle_deg":
                 check_range("winding_angle_deg", value, 0.0, 90.0, low_open=True, units="deg")
             elif axis.name in ROBOT_AXES:
@@ -136,10 +141,12 @@ def scaled_robot(base: RobotParams, values: dict, grid_names) -> RobotParams:
     changes = {k: v for k, v in values.items() if k in ROBOT_AXES}
     mass = changes.get("module_mass", base.module_mass)
     length = changes.get("module_length", base.module_length)
-    if "module_inertia" not in grid_names and "module_inertia" not in changes:
+    if "module_inertia" not in grid_names and "module_inertia" not in changes and \
+            (mass, length) != (base.module_mass, base.module_length):
         changes["module_inertia"] = base.module_inertia * (mass / base.module_mass) * \
             (length / base.module_length) ** 2
-    if "contact_offset" not in grid_names and "contact_offset" not in changes:
+    if "contact_offset" not in grid_names and "contact_offset" not in changes and \
+            length != base.module_length:
         changes["contact_offset"] = base.contact_offset * length / base.module_length
     mu_s = changes.get("mu_s", base.mu_s)
     ratio = values.get("mu_k_ratio", base_ratio(base))
