@@ -163,9 +163,12 @@ class Runner:
 
         from distributed import Client, LocalCluster
         if mode == "local-cluster":
-            self._cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
-                                         host="127.0.0.1", dashboard_address=None,
-                                         silence_logs=logging.ERROR)
+            # Loopback only, on ports the OS picks; the scheduler's HTTP routes (which
+            # it always serves) too, instead of its default 8787.
+            self._cluster = LocalCluster(
+                n_workers=jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
+                dashboard_address=None, silence_logs=logging.ERROR,
+                scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
             self._client = Client(self._cluster)
             self.address = f"Dask LocalCluster of {jobs} at {self._cluster.scheduler_address}"
         elif mode == "scheduler":
