@@ -200,24 +200,27 @@ class Study:
         self.record(cell, measures, text)
 
     # -------------------------------------------------------------------- tasks
-    def pending_tasks(self, seed: int = 0) -> list[Task]:
-        """Tasks for the cells not done, in a fixed shuffled order (so that the rate of
-        finished cells, hence the ETA, is unbiased while long and short cells mix)."""
-        grid = self.grid
-        tasks = []
+    def pending(self, seed: int = 0) -> np.ndarray:
+        """What is left to run, in a fixed shuffled order (so that the rate of finished
+        cells, hence the ETA, is unbiased while long and short cells mix): cell indices,
+        or group indices for the ramp protocol."""
         if self.protocol == "ramp":
-            for group in grid.groups:
-                cells = grid.group_cells(group.index)
-                if not self.done[cells.start:cells.stop].all():
-                    tasks.append(Task(tuple(cells), group.robot, group.gait, self.protocol,
-                                      tuple(grid.omega_deg), self.settle_cycles, None))
+            n = len(self.grid.omega_deg)
+            units = np.flatnonzero(~self.done.reshape(-1, n).all(axis=1))
         else:
-            for cell in np.flatnonzero(~self.done):
-                group, omega_deg = grid.cell(int(cell))
-                tasks.append(Task((int(cell),), group.robot, group.gait, self.protocol,
-                                  (omega_deg,), self.settle_cycles, self.max_cycles))
-        order = np.random.default_rng(seed).permutation(len(tasks))
-        return [tasks[i] for i in order]
+            units = np.flatnonzero(~self.done)
+        return units[np.random.default_rng(seed).permutation(units.size)]
+
+    def task(self, unit: int) -> Task:
+        """The task of one cell, or of one group (a whole μ-ramp) for the ramp protocol."""
+        grid = self.grid
+        if self.protocol == "ramp":
+            group = grid.groups[int(unit)]
+            return Task(tuple(grid.group_cells(group.index)), group.robot, group.gait,
+                        self.protocol, tuple(grid.omega_deg), self.settle_cycles, None)
+        group, omega_deg = grid.cell(int(unit))
+        return Task((int(unit),), group.robot, group.gait, self.protocol, (omega_deg,),
+                    self.settle_cycles, self.max_cycles)
 
     def run(self, runner: Runner, journal, stop: StopRequest | None = None,
             progress: bool = True) -> dict:
@@ -228,7 +231,7 @@ class Study:
         cell when a task fails.
         """
         stop = stop or StopRequest()
-        tasks = self.pending_tasks()
+        units = self.pending()
         total = self.grid.num_cells
         start = time.perf_counter()
         warm_ups = {}
@@ -262,11 +265,11 @@ class Study:
                 bar.update(len(result.cells))
 
         try:
-            while next_task < len(tasks) or in_flight:
+            while next_task < len(units) or in_flight:
                 if stop.requested:
                     break
-                while next_task < len(tasks) and len(in_flight) < window:
-                    task = tasks[next_task]
+                while next_task < len(units) and len(in_flight) < window:
+                    task = self.task(units[next_task])
                     in_flight[runner.submit(task)] = task
                     next_task += 1
                 if bar is None:
@@ -288,7 +291,7 @@ class Study:
             if bar is not None:
                 bar.close()
         return {"wall_s": time.perf_counter() - start, "warm_ups": warm_ups,
-                "processes": pids, "compute_s": compute, "tasks": len(tasks)}
+                "processes": pids, "compute_s": compute, "tasks": len(units)}
 
     def _describe_cell(self, cell: int) -> str:
         group, omega_deg = self.grid.cell(cell)
@@ -325,14 +328,18 @@ class Study:
             row["v1x_sep_m_s"] = None if sep is None else float(sep[3])
             row["com_speed_sep_m_s"] = None if sep is None else float(sep[5])
             row["protocol"] = self.protocol
-            row["unconverged_cells"] = int((~self.converged[cells.start:cells.stop]).sum())
+            unconverged = ~self.converged[cells.start:cells.stop]
+            row["unconverged_cells"] = int(unconverged.sum())
+            # Those that bear on ω_sep: at or below it (all of them when there is none).
+            row["unconverged_to_sep"] = int(unconverged[:len(omegas) if index is None
+                                                         else index + 1].sum())
             rows.append(row)
         return rows
 
     def separation_columns(self) -> list[str]:
         names = [a.name for a in self.grid.group_axes]
         return names + [c for c in SEPARATION_COLUMNS if c not in names] + \
-            ["protocol", "unconverged_cells"]
+            ["protocol", "unconverged_cells", "unconverged_to_sep"]
 
     def best(self, separations: list[dict]) -> tuple[list[str], list[dict]]:
         """For each ground (μ_s, and μ_k/μ_s if on the grid): the group with the highest
@@ -557,7 +564,14 @@ def main(argv=None) -> int:
             if done_before:
                 print(f"study: resuming, {done_before} of {study.grid.num_cells} cells already "
                       "done", flush=True)
-            runner = _runner(args)
+            try:
+                runner = _runner(args)
+                runner.wait_for_workers()
+            except (OSError, TimeoutError) as error:
+                where = args.scheduler or "the local cluster"
+                print(f"study: {where}: cannot run tasks there: {type(error).__name__}: "
+                      f"{str(error).splitlines()[0] if str(error) else ''}", file=sys.stderr)
+                return 1
             try:
                 stats = study.run(runner, journal, stop, progress=not args.no_progress)
             except StudyStopped as stopped:

@@ -128,7 +128,7 @@ def test_separation_and_best_follow_from_the_cells(tiny):
     seps = _rows(tiny / "separation.csv")
     assert list(seps[0]) == ["mu_s", "winding_angle_deg", "mu_k", "omega_sep_deg_s",
                              "celerity_sep_m_s", "v1x_sep_m_s", "com_speed_sep_m_s",
-                             "protocol", "unconverged_cells"]
+                             "protocol", "unconverged_cells", "unconverged_to_sep"]
     assert len(seps) == 4
     from snake_ros.measures import find_separation
     for sep in seps:
