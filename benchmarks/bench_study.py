@@ -2,15 +2,15 @@
 """Throughput of ``snake-study``: the embedded process pool and a Dask cluster (a real
 ``dask scheduler`` and ``dask worker`` processes on 127.0.0.1) with 1 and 2 workers.
 
-    .venv/bin/python benchmarks/bench_study.py [--cells 400] [--repeats 2]
+    .venv/bin/python benchmarks/bench_study.py [--cells 400] [--repeats 2] [--batches 1,8,32]
 
 Prints, each measured in this one run (best of ``--repeats``):
 - cells/s and cells/s/core for the pool and for Dask, 1 and 2 workers, and the scaling
   efficiency at 2 workers against 1 (rate_2 / (2 rate_1));
 - Dask's overhead per task: worker-seconds not spent simulating, per task, and the
   round trip of an empty task; the CPU the scheduler and the study process spend per task;
-- the efficiency of one worker on Dask against the pool for tasks of several sizes, and
-  the task size at which the overhead falls under 5 %.
+- the same on Dask with several cells per task (``--batch``), i.e. task sizes, to show
+  where the per-task overhead stops mattering.
 The study loop, journal and result writing are the tool's own (Study.run).  The machine
 may be shared: compare ratios printed in one run, and rerun when the load average printed
 at the start and the end is high.
@@ -63,13 +63,24 @@ class Cluster:
              "--memory-limit", "0", "--local-directory", os.path.join(tmp, f"w{i}")], **quiet)
             for i in range(workers)]
         from distributed import Client
-        with Client(self.address, timeout="120s") as client:
-            client.wait_for_workers(workers, timeout=120)
+        try:
+            with Client(self.address, timeout="120s") as client:
+                client.wait_for_workers(workers, timeout=120)
+        except BaseException:
+            self.stop()
+            raise
 
     def scheduler_cpu(self) -> float:
-        import psutil
-        times = psutil.Process(self.scheduler.pid).cpu_times()
-        return times.user + times.system
+        return cpu_of([self.scheduler.pid])
+
+    def idle_rates(self, seconds: float = 3.0) -> tuple[float, float]:
+        """CPU seconds per second that the scheduler and all the workers spend with no
+        tasks (heartbeats, monitors)."""
+        pids = [p.pid for p in self.workers]
+        before = self.scheduler_cpu(), cpu_of(pids)
+        time.sleep(seconds)
+        return ((self.scheduler_cpu() - before[0]) / seconds,
+                (cpu_of(pids) - before[1]) / seconds)
 
     def stop(self) -> None:
         for proc in self.workers + [self.scheduler]:
@@ -79,6 +90,16 @@ class Cluster:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+
+
+def cpu_of(pids) -> float:
+    """User + system CPU seconds of the processes ``pids`` so far."""
+    import psutil
+    total = 0.0
+    for pid in pids:
+        times = psutil.Process(pid).cpu_times()
+        total += times.user + times.system
+    return total
 
 
 def make_study(out: str, protocol: str, omega: tuple, groups: int, settle=None) -> Study:
@@ -92,35 +113,46 @@ def make_study(out: str, protocol: str, omega: tuple, groups: int, settle=None) 
     return Study(grid, protocol, settle, max_cycles, out)
 
 
-def run_once(study: Study, runner: Runner) -> dict:
+def run_once(study: Study, runner: Runner, batch: int) -> dict:
     with study.open_journal(resume=False) as journal:
         start_cpu = time.process_time()
-        stats = study.run(runner, journal, progress=False)
+        stats = study.run(runner, journal, progress=False, batch=batch)
         stats["client_cpu_s"] = time.process_time() - start_cpu
     study.write_results()
     return stats
 
 
-def measure(mode: str, workers: int, spec: dict, repeats: int, tmp: str) -> dict:
-    """Best of ``repeats`` runs of the study ``spec`` on a fresh pool or cluster."""
+def measure(mode: str, workers: int, spec: dict, batches, repeats: int, tmp: str) -> dict:
+    """{batch: best of ``repeats`` runs of the study ``spec``} on one fresh pool or cluster."""
     cluster = Cluster(workers, tmp) if mode == "dask" else None
     runner = Runner("scheduler", scheduler=cluster.address) if cluster else \
         Runner("pool", jobs=workers)
+    out = {}
     try:
-        best = None
         # One warm-up run, so that every worker has compiled before the timed runs.
-        run_once(make_study(tempfile.mkdtemp(dir=tmp), **dict(spec, groups=1)), runner)
-        for _ in range(repeats):
-            study = make_study(tempfile.mkdtemp(dir=tmp), **spec)
-            sched0 = cluster.scheduler_cpu() if cluster else 0.0
-            stats = run_once(study, runner)
-            stats["scheduler_cpu_s"] = (cluster.scheduler_cpu() - sched0) if cluster else 0.0
-            stats["cells"] = study.grid.num_cells
-            if best is None or stats["wall_s"] < best["wall_s"]:
-                best = stats
+        warm = run_once(make_study(tempfile.mkdtemp(dir=tmp), **dict(spec, groups=2)), runner, 1)
+        pids = [p.pid for p in cluster.workers] if cluster else \
+            sorted(pid for _, pid in warm["processes"])
+        idle, idle_workers = cluster.idle_rates() if cluster else (0.0, 0.0)
+        for batch in batches:
+            best = None
+            for _ in range(repeats):
+                study = make_study(tempfile.mkdtemp(dir=tmp), **spec)
+                sched0 = cluster.scheduler_cpu() if cluster else 0.0
+                workers0 = cpu_of(pids)
+                stats = run_once(study, runner, batch)
+                stats["scheduler_cpu_s"] = (cluster.scheduler_cpu() - sched0 -
+                                            idle * stats["wall_s"]) if cluster else 0.0
+                stats["worker_cpu_s"] = cpu_of(pids) - workers0 - \
+                    idle_workers * stats["wall_s"]
+                stats["cells"] = study.grid.num_cells
+                stats["workers"] = workers
+                if best is None or stats["wall_s"] < best["wall_s"]:
+                    best = stats
+            out[batch] = best
         if cluster:
-            best["noop_ms"] = noop_round_trip(runner, 400)
-        return best
+            out["noop_ms"] = noop_round_trip(runner, 400)
+        return out
     finally:
         runner.close()
         if cluster:
@@ -140,63 +172,75 @@ def noop_round_trip(runner: Runner, count: int) -> float:
     return (time.perf_counter() - start) / count * 1e3
 
 
+HEADER = (f"{'mode':6} {'workers':>7} {'batch':>5} {'wall s':>7} {'cells/s':>8} "
+          f"{'cells/s/core':>12} {'busy %':>6} {'cell CPU ms':>11} {'worker ovh CPU ms/task':>22} "
+          f"{'sched CPU ms/task':>17} {'client CPU ms/cell':>18}")
+
+
+def line(mode: str, s: dict, batch: int) -> str:
+    """One row.  ``busy``: task wall time / (wall x workers).  CPU columns: a cell's own
+    simulation (thread CPU); per task, the worker processes' CPU beyond that and the
+    scheduler's, each beyond its idle rate; per cell, the study process's CPU."""
+    workers = s["workers"]
+    rate = s["cells"] / s["wall_s"]
+    busy = s["compute_s"] / (s["wall_s"] * workers)
+    cell_cpu = sum(s["compute_cpu_s"].values())
+    worker_overhead = (s["worker_cpu_s"] - cell_cpu) / s["tasks"] * 1e3
+    return (f"{mode:6} {workers:7d} {batch:5d} {s['wall_s']:7.2f} {rate:8.1f} "
+            f"{rate / workers:12.1f} {100 * busy:6.0f} {cell_cpu / s['cells'] * 1e3:11.2f} "
+            f"{worker_overhead:22.2f} {s['scheduler_cpu_s'] / s['tasks'] * 1e3:17.2f} "
+            f"{s['client_cpu_s'] / s['cells'] * 1e3:18.3f}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cells", type=int, default=400, help="cells of the steady study")
     parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--batches", default="1,8,32",
+                        help="cells per task to try on Dask (comma list)")
     args = parser.parse_args(argv)
+    batches = [int(b) for b in args.batches.split(",")]
     print(f"load average at start: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}, "
           f"{os.cpu_count()} cores")
     tmp = tempfile.mkdtemp(prefix="bench_study_")
     groups = max(1, args.cells // 50)
     steady = {"protocol": "steady", "omega": tuple(float(w) for w in range(40, 2001, 40)),
               "groups": groups}
-    rates = {}
-    print(f"\nsteady protocol, {groups * 50} cells (mu_s 0.2-1.0 x omega 40-2000 deg/s), "
-          "one cell per task:")
-    print(f"{'mode':8} {'workers':>7} {'wall s':>7} {'cells/s':>8} {'cells/s/core':>12} "
-          f"{'ms/cell':>8} {'overhead ms/task':>16} {'sched CPU ms/task':>17} "
-          f"{'client CPU ms/task':>18}")
-    stats_by = {}
+    print(f"\nsteady protocol, {groups * 50} cells (mu_s 0.2-1.0 x omega 40-2000 deg/s):")
+    print(HEADER)
+    results = {}
     for mode in ("pool", "dask"):
         for workers in (1, 2):
-            s = measure(mode, workers, steady, args.repeats, tmp)
-            stats_by[(mode, workers)] = s
-            rate = s["cells"] / s["wall_s"]
-            rates[(mode, workers)] = rate
-            overhead = (s["wall_s"] * workers - s["compute_s"]) / s["tasks"] * 1e3
-            print(f"{mode:8} {workers:7d} {s['wall_s']:7.2f} {rate:8.1f} {rate / workers:12.1f} "
-                  f"{s['compute_s'] / s['cells'] * 1e3:8.2f} {overhead:16.2f} "
-                  f"{s['scheduler_cpu_s'] / s['tasks'] * 1e3:17.2f} "
-                  f"{s['client_cpu_s'] / s['tasks'] * 1e3:18.2f}")
-    for mode in ("pool", "dask"):
-        eff = rates[(mode, 2)] / (2 * rates[(mode, 1)])
-        print(f"scaling efficiency {mode}, 2 workers vs 1: {100 * eff:.0f} %")
-    print(f"Dask 1 worker vs pool 1 worker: {100 * rates[('dask', 1)] / rates[('pool', 1)]:.0f} %")
-    print(f"empty-task round trip through the Dask scheduler: "
-          f"{stats_by[('dask', 1)]['noop_ms']:.2f} ms (1 worker), "
-          f"{stats_by[('dask', 2)]['noop_ms']:.2f} ms (2 workers)")
+            runs = measure(mode, workers, steady, [1] if mode == "pool" else batches,
+                           args.repeats, tmp)
+            for batch in ([1] if mode == "pool" else batches):
+                results[(mode, workers, batch)] = runs[batch]
+                print(line(mode, runs[batch], batch), flush=True)
+            if mode == "dask":
+                results[("noop", workers)] = runs["noop_ms"]
 
-    print("\ntask size against Dask overhead (1 worker; rest protocol, one cell per task):")
-    print(f"{'task':28} {'ms/task':>8} {'pool cells/s':>12} {'dask cells/s':>12} "
-          f"{'dask/pool':>9}")
-    sizes = [("rest, omega 2000-3000 deg/s", {"protocol": "rest", "settle": 0,
-                                              "omega": tuple(float(w) for w in
-                                                             range(2000, 3000, 10))}),
-             ("rest, omega 200-400 deg/s", {"protocol": "rest", "settle": 1,
-                                            "omega": tuple(float(w) for w in
-                                                           range(200, 400, 4))}),
-             ("rest x5, omega 20-40 deg/s", {"protocol": "rest", "settle": 4,
-                                             "omega": tuple(20.0 + 0.5 * i
-                                                            for i in range(40))})]
-    for label, spec in sizes:
-        spec = dict(spec, groups=2)
-        pool = measure("pool", 1, spec, args.repeats, tmp)
-        dask = measure("dask", 1, spec, args.repeats, tmp)
-        per_task = pool["compute_s"] / pool["tasks"] * 1e3
-        ratio = (dask["cells"] / dask["wall_s"]) / (pool["cells"] / pool["wall_s"])
-        print(f"{label:28} {per_task:8.2f} {pool['cells'] / pool['wall_s']:12.1f} "
-              f"{dask['cells'] / dask['wall_s']:12.1f} {100 * ratio:8.0f}%")
+    def rate(key):
+        s = results[key]
+        return s["cells"] / s["wall_s"]
+
+    def busy(key):
+        s = results[key]
+        return s["compute_s"] / (s["wall_s"] * s["workers"])
+
+    print()
+    print(f"scaling efficiency, 2 workers vs 1 (rate_2 / 2 rate_1), and the utilisation "
+          f"ratio busy_2 / busy_1 (less sensitive to other load on the machine):")
+    print(f"  pool:          {100 * rate(('pool', 2, 1)) / (2 * rate(('pool', 1, 1))):4.0f} %  "
+          f"{100 * busy(('pool', 2, 1)) / busy(('pool', 1, 1)):4.0f} %")
+    for batch in batches:
+        print(f"  dask batch {batch:2d}: "
+              f"{100 * rate(('dask', 2, batch)) / (2 * rate(('dask', 1, batch))):4.0f} %  "
+              f"{100 * busy(('dask', 2, batch)) / busy(('dask', 1, batch)):4.0f} %")
+    for batch in batches:
+        print(f"Dask 1 worker, batch {batch:2d}, against the pool's 1 worker: "
+              f"{100 * rate(('dask', 1, batch)) / rate(('pool', 1, 1)):.0f} % of its rate")
+    print(f"empty-task round trip through the Dask scheduler: {results[('noop', 1)]:.2f} ms "
+          f"(1 worker), {results[('noop', 2)]:.2f} ms (2 workers)")
     print(f"\nload average at end: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}")
     return 0
 

@@ -41,7 +41,7 @@ from .output import OutputError, atomic_open, check_output_dir, write_csv_atomic
 from .params import (GaitParams, RobotParams, gait_params_from, load_param_file,
                      robot_params_from)
 from .study_exec import (DEFAULT_MAX_CYCLES, DEFAULT_PROTOCOL, DEFAULT_SETTLE, PROTOCOLS,
-                         Runner, Task, validate_protocol)
+                         Runner, Task, Unit, validate_protocol)
 from .study_grid import OMEGA_AXIS, Axis, StudyGrid, format_value, parse_spec
 
 MEASURE_COLUMNS = ["mu_s", "mu_k", "omega_deg_s", "omega_rad_s", "celerity_m_s", "v1x_m_s",
@@ -211,32 +211,41 @@ class Study:
             units = np.flatnonzero(~self.done)
         return units[np.random.default_rng(seed).permutation(units.size)]
 
-    def task(self, unit: int) -> Task:
-        """The task of one cell, or of one group (a whole μ-ramp) for the ramp protocol."""
+    def unit(self, index: int) -> Unit:
+        """One cell, or one group (a whole μ-ramp) for the ramp protocol."""
         grid = self.grid
         if self.protocol == "ramp":
-            group = grid.groups[int(unit)]
-            return Task(tuple(grid.group_cells(group.index)), group.robot, group.gait,
-                        self.protocol, tuple(grid.omega_deg), self.settle_cycles, None)
-        group, omega_deg = grid.cell(int(unit))
-        return Task((int(unit),), group.robot, group.gait, self.protocol, (omega_deg,),
-                    self.settle_cycles, self.max_cycles)
+            group = grid.groups[int(index)]
+            return Unit(tuple(grid.group_cells(group.index)), group.robot, group.gait,
+                        tuple(grid.omega_deg))
+        group, omega_deg = grid.cell(int(index))
+        return Unit((int(index),), group.robot, group.gait, (omega_deg,))
+
+    def task(self, indices) -> Task:
+        """A task of the units ``indices`` (see ``pending``)."""
+        return Task(tuple(self.unit(i) for i in indices), self.protocol, self.settle_cycles,
+                    self.max_cycles if self.protocol == "steady" else None)
 
     def run(self, runner: Runner, journal, stop: StopRequest | None = None,
-            progress: bool = True) -> dict:
-        """Run every pending task on ``runner``, appending each result to ``journal``.
+            progress: bool = True, batch: int = 1) -> dict:
+        """Run every pending unit on ``runner``, ``batch`` units per task, appending each
+        result to ``journal``.
 
         Returns statistics (wall time, warm-ups, worker processes).  Raises StudyStopped
         when ``stop`` is requested (finished results are kept), RuntimeError naming the
         cell when a task fails.
         """
         stop = stop or StopRequest()
-        units = self.pending()
+        pending = self.pending()
+        if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
+            raise ValueError(f"batch = {batch!r} is not allowed: must be an integer >= 1")
+        num_tasks = -(-len(pending) // batch)
         total = self.grid.num_cells
         start = time.perf_counter()
         warm_ups = {}
         pids = {}
         compute = 0.0
+        compute_cpu = {}
         in_flight: dict[cf.Future, Task] = {}
         runner.wait_for_workers()
         window = 4 * runner.workers() + 4
@@ -261,15 +270,16 @@ class Study:
             if result.warm_up_s > 0:
                 warm_ups[key] = result.warm_up_s
             compute += result.compute_s
+            compute_cpu[key] = compute_cpu.get(key, 0.0) + result.compute_cpu_s
             if bar is not None:
                 bar.update(len(result.cells))
 
         try:
-            while next_task < len(units) or in_flight:
+            while next_task < num_tasks or in_flight:
                 if stop.requested:
                     break
-                while next_task < len(units) and len(in_flight) < window:
-                    task = self.task(units[next_task])
+                while next_task < num_tasks and len(in_flight) < window:
+                    task = self.task(pending[next_task * batch:(next_task + 1) * batch])
                     in_flight[runner.submit(task)] = task
                     next_task += 1
                 if bar is None:
@@ -291,7 +301,8 @@ class Study:
             if bar is not None:
                 bar.close()
         return {"wall_s": time.perf_counter() - start, "warm_ups": warm_ups,
-                "processes": pids, "compute_s": compute, "tasks": len(units)}
+                "processes": pids, "compute_s": compute, "compute_cpu_s": compute_cpu,
+                "tasks": num_tasks}
 
     def _describe_cell(self, cell: int) -> str:
         group, omega_deg = self.grid.cell(cell)
@@ -450,6 +461,10 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                        help="run on the Dask cluster of this scheduler (started with "
                        "`dask scheduler`; workers with `dask worker ADDRESS --nthreads 1`)")
+    parser.add_argument("--batch", type=int, default=1, metavar="K",
+                        help="units of work per task: K cells (K mu-ramps for the ramp "
+                        "protocol) per task, to spread Dask's per-task overhead on short "
+                        "cells (default 1); results do not depend on it")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -485,6 +500,8 @@ def prepare(args) -> Study:
         parsed.append(Axis(name, parse_spec(name, spec)))
     grid = StudyGrid(parsed, robot, gait)
     validate_protocol(protocol, grid.omega_deg, settle, max_cycles)
+    if args.batch < 1:
+        raise ValueError(f"--batch = {args.batch} is not allowed: must be >= 1")
     if args.jobs is not None and args.jobs < 1:
         raise ValueError(f"--jobs = {args.jobs} is not allowed: must be >= 1")
     if args.local_cluster is not None and args.local_cluster < 1:
@@ -573,7 +590,8 @@ def main(argv=None) -> int:
                       f"{str(error).splitlines()[0] if str(error) else ''}", file=sys.stderr)
                 return 1
             try:
-                stats = study.run(runner, journal, stop, progress=not args.no_progress)
+                stats = study.run(runner, journal, stop, progress=not args.no_progress,
+                                  batch=args.batch)
             except StudyStopped as stopped:
                 runner = None    # run() closed it
                 name = signal.Signals(stopped.signum).name

@@ -35,16 +35,27 @@ DEFAULT_MAX_CYCLES = _protocols.DEFAULT_MAX_CYCLES if _protocols is not None els
 
 
 @dataclass(frozen=True)
-class Task:
-    """Cells to simulate in one go: one cell, or a whole group for the ramp protocol."""
+class Unit:
+    """The unit of work: one cell, or a whole group (one μ-ramp) for the ramp protocol."""
 
     cells: tuple            # cell indices, ascending ω
     robot: RobotParams
     gait: GaitParams
-    protocol: str
     omega_deg: tuple        # deg/s, one per cell
+
+
+@dataclass(frozen=True)
+class Task:
+    """What one worker runs in one go: one or more units (``--batch``) of one protocol."""
+
+    units: tuple
+    protocol: str
     settle_cycles: int | None
     max_cycles: int | None
+
+    @property
+    def cells(self) -> tuple:
+        return tuple(c for unit in self.units for c in unit.cells)
 
 
 @dataclass(frozen=True)
@@ -58,6 +69,7 @@ class TaskResult:
     host: str
     warm_up_s: float        # numba warm-up paid by this task (0 after a process's first)
     compute_s: float        # simulation time of the task itself, s (wall)
+    compute_cpu_s: float    # CPU time of the thread that ran it, s
 
 
 def validate_protocol(protocol: str, omega_deg, settle_cycles, max_cycles) -> None:
@@ -125,11 +137,13 @@ def warm_up() -> float:
 def run_task(task: Task) -> TaskResult:
     """Run one task (in a worker process): warm up if this process has not, then simulate."""
     warm = warm_up()
-    start = time.perf_counter()
-    measures = simulate(task.robot, task.gait, task.protocol, task.omega_deg,
-                        task.settle_cycles, task.max_cycles)
+    start, start_cpu = time.perf_counter(), time.thread_time()
+    measures = []
+    for unit in task.units:
+        measures += simulate(unit.robot, unit.gait, task.protocol, unit.omega_deg,
+                             task.settle_cycles, task.max_cycles)
     return TaskResult(task.cells, tuple(measures), os.getpid(), os.uname().nodename, warm,
-                      time.perf_counter() - start)
+                      time.perf_counter() - start, time.thread_time() - start_cpu)
 
 
 def _pool_worker_init() -> None:

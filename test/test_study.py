@@ -151,9 +151,11 @@ def test_separation_and_best_follow_from_the_cells(tiny):
 
 
 def test_results_do_not_depend_on_the_number_of_workers(tiny, tmp_path):
-    assert study.main(TINY + ["--out", str(tmp_path), "--jobs", "1"]) == 0
-    for name in ("study.csv", "separation.csv", "best.csv"):
-        assert (tmp_path / name).read_bytes() == (tiny / name).read_bytes(), name
+    for name, extra in (("one", ["--jobs", "1"]), ("batched", ["--jobs", "2", "--batch", "5"])):
+        assert study.main(TINY + ["--out", str(tmp_path / name)] + extra) == 0
+        for csv_name in ("study.csv", "separation.csv", "best.csv"):
+            assert (tmp_path / name / csv_name).read_bytes() == \
+                (tiny / csv_name).read_bytes(), (name, csv_name)
 
 
 def test_the_ramp_protocol_runs_one_task_per_group(tmp_path, capsys):

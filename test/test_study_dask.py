@@ -172,6 +172,7 @@ def _finish(process, timeout=RUN_TIMEOUT):
 def test_every_mode_gives_the_embedded_pool_bits(cluster, references, tmp_path, capsys):
     reference = references["tiny"]
     for name, mode in (("scheduler", ["--scheduler", cluster.address]),
+                       ("batched", ["--scheduler", cluster.address, "--batch", "3"]),
                        ("local", ["--local-cluster", "2"])):
         out = tmp_path / name
         assert study.main(TINY + mode + ["--out", str(out)]) == 0
