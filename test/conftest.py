@@ -24,7 +24,7 @@ REPO_INSTALL = REPO_ROOT / 'install'
 
 # Every executable that setup.py routes to lib/snake_ros (setup.cfg).
 EXECUTABLES = ('simulator', 'gait', 'adaptation', 'bringup',
-               'sweep', 'snake-sweep', 'adapt', 'snake-adapt')
+               'sweep', 'snake-sweep', 'adapt', 'snake-adapt', 'study', 'snake-study')
 
 # Whatever a test forgets, DDS stays on loopback (read by rcl at rclpy.init).
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

@@ -21,6 +21,8 @@ ENTRY_POINTS = {
     'snake-sweep': 'snake_ros.sweep:main',
     'adapt': 'snake_ros.adapt:main',
     'snake-adapt': 'snake_ros.adapt:main',
+    'study': 'snake_ros.study:main',
+    'snake-study': 'snake_ros.study:main',
 }
 
 # SPEC §6 options of the sweep, and issue 4's of the adaptation run.
