@@ -3,7 +3,7 @@
     study --grid mu_s=0.2:1.0:5 --grid winding_angle_deg=10,20,30,40 \
           --grid omega_deg=20:3000:60 --protocol steady --out DIR
           [--study FILE.yaml] [--params FILE.yaml] [--resume] [--no-progress]
-          [--jobs N | --local-cluster N | --scheduler tcp://HOST:PORT]
+          [--jobs N | --local-cluster N | --scheduler tcp://HOST:PORT] [--batch K]
 
 Writes, in DIR:
 - ``study.csv``: one row per cell, the grid values, then the sweep's measures
@@ -24,9 +24,7 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures as cf
-import csv
 import json
-import math
 import os
 import signal
 import sys
@@ -38,8 +36,7 @@ import yaml
 
 from .measures import find_separation
 from .output import OutputError, atomic_open, check_output_dir, write_csv_atomic
-from .params import (GaitParams, RobotParams, gait_params_from, load_param_file,
-                     robot_params_from)
+from .params import gait_params_from, load_param_file, robot_params_from
 from .study_exec import (DEFAULT_MAX_CYCLES, DEFAULT_PROTOCOL, DEFAULT_SETTLE, PROTOCOLS,
                          Runner, Task, Unit, validate_protocol)
 from .study_grid import OMEGA_AXIS, Axis, StudyGrid, format_value, parse_spec
