@@ -150,6 +150,14 @@ def test_separation_and_best_follow_from_the_cells(tiny):
         assert b["groups"] == "2" and b["groups_with_separation"] == "2"
 
 
+def test_the_progress_bar_counts_cells_with_an_eta(tmp_path, capsys):
+    args = [a for a in TINY if a != "--no-progress"]
+    assert study.main(args + ["--out", str(tmp_path), "--jobs", "2"]) == 0
+    err = capsys.readouterr().err
+    assert "study:" in err and "16/16" in err and "cell/s" in err
+    assert "<" in err                      # tqdm's [elapsed<remaining] ETA field
+
+
 def test_results_do_not_depend_on_the_number_of_workers(tiny, tmp_path):
     for name, extra in (("one", ["--jobs", "1"]), ("batched", ["--jobs", "2", "--batch", "5"])):
         assert study.main(TINY + ["--out", str(tmp_path / name)] + extra) == 0

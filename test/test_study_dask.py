@@ -175,9 +175,12 @@ def test_every_mode_gives_the_embedded_pool_bits(cluster, references, tmp_path, 
                        ("batched", ["--scheduler", cluster.address, "--batch", "3"]),
                        ("local", ["--local-cluster", "2"])):
         out = tmp_path / name
-        assert study.main(TINY + mode + ["--out", str(out)]) == 0
-        text = capsys.readouterr().out
-        assert "numba warm-up" in text
+        args = [a for a in TINY if a != "--no-progress"] + mode + ["--out", str(out)]
+        assert study.main(args) == 0
+        captured = capsys.readouterr()
+        assert "numba warm-up" in captured.out
+        # The tqdm bar counts cells and shows the ETA in every mode.
+        assert "16/16" in captured.err and "cell/s" in captured.err and "<" in captured.err
         for csv_name in ("study.csv", "separation.csv", "best.csv"):
             assert (out / csv_name).read_bytes() == (reference / csv_name).read_bytes(), \
                 (name, csv_name)
