@@ -599,6 +599,11 @@ def main(argv=None) -> int:
             except RuntimeError as error:
                 print(f"study: {error}", file=sys.stderr)
                 return 1
+            except KeyboardInterrupt:    # a second Ctrl-C: stop at once, the journal is whole
+                print(f"study: stopped at once: {int(study.done.sum())} of "
+                      f"{study.grid.num_cells} cells done (kept in {study.journal_path}); "
+                      "run again with --resume to finish", flush=True)
+                return 128 + signal.SIGINT
         tables = study.write_results()
         for line in _summary(study, stats, runner):
             print(line)
