@@ -69,6 +69,12 @@ class DaskCluster:
             "--local-directory", str(self.tmp / f"w{i}"), "--death-timeout", "60"])
             for i in range(2)]
         self.wait_for_workers(2)
+        # Compile (or load) the kernels on both workers now, so that a cold worker cannot
+        # sit out the start of a study.
+        from distributed import Client
+        from snake_ros.study_exec import warm_up
+        with Client(self.address, timeout=f"{START_TIMEOUT:.0f}s") as client:
+            client.run(warm_up)
 
     def _start(self, name, command):
         log = open(self.tmp / f"{name}.log", "w+")
@@ -215,16 +221,16 @@ def test_a_worker_killed_mid_study_has_its_tasks_rerun(cluster, references, tmp_
     out = tmp_path / "killed"
     process = _study_process(SLOW + ["--scheduler", cluster.address], out)
     try:
-        _wait_for_rows(process, out, 4)
+        _wait_for_rows(process, out, 8)
         cluster.kill_worker(1)
         stdout, stderr = _finish(process)
     finally:
         if process.poll() is None:
             process.kill()
-    assert process.returncode == 0, stderr
-    assert "24 cells in 24 tasks" in stdout
+    assert process.returncode == 0, stdout + stderr
+    assert "24 cells in 24 tasks" in stdout, stdout
     # Both workers ran cells (so the killed one had work), and the scheduler saw it go.
     assert "2 worker processes ran them" in stdout, stdout
-    assert "Remove worker" in cluster.log_text("scheduler")
+    assert "Remove worker" in cluster.log_text("scheduler"), cluster.log_text("scheduler")
     for name in ("study.csv", "separation.csv", "best.csv"):
         assert (out / name).read_bytes() == (references["slow"] / name).read_bytes(), name
