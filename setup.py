@@ -27,6 +27,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
         ('share/' + package_name + '/config/scenarios', sorted(glob('config/scenarios/*.yaml'))),
+        ('share/' + package_name + '/config/studies', sorted(glob('config/studies/*.yaml'))),
         ('share/' + package_name + '/launch', sorted(glob('launch/*.py'))),
         ('share/' + package_name + '/rviz', sorted(glob('rviz/*.rviz'))),
     ],
@@ -50,6 +51,8 @@ setup(
             'snake-adapt = snake_ros.entry:adapt',
             'recorder = snake_ros.entry:recorder',
             'snake-urdf = snake_ros.urdf:main',
+            'study = snake_ros.study:main',
+            'snake-study = snake_ros.study:main',
         ],
     },
 )

@@ -23,6 +23,8 @@ ENTRY_POINTS = {
     'snake-adapt': 'snake_ros.entry:adapt',
     'recorder': 'snake_ros.entry:recorder',
     'snake-urdf': 'snake_ros.urdf:main',
+    'study': 'snake_ros.study:main',
+    'snake-study': 'snake_ros.study:main',
 }
 
 # SPEC §6 options of the sweep, and issue 4's of the adaptation run.
