@@ -53,7 +53,7 @@ def test_specs_are_inclusive_ranges_or_lists_without_float_noise():
 
 
 @pytest.mark.parametrize("grid, words", [
-    (["mu_s=-0.5,0.5"], ["--grid mu_s", "-0.5", "[0, inf)"]),
+    (["mu_s=-0.5,0.5"], ["--grid mu_s", "-0.5", "[0, 10]"]),
     (["mu_k_ratio=0.5,1.5"], ["mu_k_ratio", "1.5", "[0, 1]"]),
     (["winding_angle_deg=30,95"], ["winding_angle_deg", "95", "(0, 90]"]),
     (["omega_deg=0.5,100"], ["omega_deg", "0.5", "[1, 36000]"]),
