@@ -69,6 +69,7 @@ from snake_ros.qos import CLOCK_QOS
 from snake_ros.qos import STATE_QOS
 from snake_ros.qos import TRAJECTORY_QOS
 from snake_ros.ros_common import SerializedTemplate
+from snake_ros import sim_interface
 from snake_ros.trajectory import check_not_stale
 from snake_ros.trajectory import DEFAULT_JOINT_LIMIT
 from snake_ros.trajectory import resolve_start_time
@@ -182,6 +183,7 @@ class SimulatorNode(Node):
         self.create_service(Empty, 'reset_simulation', self._on_reset)
         self.create_service(Empty, 'pause_physics', self._on_pause)
         self.create_service(Empty, 'unpause_physics', self._on_unpause)
+        self._standard = None            # sim_interface.SimInterface, made below
         self._build_messages()
         self._refresh_subscribers()
 
@@ -191,6 +193,9 @@ class SimulatorNode(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = self.create_timer(self._timer_period(), self._tick, clock=self._steady)
         self._restart_pacing()
+        # The standard simulation services (simulation_interfaces) and /tf.
+        self._standard = sim_interface.attach(self, ODOM_FRAME, HEAD_FRAME)
+        self._standard.refresh()
         if self.get_parameter('use_sim_time').value:
             self.get_logger().info(
                 'use_sim_time is true: this node is the clock source; stamps and /clock come '
@@ -672,6 +677,8 @@ class SimulatorNode(Node):
             self._poses_pub.get_subscription_count() > 0,
             self._marker_pub.get_subscription_count() > 0,
         )
+        if self._standard is not None:
+            self._standard.refresh()
 
     def _stamp(self, t=None):
         """(sec, nanosec) of sim time ``t`` (default: now) on the microsecond grid.
@@ -747,6 +754,9 @@ class SimulatorNode(Node):
             odom.view('linear')[:] = (-v_x, -v_y)
             odom.view('angular')[0] = omega_z
             self._odom_pub.publish(odom.data())
+
+        if self._standard is not None:
+            self._standard.publish_tf(stamp, pose)
 
         visualize = (self._periods_published - 1) % self._visualization_every == 0
         want_poses = want_poses and visualize
