@@ -16,6 +16,14 @@ until then, so the simulator sees no jump however late the new message reaches i
 and q, q̇ and q̈ (with the ω̇ term of Eq. 18) stay continuous.  ``gait/omega`` and
 ``gait/celerity`` give the ω in use and c = ω/k (Eq. 13); the ``omega`` parameter
 holds the ω the gait is at or ramping to.
+
+With ``time_grid`` true, every trajectory is a function of the clock alone: the points
+lie on a fixed grid of clock times (multiples of the point spacing, which is rounded to
+whole microseconds), ``header.stamp`` is the last grid time at or before now, and the
+phase origin is clock time 0 (the last multiple of TIME_GRID_ANCHOR_S before the first
+reading). Two trajectories then agree bit for bit where they overlap (as long as ω is
+constant), so the simulator's joint motion does not depend on when a trajectory
+arrives: a lockstep run (StepSimulation) and a free run give bit-identical states.
 """
 
 # ros_common first: it notes a SIGINT/SIGTERM that lands while the rest is imported.
@@ -39,6 +47,7 @@ from .params import robot_params_from
 from .qos import COMMAND_QOS
 from .qos import TRAJECTORY_QOS
 from .ros_common import accept
+from .ros_common import bool_descriptor
 from .ros_common import duration_msg
 from .ros_common import float_descriptor
 from .ros_common import int_descriptor
@@ -48,6 +57,9 @@ from .ros_common import spin_node
 
 OMEGA_MAX_DEFAULT = math.radians(3000.0)   # rad/s, the top of the paper's sweep
 MAX_POINTS = 5000                          # hard cap on points per message
+# time_grid: the phase origin is the last multiple of this many seconds of the clock
+# before its first reading (0 in sim time; bounded phases on a wall clock).
+TIME_GRID_ANCHOR_S = 1000.0
 
 
 class GaitNode(Node):
@@ -74,6 +86,7 @@ class GaitNode(Node):
         self._max_phase_step = value('max_phase_step')
         self._ramp_time = value('omega_ramp_time')
         self._lead_time = value('omega_lead_time')
+        self._time_grid = value('time_grid')
 
         # φ(t), ω(t) on the node clock; created at the first clock reading.
         self._initial_omega = gait.omega
@@ -134,6 +147,10 @@ class GaitNode(Node):
         self.declare_parameter('max_phase_step', 0.5, float_descriptor(
             'Largest phase advance between two trajectory points, live', 'rad',
             from_value=0.0, to_value=math.pi, constraints='> 0'))
+        self.declare_parameter('time_grid', False, bool_descriptor(
+            'points on a fixed grid of clock times and the phase origin at clock time 0, so '
+            'that every trajectory agrees with every other where they overlap (the '
+            'simulated motion does not depend on when a trajectory arrives)', read_only=True))
         self.declare_parameter('publish_period', 0.1, float_descriptor(
             'Period of joint_trajectory, gait/omega and gait/celerity, in the node clock',
             's', from_value=0.0, to_value=10.0, read_only=True, constraints='> 0'))
@@ -241,19 +258,41 @@ class GaitNode(Node):
     def _sync_clock(self, now: float) -> None:
         """Create the schedule at the first reading; follow the clock back on a restart."""
         if self._schedule is None:
-            self._schedule = OmegaSchedule(self._initial_omega, now)
+            origin = now
+            if self._time_grid:
+                origin = math.floor(now / TIME_GRID_ANCHOR_S) * TIME_GRID_ANCHOR_S
+            self._schedule = OmegaSchedule(self._initial_omega, origin)
         elif now < self._t_last:
             # The clock went back (simulator restarted): keep φ and ω, re-anchor.
             self._schedule.rebase(self._t_last, now, self._ramp_time)
         self._t_last = now
 
+    def _spacing(self, omega_now: float) -> float:
+        """Largest spacing (s) of the points allowed by num_points and max_phase_step."""
+        fastest = max(omega_now, self._schedule.target)
+        return min(self._horizon / (self._num_points - 1), self._max_phase_step / fastest)
+
     def _horizon_times(self, now: float, omega_now: float) -> np.ndarray:
         """Offsets from now (s) of the trajectory points over the horizon."""
         horizon = self._horizon
-        fastest = max(omega_now, self._schedule.target)
-        spacing = min(horizon / (self._num_points - 1), self._max_phase_step / fastest)
+        spacing = self._spacing(omega_now)
         count = min(MAX_POINTS - 1, math.ceil(horizon / spacing - 1e-9))
         return np.linspace(0.0, horizon, count + 1)
+
+    def _grid_times(self, now_ns: int, omega_now: float):
+        """time_grid: (stamp in ns, offsets from it in ns, absolute times in s) of the points.
+
+        The points are the grid times k * spacing from the last one at or before now up
+        to now + horizon; the absolute time of grid index k is always computed as
+        (k * spacing_ns) / 1e9, so the same instant gives the same float in every message.
+        """
+        spacing_ns = max(1000, int(self._spacing(omega_now) * 1e6) * 1000)
+        first = now_ns // spacing_ns
+        count = min(MAX_POINTS - 1, -(-(now_ns + int(round(self._horizon * 1e9))
+                                         - first * spacing_ns) // spacing_ns))
+        indices = np.arange(first, first + count + 1, dtype=np.int64)
+        offsets = (indices - first) * spacing_ns
+        return int(first * spacing_ns), offsets, (indices * spacing_ns) / 1e9
 
     # ------------------------------------------------------------ publishing
 
@@ -264,20 +303,30 @@ class GaitNode(Node):
         now = now_time.nanoseconds * 1e-9
         self._sync_clock(now)
         _, omega, _ = self._schedule.sample(now)
-        times = self._horizon_times(now, float(omega))
-        phases, omegas, omega_dots = self._schedule.sample(now + times)
+        msg = JointTrajectory()
+        if self._time_grid:
+            stamp_ns, offsets_ns, absolute = self._grid_times(now_time.nanoseconds, float(omega))
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+            durations = [divmod(int(offset), 1_000_000_000) for offset in offsets_ns]
+        else:
+            times = self._horizon_times(now, float(omega))
+            absolute = now + times
+            msg.header.stamp = now_time.to_msg()
+            durations = None
+        phases, omegas, omega_dots = self._schedule.sample(absolute)
         q, qd, qdd = self._serpenoid.joint_motion(phases, omegas, omega_dots)  # Eqs. 16-18
 
-        msg = JointTrajectory()
-        msg.header.stamp = now_time.to_msg()
         msg.joint_names = self._joint_names
         points = []
-        for i, offset in enumerate(times):
+        for i in range(len(absolute)):
             point = JointTrajectoryPoint()
             point.positions = q[i].tolist()
             point.velocities = qd[i].tolist()
             point.accelerations = qdd[i].tolist()
-            point.time_from_start = duration_msg(float(offset))
+            if durations is None:
+                point.time_from_start = duration_msg(float(times[i]))
+            else:
+                point.time_from_start.sec, point.time_from_start.nanosec = durations[i]
             points.append(point)
         msg.points = points
         self._trajectory_pub.publish(msg)

@@ -244,6 +244,18 @@ def _spline_coefficients(duration, q0, v0, a0, q1, v1, a1, order):
     return np.stack([q0, (q1 - q0) / T, zeros, zeros, zeros, zeros])
 
 
+def _on_grid(times):
+    """``times`` (s) rounded to whole nanoseconds, the resolution of ROS time.
+
+    Two sums that mean the same instant (e.g. stamp 1.2 s + 0.3 s and 1.0 s + 0.5 s,
+    or t_reset + n dt + k dt and t_reset + (n + k) dt) can differ in their last bit;
+    on the grid they are the same float, so that the motion sampled at an instant
+    does not depend on how its time was reached (bit-identical lockstep and free
+    runs). Exact for |t| < 2^53 ns (104 days).
+    """
+    return np.round(np.asarray(times, dtype=float) * 1e9) / 1e9
+
+
 class Trajectory:
     """A validated trajectory in force, sampled at absolute times (s).
 
@@ -264,7 +276,9 @@ class Trajectory:
     ):
         self.points = points
         self.start_time = float(start_time)
-        knot_times = self.start_time + points.times
+        # On the nanosecond grid of ROS time: the same instant gives the same float
+        # whichever stamp + time_from_start it comes from (see _on_grid).
+        knot_times = _on_grid(self.start_time + points.times)
         order = points.order
         positions = points.positions
         count = positions.shape[1]
@@ -307,7 +321,7 @@ class Trajectory:
 
     def sample(self, times) -> tuple:
         """(q, q̇, q̈) at the absolute ``times`` (N,) -> three arrays (N, n); scalar -> (n,)."""
-        times = np.asarray(times, dtype=float)
+        times = _on_grid(np.asarray(times, dtype=float))
         scalar = times.ndim == 0
         times = np.atleast_1d(times)
         knots = self.knot_times
