@@ -405,6 +405,7 @@ class SimInterface:
             return response
         node = self._node
         with node._lock:
+            node._take_trajectories()      # the joints follow the newest trajectory received
             if scope == codes.SCOPE_TIME | codes.SCOPE_STATE:
                 self._reset_all()
             elif scope == codes.SCOPE_TIME:
@@ -549,6 +550,7 @@ class SimInterface:
         theta = math.atan2(math.sin(theta), math.cos(theta))
         node = self._node
         with node._lock:
+            node._take_trajectories()
             now = node._sim.t
             if node._trajectory is None:
                 q = qd = np.zeros(len(node._joint_names))
