@@ -71,6 +71,16 @@ CLOCK_SUBSCRIBER_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
+# /tf (tf2_msgs/TFMessage), as tf2_ros.TransformBroadcaster publishes it
+# (DynamicBroadcasterQoS: reliable, volatile, depth 100).
+TF_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
 __all__ = [
     'STATE_QOS', 'STATE_SUBSCRIBER_QOS', 'TRAJECTORY_QOS', 'COMMAND_QOS', 'CLOCK_QOS', 'CLOCK_SUBSCRIBER_QOS',
+    'TF_QOS',
 ]

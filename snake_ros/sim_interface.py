@@ -39,12 +39,11 @@ import time
 import numpy as np
 
 from snake_ros import ros_common
+from snake_ros.qos import TF_QOS
 from snake_ros.trajectory import Trajectory
 
 ENTITY = 'snake'
 WORLD_FRAMES = ('', 'odom')        # '' is the world frame in the standard, here odom
-# /tf as tf2_ros.TransformBroadcaster publishes it (DynamicBroadcasterQoS).
-TF_DEPTH = 100
 # Largest |x|, |y| accepted in odom (as the initial_x/initial_y parameters), m.
 POSITION_LIMIT = 1.0e6
 # A quaternion whose norm is this close to 1 is normalised; one farther off is refused.
@@ -90,7 +89,6 @@ class HeadTransformBroadcaster:
     """odom -> head_link on /tf from a serialized template (ros_common.SerializedTemplate)."""
 
     def __init__(self, node, tf_types, odom_frame, head_frame):
-        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         TFMessage, TransformStamped = tf_types
         transform = TransformStamped(child_frame_id=head_frame)
         transform.header.frame_id = odom_frame
@@ -103,10 +101,7 @@ class HeadTransformBroadcaster:
             'rotation': ('<f8', [f'{prefix}.transform.rotation.z',
                                  f'{prefix}.transform.rotation.w']),
         })
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=TF_DEPTH,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
-        self._pub = node.create_publisher(TFMessage, '/tf', qos)
+        self._pub = node.create_publisher(TFMessage, '/tf', TF_QOS)
         self.wanted = False
         if not self._out.serialized:
             node.get_logger().warning(

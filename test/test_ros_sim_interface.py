@@ -301,3 +301,33 @@ def test_tf_matches_odom():
         print(f'/tf: {len(tf.messages)} messages, {matched} matched to odom by stamp')
         assert_clean_exit(gait)
         assert_clean_exit(sim)
+
+
+def test_reset_time_keeps_the_joint_motion_going_with_the_gait():
+    with ros_session() as ros:
+        sim = ros.start('simulator', real_time_factor=2.0)
+        gait = ros.start('gait', use_sim_time=True)
+        joints = ros.subscribe('joint_states', JointState)
+        std = Standard(ros)
+        ros.spin_until(lambda: joints.count > 0 and stamp_seconds(joints.last.header.stamp) > 2.0
+                       and any(abs(v) > 1e-3 for v in joints.last.velocity), TIMEOUT,
+                       'the gait to drive the joints')
+        assert std.reset(srv.ResetSimulation.Request.SCOPE_TIME).result == R.RESULT_OK
+        ros.spin_until(lambda: stamp_seconds(joints.last.header.stamp) < 1.0
+                       and joints.count > 0, TIMEOUT, 'joint_states after the time reset')
+        ros.spin_until(lambda: stamp_seconds(joints.last.header.stamp) > 2.0, TIMEOUT,
+                       '2 s of sim time after the reset')
+        stamps = [stamp_seconds(m.header.stamp) for m in joints.messages]
+        back = next(i for i in range(1, len(stamps)) if stamps[i] < stamps[i - 1])
+        assert stamps[back] <= PERIOD + 1e-9, f'first stamp after the reset {stamps[back]}'
+        after = stamps[back:]
+        assert all(b > a for a, b in zip(after, after[1:]))
+        # The joints go on along the gait across the reset: no jump, no hold.
+        window = joints.messages[back - 20:]
+        steps = [max(abs(a - b) for a, b in zip(m.position, n.position))
+                 for m, n in zip(window, window[1:])]
+        assert max(steps) < 0.02, f'a joint jumped {max(steps):.3f} rad in one period'
+        moving = [m for m in joints.messages[back:] if any(abs(v) > 1e-3 for v in m.velocity)]
+        assert len(moving) >= 0.95 * len(joints.messages[back:])
+        assert_clean_exit(gait)
+        assert_clean_exit(sim)
