@@ -32,6 +32,8 @@ from snake_ros import ros_common  # noqa: I100, F401
 import math  # noqa: I100
 
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import JumpThreshold
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
@@ -101,6 +103,12 @@ class GaitNode(Node):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._timer = self.create_timer(value('publish_period'), self._publish)
+        # Sim time set back (e.g. a ResetSimulation of its time): continue φ and ω from the
+        # instant just before the jump, which rclpy reports exactly.
+        self._jump_handle = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1),
+                          on_clock_change=False),
+            post_callback=self._on_time_jump)
         self.rejected_commands = 0
         self.get_logger().info(
             f'serpenoid gait: omega={gait.omega:.4g} rad/s, A={self._serpenoid.amplitude:.4g} '
@@ -271,6 +279,16 @@ class GaitNode(Node):
         """Largest spacing (s) of the points allowed by num_points and max_phase_step."""
         fastest = max(omega_now, self._schedule.target)
         return min(self._horizon / (self._num_points - 1), self._max_phase_step / fastest)
+
+    def _on_time_jump(self, jump) -> None:
+        """The clock went back by -jump.delta: keep φ and ω of the time before it, publish."""
+        if self._schedule is None or jump.delta.nanoseconds >= 0:
+            return
+        now = self.get_clock().now().nanoseconds * 1e-9     # 0 after a reset to time 0
+        before = now - jump.delta.nanoseconds * 1e-9
+        self._schedule.rebase(before, now, self._ramp_time)
+        self._t_last = now
+        self._publish()
 
     def _horizon_times(self, now: float, omega_now: float) -> np.ndarray:
         """Offsets from now (s) of the trajectory points over the horizon."""

@@ -80,7 +80,16 @@ TF_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
+# Feedback of the SimulateSteps action (one message per step, published back to back):
+# a queue deep enough for a client to get every one.
+FEEDBACK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
 __all__ = [
     'STATE_QOS', 'STATE_SUBSCRIBER_QOS', 'TRAJECTORY_QOS', 'COMMAND_QOS', 'CLOCK_QOS', 'CLOCK_SUBSCRIBER_QOS',
-    'TF_QOS',
+    'TF_QOS', 'FEEDBACK_QOS',
 ]

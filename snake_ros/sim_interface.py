@@ -19,11 +19,13 @@ stamped in sim time, the pose of ``odom``.
 
 One step is one publish period: 1/publish_rate s of sim time (publish_rate / dt
 integration substeps), after which joint_states, odom, com, /tf (and module_poses and
-markers at visualization_rate) are published as in free run, and /clock. Stepping runs
-inside the service callback, so the service returns when every step is done and
-published; the node's single-threaded executor serves nothing else meanwhile. The action
-steps one period per turn of the executor, so feedback, cancel requests and other
-callbacks get through between steps.
+markers at visualization_rate) are published as in free run, and /clock. The service
+callback is a coroutine: it runs up to MOTION_BLOCK_PERIODS periods, then lets the
+executor serve other callbacks (the gait's, when bringup runs all nodes in one
+executor) before the next block, and replies when every step is done and published. A
+single block (StepSimulation(1) at the defaults) runs without a break. The action steps
+one period per turn of the executor, so feedback, cancel requests and other callbacks
+get through between steps.
 
 States. PLAYING = physics running; PAUSED = physics paused (``pause_physics`` too);
 STOPPED = paused after a reset of time and state (as the standard defines it: "pausing
@@ -39,8 +41,13 @@ import time
 import numpy as np
 
 from snake_ros import ros_common
+from snake_ros.qos import FEEDBACK_QOS
 from snake_ros.qos import TF_QOS
 from snake_ros.trajectory import Trajectory
+
+# Publish periods run between two turns of the executor in StepSimulation (the node's
+# block of sampled joint motion; one call of the model).
+MOTION_BLOCK_PERIODS = 10
 
 ENTITY = 'snake'
 WORLD_FRAMES = ('', 'odom')        # '' is the world frame in the standard, here odom
@@ -79,9 +86,22 @@ def _finite(*values) -> bool:
 
 
 class _Yield:
-    """Awaitable that gives the executor one turn (rclpy re-runs a pending task)."""
+    """Awaitable that lets the executor serve other callbacks once, then resumes.
+
+    rclpy runs a coroutine callback as a task and resumes a pending task at the start of
+    its next turn. While the task is pending, its callback group (the node's mutually
+    exclusive default group) is busy, so the node's own timers and guard conditions are
+    left out of the executor's wait set; ``Executor.wake()`` (the executor's own guard
+    condition, always waited on) makes the next turn come at once.
+    """
+
+    def __init__(self, node):
+        self._node = node
 
     def __await__(self):
+        executor = self._node.executor
+        if executor is not None:
+            executor.wake()
         yield
 
 
@@ -192,7 +212,8 @@ class SimInterface:
             node, self._action.SimulateSteps, '~/simulate_steps',
             execute_callback=self._execute_steps,
             goal_callback=lambda goal: types['GoalResponse'].ACCEPT,
-            cancel_callback=lambda goal_handle: types['CancelResponse'].ACCEPT)
+            cancel_callback=lambda goal_handle: types['CancelResponse'].ACCEPT,
+            feedback_pub_qos_profile=FEEDBACK_QOS)
 
     def features(self):
         """The SimulatorFeatures values implemented here (exactly these)."""
@@ -298,41 +319,46 @@ class SimInterface:
             return 'the node is shutting down'
         return None
 
-    def _step_block(self, wanted: int) -> int:
-        """Run up to ``wanted`` publish periods (each published, then /clock); returns how many.
+    def _try_step_block(self, wanted: int):
+        """Run up to ``wanted`` publish periods (each published, then /clock).
 
-        It first takes the trajectories already received and, like the free run, waits up
-        to trajectory_wait s of wall time for a new one when the one in force is about to
-        run out.
+        Returns how many ran, or None while the physics waits for a joint_trajectory: it
+        first takes the trajectories already received and, like the free run, waits up to
+        trajectory_wait s of wall time for a new one when the one in force is about to
+        run out (the caller lets the executor run meanwhile).
         """
         node = self._node
-        while True:
-            with node._lock:
-                node._take_trajectories()
-                if node._ready_to_step():
-                    node._refresh_subscribers()
-                    done = node._run_periods(wanted)
-                    node._publish_clock_msg()
-                    return done
-            if not node.context.ok():
-                return 0
-            time.sleep(WAIT_POLL_S)
+        with node._lock:
+            node._take_trajectories()
+            if not node._ready_to_step():
+                return None
+            node._refresh_subscribers()
+            done = node._run_periods(wanted)
+            node._publish_clock_msg()
+        self._stopped_at = None
+        return done
 
-    def _run_steps(self, steps: int):
-        """Run ``steps`` periods; None when done, else the one-line reason for stopping."""
+    async def _run_steps(self, steps: int, block: int):
+        """Run ``steps`` periods, ``block`` at most between two turns of the executor.
+
+        Returns None when done, else the one-line reason for stopping.
+        """
         done = 0
         while done < steps:
             reason = self._not_steppable_reason()
             if reason:
                 return f'stopped after {done} of {steps} steps: {reason}'
-            ran = self._step_block(min(steps - done, 10))
-            if ran == 0:
-                return f'stopped after {done} of {steps} steps: the node is shutting down'
+            ran = self._try_step_block(min(steps - done, block))
+            if ran is None:                   # waiting for a trajectory
+                time.sleep(WAIT_POLL_S)
+                await _Yield(self._node)
+                continue
             done += ran
-            self._stopped_at = None
+            if done < steps:
+                await _Yield(self._node)
         return None
 
-    def _on_step(self, request, response):
+    async def _on_step(self, request, response):
         codes = self._msg.Result
         steps = int(request.steps)
         with self._node._lock:
@@ -341,7 +367,7 @@ class SimInterface:
                 response.result = self._result(
                     codes.RESULT_OPERATION_FAILED, f'step_simulation refused: {reason}')
                 return response
-        reason = self._run_steps(steps)
+        reason = await self._run_steps(steps, MOTION_BLOCK_PERIODS)
         if reason is not None:
             response.result = self._result(codes.RESULT_OPERATION_FAILED, reason)
         else:
@@ -362,25 +388,18 @@ class SimInterface:
                 result.result = self._result(
                     codes.RESULT_OK, f'canceled after {done} of {steps} steps')
                 return result
-            with self._node._lock:
-                reason = self._not_steppable_reason()
+            reason = await self._run_steps(1, 1)
             if reason is not None:
                 goal_handle.abort()
                 result.result = self._result(
                     codes.RESULT_OPERATION_FAILED,
                     f'simulate_steps stopped after {done} of {steps} steps: {reason}')
                 return result
-            if self._step_block(1) == 0:
-                goal_handle.abort()
-                result.result = self._result(
-                    codes.RESULT_OPERATION_FAILED, 'the node is shutting down')
-                return result
-            self._stopped_at = None
             done += 1
             feedback.completed_steps = done
             feedback.remaining_steps = steps - done
             goal_handle.publish_feedback(feedback)
-            await _Yield()
+            await _Yield(self._node)
         goal_handle.succeed()
         result.result = self._ok()
         return result

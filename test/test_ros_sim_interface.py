@@ -15,6 +15,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from ros_harness import assert_clean_exit, ros_session, stamp_seconds, yaw_of
+from snake_ros.qos import FEEDBACK_QOS
 
 srv = pytest.importorskip('simulation_interfaces.srv')
 msg = pytest.importorskip('simulation_interfaces.msg')
@@ -128,7 +129,8 @@ def test_features_states_and_stepping():
         assert stamp_seconds(entity.state.header.stamp) == pytest.approx(last + 25 * PERIOD)
 
         # The action: feedback after every step, then success; sim time advanced by N.
-        client = ActionClient(ros.node.node, action.SimulateSteps, NS + 'simulate_steps')
+        client = ActionClient(ros.node.node, action.SimulateSteps, NS + 'simulate_steps',
+                              feedback_sub_qos_profile=FEEDBACK_QOS)
         ros.spin_until(client.server_is_ready, TIMEOUT, 'the simulate_steps action')
         feedback = []
         goal = ros.node.wait_future(client.send_goal_async(
@@ -326,8 +328,34 @@ def test_reset_time_keeps_the_joint_motion_going_with_the_gait():
         window = joints.messages[back - 20:]
         steps = [max(abs(a - b) for a, b in zip(m.position, n.position))
                  for m, n in zip(window, window[1:])]
-        assert max(steps) < 0.02, f'a joint jumped {max(steps):.3f} rad in one period'
+        worst = max(range(len(steps)), key=steps.__getitem__)
+        assert max(steps) < 0.02, (
+            f'a joint jumped {max(steps):.3f} rad in one period, between sim times '
+            f'{stamp_seconds(window[worst].header.stamp):.3f} and '
+            f'{stamp_seconds(window[worst + 1].header.stamp):.3f} s (reset at message 20)')
         moving = [m for m in joints.messages[back:] if any(abs(v) > 1e-3 for v in m.velocity)]
         assert len(moving) >= 0.95 * len(joints.messages[back:])
         assert_clean_exit(gait)
         assert_clean_exit(sim)
+
+
+def test_long_step_in_bringup_lets_the_gait_keep_up():
+    """bringup runs the gait in the simulator's executor: a StepSimulation longer than the
+    gait's horizon (3 s = 300 steps) must let it run between blocks, so the joints never
+    hold for want of a trajectory."""
+    with ros_session() as ros:
+        bringup = ros.start('bringup')
+        joints = ros.subscribe('joint_states', JointState)
+        std = Standard(ros)
+        ros.spin_until(lambda: joints.count > 0 and stamp_seconds(joints.last.header.stamp) > 1.0
+                       and any(abs(v) > 1e-3 for v in joints.last.velocity), TIMEOUT,
+                       'the gait to drive the joints')
+        assert std.set_state(S.STATE_PAUSED).result == R.RESULT_OK
+        ros.spin_for(0.3)
+        joints.clear()
+        assert std.step(600).result == R.RESULT_OK
+        ros.spin_until(lambda: len(joints.messages) >= 600, TIMEOUT, '600 stepped joint_states')
+        held = [m for m in joints.messages if all(v == 0.0 for v in m.velocity)]
+        assert not held, (f'{len(held)} of 600 periods held the joints, first at sim time '
+                          f'{stamp_seconds(held[0].header.stamp):.2f} s')
+        assert_clean_exit(bringup)
