@@ -9,7 +9,7 @@ client would be), then measures for ``--duration`` wall seconds each:
 1. free run: publish periods per wall second, from /clock (sim time / period);
 2. ``StepSimulation(steps=1)`` called back to back by one rclpy client (the call
    returns when the step is done and published): steps per wall second;
-3. ``StepSimulation(steps=10)`` the same way;
+3. ``StepSimulation(steps=10)`` and ``(steps=100)`` the same way;
 4. the ``SimulateSteps`` action, one goal of many steps (one step per turn of the
    simulator's executor, feedback after each), steps per wall second until canceled.
 
@@ -94,6 +94,7 @@ def main():
             assert call(probe, set_state, pause).result.result == Result.RESULT_OK
             single = step_rate(probe, step, 1, duration)
             ten = step_rate(probe, step, 10, duration)
+            hundred = step_rate(probe, step, 100, duration)
 
             client = ActionClient(probe.node, SimulateSteps, NS + 'simulate_steps')
             probe.spin_until(client.server_is_ready, STARTUP_TIMEOUT, 'simulate_steps')
@@ -119,6 +120,7 @@ def main():
     print(f'free run, real_time_factor 0:      {free:8.0f} periods/s  (1.00)')
     print(f'StepSimulation(steps=1) loop:      {single:8.0f} steps/s    ({single / free:.2f})')
     print(f'StepSimulation(steps=10) loop:     {ten:8.0f} steps/s    ({ten / free:.2f})')
+    print(f'StepSimulation(steps=100) loop:    {hundred:8.0f} steps/s    ({hundred / free:.2f})')
     print(f'SimulateSteps action (feedback):   {action_rate:8.0f} steps/s    '
           f'({action_rate / free:.2f})')
     print(f'load average before {load_before[0]:.2f}, after {load_after[0]:.2f}; '
