@@ -341,13 +341,13 @@ class SimInterface:
     async def _run_steps(self, steps: int, block: int):
         """Run ``steps`` periods, ``block`` at most between two turns of the executor.
 
-        Returns None when done, else the one-line reason for stopping.
+        Returns (steps done, None), or (steps done, the one-line reason it stopped early).
         """
         done = 0
         while done < steps:
             reason = self._not_steppable_reason()
             if reason:
-                return f'stopped after {done} of {steps} steps: {reason}'
+                return done, reason
             ran = self._try_step_block(min(steps - done, block))
             if ran is None:                   # waiting for a trajectory
                 time.sleep(WAIT_POLL_S)
@@ -356,7 +356,7 @@ class SimInterface:
             done += ran
             if done < steps:
                 await _Yield(self._node)
-        return None
+        return done, None
 
     async def _on_step(self, request, response):
         codes = self._msg.Result
@@ -367,9 +367,11 @@ class SimInterface:
                 response.result = self._result(
                     codes.RESULT_OPERATION_FAILED, f'step_simulation refused: {reason}')
                 return response
-        reason = await self._run_steps(steps, MOTION_BLOCK_PERIODS)
+        done, reason = await self._run_steps(steps, MOTION_BLOCK_PERIODS)
         if reason is not None:
-            response.result = self._result(codes.RESULT_OPERATION_FAILED, reason)
+            response.result = self._result(
+                codes.RESULT_OPERATION_FAILED,
+                f'step_simulation stopped after {done} of {steps} steps: {reason}')
         else:
             response.result = self._ok()
         return response
@@ -388,7 +390,7 @@ class SimInterface:
                 result.result = self._result(
                     codes.RESULT_OK, f'canceled after {done} of {steps} steps')
                 return result
-            reason = await self._run_steps(1, 1)
+            _, reason = await self._run_steps(1, 1)
             if reason is not None:
                 goal_handle.abort()
                 result.result = self._result(

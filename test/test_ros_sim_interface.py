@@ -132,6 +132,10 @@ def test_features_states_and_stepping():
         client = ActionClient(ros.node.node, action.SimulateSteps, NS + 'simulate_steps',
                               feedback_sub_qos_profile=FEEDBACK_QOS)
         ros.spin_until(client.server_is_ready, TIMEOUT, 'the simulate_steps action')
+        # The feedback topic itself: rclpy's ActionClient drops feedback that it takes
+        # after the goal's result, and the two come on separate topics.
+        published = ros.subscribe(NS + 'simulate_steps/_action/feedback',
+                                  action.SimulateSteps.Impl.FeedbackMessage, qos=FEEDBACK_QOS)
         feedback = []
         goal = ros.node.wait_future(client.send_goal_async(
             action.SimulateSteps.Goal(steps=40),
@@ -139,9 +143,11 @@ def test_features_states_and_stepping():
         assert goal.accepted
         result = ros.node.wait_future(goal.get_result_async(), TIMEOUT, 'action result')
         assert result.result.result.result == R.RESULT_OK
-        ros.spin_for(0.2)
-        assert [f.completed_steps for f in feedback] == list(range(1, 41))
-        assert [f.remaining_steps for f in feedback] == list(range(39, -1, -1))
+        ros.spin_until(lambda: len(published.messages) >= 40, TIMEOUT, '40 feedback messages')
+        steps = [m.feedback for m in published.messages]
+        assert [f.completed_steps for f in steps] == list(range(1, 41))
+        assert [f.remaining_steps for f in steps] == list(range(39, -1, -1))
+        assert feedback and all(f.completed_steps <= 40 for f in feedback)
         after = std.entity().state.header.stamp
         assert stamp_seconds(after) == pytest.approx(last + 65 * PERIOD)
 
@@ -151,6 +157,7 @@ def test_features_states_and_stepping():
             action.SimulateSteps.Goal(steps=1_000_000),
             feedback_callback=lambda f: feedback.append(f.feedback)), TIMEOUT, 'goal')
         ros.spin_until(lambda: len(feedback) >= 5, TIMEOUT, 'feedback of the long goal')
+        published.clear()
         ros.node.wait_future(goal.cancel_goal_async(), TIMEOUT, 'cancel')
         result = ros.node.wait_future(goal.get_result_async(), TIMEOUT, 'canceled result')
         assert result.status == 5        # action_msgs/GoalStatus.STATUS_CANCELED
@@ -311,9 +318,13 @@ def test_reset_time_keeps_the_joint_motion_going_with_the_gait():
         gait = ros.start('gait', use_sim_time=True)
         joints = ros.subscribe('joint_states', JointState)
         std = Standard(ros)
-        ros.spin_until(lambda: joints.count > 0 and stamp_seconds(joints.last.header.stamp) > 2.0
+        ros.spin_until(lambda: joints.count > 0
                        and any(abs(v) > 1e-3 for v in joints.last.velocity), TIMEOUT,
                        'the gait to drive the joints')
+        # Past the gait's start (the joints jump from straight onto the gait then).
+        moving_since = stamp_seconds(joints.last.header.stamp)
+        ros.spin_until(lambda: stamp_seconds(joints.last.header.stamp) > moving_since + 1.0,
+                       TIMEOUT, '1 s of sim time of gait')
         assert std.reset(srv.ResetSimulation.Request.SCOPE_TIME).result == R.RESULT_OK
         ros.spin_until(lambda: stamp_seconds(joints.last.header.stamp) < 1.0
                        and joints.count > 0, TIMEOUT, 'joint_states after the time reset')
