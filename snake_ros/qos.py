@@ -97,8 +97,27 @@ DESCRIPTION_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
+# /tf (tf2_msgs/TFMessage), as tf2_ros.TransformBroadcaster publishes it
+# (DynamicBroadcasterQoS: reliable, volatile, depth 100).
+TF_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+# Feedback of the SimulateSteps action (one message per step, published back to back):
+# a queue deep enough for a client to get every one.
+FEEDBACK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
 __all__ = [
     'STATE_HISTORY_DEPTH', 'STATE_QOS', 'STATE_RECORDER_QOS', 'STATE_SUBSCRIBER_QOS',
-    'TRAJECTORY_QOS', 'COMMAND_QOS', 'CLOCK_QOS', 'CLOCK_SUBSCRIBER_QOS',
+    'TRAJECTORY_QOS', 'COMMAND_QOS', 'CLOCK_QOS', 'CLOCK_SUBSCRIBER_QOS', 'TF_QOS',
+    'FEEDBACK_QOS',
 ]
 __all__ += ['DESCRIPTION_QOS']
