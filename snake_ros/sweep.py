@@ -1,7 +1,7 @@
 """``sweep``: the paper's friction x frequency sweep (Figs. 3-5).
 
     sweep --protocol ramp|steady|rest --mu-s 0,0.2,0.4,0.6,0.8,1.0 --mu-k-ratio 0.8 \
-          --omega-deg 20:3000:60 --settle-cycles N --max-cycles N --out DIR \
+          --omega-deg 20:3000:150 --settle-cycles N --max-cycles N --out DIR \
           --params FILE.yaml --jobs N
     sweep --compare [same grid options] --out DIR
 
@@ -44,7 +44,10 @@ FIGURES = ("fig3_propulsion_speed.png", "fig4_slip_factor.png", "fig5_com_speed.
 PROTOCOLS_FIGURE = "protocols.png"
 DEFAULT_PROTOCOL = "ramp"
 DEFAULT_MU_S = "0,0.2,0.4,0.6,0.8,1.0"
-DEFAULT_OMEGA_DEG = "20:3000:60"
+# 20, 40, ..., 3000 deg/s: the paper's range in steps of 20 deg/s.  The ramp adds a start-up
+# slip of about (step)^2/mu_s after each step of omega; at 20 deg/s steps it stays well below
+# the 1 percentage point separation rule down to mu_s 0.2.
+DEFAULT_OMEGA_DEG = "20:3000:150"
 MAX_GRID_POINTS = 10000          # ω values per μ
 
 

@@ -1,5 +1,9 @@
 """The sweep CLI and the paper's findings on its default grid (no ROS).
 
+The default grid is ω = 20, 40, ..., 3000°/s (150 values).  The ramp's cost of a step in ω
+is also checked on the earlier 60-value grid (steps of 50.5°/s), where it passes the
+separation rule at μ_s 0.2 on its own.
+
 The default protocol is ``ramp`` (the paper's); ``--protocol rest`` is the earlier default
 and keeps its numbers; ``--protocol steady`` is what the adaptive gait is judged against.
 Signals and one-line errors at the level of the installed executable are in
@@ -40,6 +44,15 @@ def rest_sweep(tmp_path_factory):
     return _run(tmp_path_factory.mktemp("sweep_rest"), "--protocol", "rest")
 
 
+COARSE_GRID = "20:3000:60"          # the earlier default: steps of 2980/59 = 50.5°/s
+
+
+@pytest.fixture(scope="module")
+def coarse_ramp_sweep(tmp_path_factory):
+    return _run(tmp_path_factory.mktemp("sweep_ramp_coarse"), "--mu-s", "0.2,0.4,0.6,0.8,1.0",
+                "--omega-deg", COARSE_GRID)
+
+
 def _rows(path):
     with open(path, newline="") as stream:
         return list(csv.DictReader(stream))
@@ -72,10 +85,10 @@ def test_outputs_have_the_exact_headers_and_figures(request, fixture, protocol, 
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20000
     assert not [p for p in out.iterdir() if p.name.startswith(".")], "temporary files left"
     rows = _rows(out / "sweep.csv")
-    assert len(rows) == 6 * 60
+    assert len(rows) == 6 * 150
     assert {float(r["mu_s"]) for r in rows} == {0.0, 0.2, 0.4, 0.6, 0.8, 1.0}
     omegas = sorted({float(r["omega_deg_s"]) for r in rows})
-    assert omegas[0] == 20.0 and omegas[-1] == 3000.0 and len(omegas) == 60
+    assert omegas == [20.0 * k for k in range(1, 151)]      # 20, 40, ..., 3000 exactly
     for r in rows:
         assert float(r["mu_k"]) == pytest.approx(0.8 * float(r["mu_s"]))
         assert float(r["omega_rad_s"]) == pytest.approx(math.radians(float(r["omega_deg_s"])))
@@ -109,8 +122,8 @@ def test_rest_protocol_keeps_the_numbers_of_the_earlier_sweep(rest_sweep):
         assert r["slip_percent"] == format_float(expected.slip_percent)
         assert r["com_speed_m_s"] == format_float(expected.com_speed)
     seps = _separations(rest_sweep)
-    assert [round(float(seps[mu]["omega_sep_deg_s"])) for mu in (0.2, 0.4, 0.6, 0.8, 1.0)] \
-        == [222, 323, 374, 475, 525]
+    assert [float(seps[mu]["omega_sep_deg_s"]) for mu in (0.2, 0.4, 0.6, 0.8, 1.0)] \
+        == [220.0, 320.0, 400.0, 460.0, 520.0]
 
 
 # ------------------------------------------------------- the paper's findings (rest)
@@ -127,20 +140,19 @@ def test_rest_propulsion_follows_celerity_up_to_separation_then_slip_jumps(rest_
         assert 3.0 < plateau < 4.2
         np.testing.assert_array_less(c[below, 3], plateau + 1.0)
         np.testing.assert_allclose(c[below, 2], c[below, 1] * (1 - plateau / 100), rtol=0.011)
-        after = c[np.argmax(c[:, 0] > omega_sep) + 3, 3]
-        assert after > plateau + 15.0, "slip must jump soon after the separation point"
+        after = c[np.argmax(c[:, 0] >= omega_sep + 150.0), 3]
+        assert after > plateau + 15.0, "slip must jump within 150°/s of the separation point"
 
 
 @pytest.mark.parametrize("fixture, low, high", [("rest_sweep", 0.45, 0.6),
-                                                ("default_sweep", None, None)])
+                                                ("default_sweep", 0.45, 0.65)])
 def test_separation_grows_with_mu(request, fixture, low, high):
     seps = _separations(request.getfixturevalue(fixture))
     mus = np.array([0.2, 0.4, 0.6, 0.8, 1.0])
     omega_sep = np.array([float(seps[mu]["omega_sep_deg_s"]) for mu in mus])
     assert np.all(np.diff(omega_sep) > 0)
-    if low is not None:
-        slope = np.polyfit(np.log(mus), np.log(omega_sep), 1)[0]
-        assert low < slope < high, f"ω_sep ~ μ^{slope:.2f}, expected ~μ^0.5"
+    slope = np.polyfit(np.log(mus), np.log(omega_sep), 1)[0]
+    assert low < slope < high, f"ω_sep ~ μ^{slope:.2f}, expected ~μ^0.5"
 
 
 def test_slip_tends_to_the_frictionless_value_from_rest(rest_sweep):
@@ -162,27 +174,41 @@ def test_com_speed_rises_linearly_then_falls(rest_sweep):
         ratio = c[below, 4] / c[below, 0]
         assert np.ptp(ratio) / ratio.mean() < 0.06, "CoM speed ∝ ω on the plateau"
         peak = int(np.argmax(np.diff(c[:, 4]) < 0))
-        assert omega_sep <= c[peak, 0] <= omega_sep + 3 * (c[1, 0] - c[0, 0])
-        assert c[peak + 5, 4] < 0.9 * c[peak, 4], "CoM speed falls after separation"
+        assert omega_sep <= c[peak, 0] <= omega_sep + 150.0
+        later = c[np.argmax(c[:, 0] >= c[peak, 0] + 250.0), 4]
+        assert later < 0.9 * c[peak, 4], "CoM speed falls after separation"
 
 
 # ------------------------------------------------------------------ the ramp (default)
 
 
-def test_ramp_each_step_of_omega_costs_slip_like_delta_omega_squared_over_mu(default_sweep):
-    """After each step Δω the robot must speed up by Δc against friction: the distance it
-    loses is ~Δc²/(2 a) with a ∝ μ g, a constant excess slip along a linear grid."""
-    curves, seps = _curves(default_sweep), _separations(default_sweep)
+def _step_excess(curves):
+    """Slip (pp) of the cycle just after the first step of ω, above the steady 3.67 %."""
     excess = {}
     for mu in (0.2, 0.4, 0.6, 0.8, 1.0):
         c = curves[mu]
-        excess[mu] = c[1, 3] - 3.67             # 70.5°/s, just after the first step
+        excess[mu] = c[1, 3] - 3.67
         assert 3.6 < c[0, 3] < 3.95             # the first cycle from rest
-    assert excess[0.2] > 1.0 > excess[1.0] > 0.2
     for mu in (0.4, 0.6, 0.8, 1.0):
         assert excess[mu] * mu == pytest.approx(excess[0.2] * 0.2, rel=0.25)
-    # so at μ_s 0.2 the first step already passes the 1 pp rule: ω_sep is the first value
-    assert float(seps[0.2]["omega_sep_deg_s"]) == 20.0
+    return excess
+
+
+def test_ramp_each_step_of_omega_costs_slip_like_delta_omega_squared_over_mu(
+        coarse_ramp_sweep, default_sweep):
+    """After each step Δω the robot must speed up by Δc against friction: the distance it
+    loses is ~Δc²/(2 a) with a ∝ μ g, a constant excess slip along a linear grid."""
+    coarse = _step_excess(_curves(coarse_ramp_sweep))      # steps of 50.5°/s: 70.5°/s
+    assert coarse[0.2] > 1.0 > coarse[1.0] > 0.2
+    # so on that grid at μ_s 0.2 the first step passes the 1 pp rule: ω_sep is the first value
+    assert float(_separations(coarse_ramp_sweep)[0.2]["omega_sep_deg_s"]) == 20.0
+    fine = _step_excess(_curves(default_sweep))            # steps of 20°/s: 40°/s
+    for mu in (0.2, 0.4, 0.6, 0.8, 1.0):
+        assert coarse[mu] / fine[mu] == pytest.approx((2980 / 59 / 20) ** 2, rel=0.1)
+    assert fine[0.2] < 0.3                 # well inside the 1 pp rule at every μ_s
+    seps = _separations(default_sweep)
+    assert [float(seps[mu]["omega_sep_deg_s"]) for mu in (0.2, 0.4, 0.6, 0.8, 1.0)] \
+        == [280.0, 440.0, 540.0, 640.0, 720.0]
     assert seps[0.0]["omega_sep_deg_s"] == ""
 
 
