@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""Speed of the model: default sweep wall time by protocol (ramp, steady, rest), real-time
-factor of one simulation, and cost per step against the number of modules.
+"""Speed of the model: sweep wall time by protocol (ramp, steady, rest) on the 6 mu x 60
+omega grid and on the default grid (6 mu x 150 omega), real-time factor of one simulation,
+and cost per step against the number of modules.
 
     python benchmarks/bench_model.py            # prints the figures
 
@@ -37,15 +38,19 @@ def best_of(function, repeats: int) -> float:
     return min(times)
 
 
-def bench_sweep(jobs: int, protocol: str = "rest") -> float:
-    """Wall time (s) of run_sweep on the default grid, 6 μ x 60 ω, by ``protocol``."""
-    grid = sweep.parse_omega_grid(sweep.DEFAULT_OMEGA_DEG)
+GRID_60 = "20:3000:60"      # the speed targets' grid (the earlier default, steps of 50.5°/s)
+
+
+def bench_sweep(jobs: int, protocol: str = "rest", omega_deg: str = GRID_60) -> float:
+    """Wall time (s) of run_sweep over the default μ_s values (6) and the ω grid
+    ``omega_deg`` (deg/s, start:stop:count), by ``protocol``."""
+    grid = sweep.parse_omega_grid(omega_deg)
     mus = sweep.parse_list(sweep.DEFAULT_MU_S, "--mu-s")
     start = time.perf_counter()
     points = sweep.run_sweep(RobotParams(), GaitParams(), mus, 0.8, grid, jobs=jobs,
                              progress=False, protocol=protocol)
     elapsed = time.perf_counter() - start
-    assert len(points) == 360
+    assert len(points) == len(mus) * len(grid)
     return elapsed
 
 
@@ -93,20 +98,23 @@ def main() -> int:
           f"real-time factor {factor:,.0f}x; halving dt changes v1x by {change:.1e}")
 
     bench_sweep(2)                                    # warm the numba cache and the pool
-    print("default sweep, 6 mu x 60 omega, run_sweep wall time (best of 3, median), "
-          "ratio to rest in the same run:")
-    for jobs in (1, 2):
-        times = {protocol: [bench_sweep(jobs, protocol) for _ in range(3)]
-                 for protocol in ("rest", "ramp", "steady")}
-        rest = min(times["rest"])
-        for protocol, label in (("rest", "rest (1 settle + 1 measured cycle per cell)"),
-                                ("ramp", "ramp (the paper's: 1 cycle per omega, one run "
-                                         "per mu)"),
-                                ("steady", "steady (cycles until two agree, at most 40)")):
-            best = min(times[protocol])
-            print(f"  --jobs {jobs} {label}: {best:.2f} s "
-                  f"(median {statistics.median(times[protocol]):.2f} s), "
-                  f"{best / rest:.2f}x rest")
+    for omega_deg, title in ((GRID_60, f"6 mu x 60 omega ({GRID_60})"),
+                             (sweep.DEFAULT_OMEGA_DEG,
+                              f"default grid, 6 mu x 150 omega ({sweep.DEFAULT_OMEGA_DEG})")):
+        print(f"sweep, {title}, run_sweep wall time (best of 3, median), "
+              "ratio to rest in the same run:")
+        for jobs in (1, 2):
+            times = {protocol: [bench_sweep(jobs, protocol, omega_deg) for _ in range(3)]
+                     for protocol in ("rest", "ramp", "steady")}
+            rest = min(times["rest"])
+            for protocol, label in (("rest", "rest (1 settle + 1 measured cycle per cell)"),
+                                    ("ramp", "ramp (the paper's: 1 cycle per omega, one run "
+                                             "per mu)"),
+                                    ("steady", "steady (cycles until two agree, at most 40)")):
+                best = min(times[protocol])
+                print(f"  --jobs {jobs} {label}: {best:.2f} s "
+                      f"(median {statistics.median(times[protocol]):.2f} s), "
+                      f"{best / rest:.2f}x rest")
     base = None
     print("cost per step against the number of modules (dt 1e-3, same 1 m robot):")
     for p in (10, 20, 40, 80):

@@ -487,7 +487,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="mu_k = ratio * mu_s, in [0, 1] (default 0.8)")
     parser.add_argument("--omega-deg", default=DEFAULT_OMEGA_DEG,
                         help="gait frequencies in deg/s: start:stop:count (inclusive) or a "
-                        f"comma list (default {DEFAULT_OMEGA_DEG}); each in "
+                        f"comma list (default {DEFAULT_OMEGA_DEG}: 20, 40, ..., 3000); "
+                        "each in "
                         f"[{protocols.OMEGA_DEG_MIN:g}, {protocols.OMEGA_DEG_MAX:g}]")
     parser.add_argument("--settle-cycles", type=int, default=None,
                         help="ramp and rest: cycles before the measured one at each omega "
