@@ -34,6 +34,8 @@ DEFAULT_SETTLE = {"ramp": 0, "steady": None, "rest": 1}
 DEFAULT_MAX_CYCLES = 40
 STEADY_TOLERANCE = 1e-4          # relative change of the cycle-mean V_1x that counts as steady
 
+# The default ω grid of the sweep and the study, deg/s: 20, 40, ..., 3000 (steps of 20°/s).
+DEFAULT_OMEGA_DEG = "20:3000:150"
 # Bounds that keep one cell's work and memory finite (a cycle at 1°/s is 360 s of
 # simulated time, 180,000 steps).
 OMEGA_DEG_MIN = 1.0              # deg/s

@@ -1,7 +1,7 @@
 """``study``: parameter studies over any grid of robot, gait and ground parameters.
 
     study --grid mu_s=0.2:1.0:5 --grid winding_angle_deg=10,20,30,40 \
-          --grid omega_deg=20:3000:60 --protocol steady --out DIR
+          --grid omega_deg=20:3000:150 --protocol steady --out DIR
           [--study FILE.yaml] [--params FILE.yaml] [--resume] [--no-progress]
           [--jobs N | --local-cluster N | --scheduler tcp://HOST:PORT] [--batch K]
 
@@ -39,7 +39,8 @@ from .output import OutputError, atomic_open, check_output_dir, write_csv_atomic
 from .params import gait_params_from, load_param_file, robot_params_from
 from .study_exec import (DEFAULT_MAX_CYCLES, DEFAULT_PROTOCOL, DEFAULT_SETTLE, PROTOCOLS,
                          Runner, Task, Unit, validate_protocol)
-from .study_grid import OMEGA_AXIS, Axis, StudyGrid, format_value, parse_spec
+from .study_grid import (DEFAULT_OMEGA_DEG, OMEGA_AXIS, Axis, StudyGrid, format_value,
+                         parse_spec)
 
 MEASURE_COLUMNS = ["mu_s", "mu_k", "omega_deg_s", "omega_rad_s", "celerity_m_s", "v1x_m_s",
                    "slip_percent", "com_speed_m_s", "protocol", "cycles", "converged"]
@@ -431,7 +432,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "winding_angle_deg, or a robot or gait parameter (SI units, e.g. "
                         "num_modules, module_mass, wave_number); SPEC is start:stop:count "
                         "(inclusive) or a comma list. Repeat for each axis. Default ω: "
-                        "20:3000:60")
+                        f"{DEFAULT_OMEGA_DEG}")
     parser.add_argument("--study", default=None, metavar="FILE.yaml",
                         help=f"study file with keys {', '.join(STUDY_KEYS)}; command-line "
                         "options override it")

@@ -17,13 +17,9 @@ import numpy as np
 from .output import format_float
 from .params import GaitParams, RobotParams, check_range
 
-try:  # one cell's bounds on ω, as the sweep protocols have them
-    from .protocols import OMEGA_DEG_MAX, OMEGA_DEG_MIN
-except ImportError:  # pragma: no cover - depends on which branches are merged
-    OMEGA_DEG_MIN, OMEGA_DEG_MAX = 1.0, 36000.0
+from .protocols import DEFAULT_OMEGA_DEG, OMEGA_DEG_MAX, OMEGA_DEG_MIN
 
 OMEGA_AXIS = "omega_deg"
-DEFAULT_OMEGA_DEG = "20:3000:60"
 # Parameters that are not plain RobotParams/GaitParams fields.
 DERIVED_AXES = {
     "mu_k_ratio": "mu_k = mu_k_ratio * mu_s, in [0, 1]",

@@ -47,7 +47,7 @@ DEFAULT_MU_S = "0,0.2,0.4,0.6,0.8,1.0"
 # 20, 40, ..., 3000 deg/s: the paper's range in steps of 20 deg/s.  The ramp adds a start-up
 # slip of about (step)^2/mu_s after each step of omega; at 20 deg/s steps it stays well below
 # the 1 percentage point separation rule down to mu_s 0.2.
-DEFAULT_OMEGA_DEG = "20:3000:150"
+DEFAULT_OMEGA_DEG = protocols.DEFAULT_OMEGA_DEG
 MAX_GRID_POINTS = 10000          # ω values per μ
 
 
