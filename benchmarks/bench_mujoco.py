@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """snake_ros against the same robot assembled by hand in MuJoCo: accuracy and speed.
 
-The MuJoCo model (MJCF below) is the robot of SPEC §1/§4: p = 10 modules of 0.5 kg and
+The MuJoCo model (MJCF below) is the robot of docs/model.md §1, §5: p = 10 modules of 0.5 kg and
 0.1 m, CoM and wheel contact 0.05 m along the module, I_z = m L^2/12 about the CoM
 (m L^2/3 about the frame origin), a free planar head (slide x, slide y, hinge z) and
 p - 1 hinge joints.  The joints follow the serpenoid of snake_ros.gait.SerpenoidGait
@@ -156,7 +156,7 @@ class MujocoSnake:
         self.max_tracking_error = float("nan")
 
     def _reset(self):
-        """Rest state of SPEC §3: head at rest, joints on the gait at t = 0."""
+        """Rest state of docs/model.md §6–7: head at rest, joints on the gait at t = 0."""
         mujoco.mj_resetData(self.model, self.data)
         q0, qd0, _ = self.serpenoid.joint_motion(0.0, self.omega)
         self.data.qpos[3:] = q0

@@ -1,4 +1,4 @@
-# snake_ros defaults (SPEC §4), in ROS 2 parameter-file form.
+# snake_ros defaults (docs/model.md §5), in ROS 2 parameter-file form.
 # The nodes load this file (bringup, launch/snake.launch.py) and the sweep and adapt
 # tools read the same numbers.  SI units: kg, m, s, rad.
 /**:
@@ -16,7 +16,7 @@ snake_simulator:
     mu_s: 0.6                    # static lateral friction
     mu_k: 0.48                   # kinetic lateral friction (0.8 mu_s, as the paper)
     friction_velocity_eps: 0.001 # epsilon of Eq. 1, m/s
-    # Friction that varies along world x (issue 4).  Empty = uniform mu_s/mu_k.
+    # Friction that varies along world x.  Empty = uniform mu_s/mu_k.
     # zone i covers x_bounds[i-1] <= x < x_bounds[i]; mu_s/mu_k have one more entry.
     friction_zones:
       x_bounds: []               # m, strictly increasing

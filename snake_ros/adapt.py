@@ -1,4 +1,4 @@
-"""``snake-adapt``: the ground-adaptive gait in closed loop on a named scenario (issue 4).
+"""``snake-adapt``: the ground-adaptive gait in closed loop on a named scenario.
 
     snake-adapt --scenario constant|step|patches [--mu-s X] --engine model|ros --out DIR
                 [--params FILE.yaml] [--cycles N] [--noise-pp SIGMA --seed S]
@@ -944,7 +944,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .startup import OneLineArgumentParser
     parser = OneLineArgumentParser(
         prog="snake-adapt", description="Run the ground-adaptive gait in closed loop on a "
-        "named scenario (issue 4) and write DIR/adapt.csv and DIR/adapt.png.")
+        "named scenario and write DIR/adapt.csv and DIR/adapt.png.")
     parser.add_argument("--scenario", default=None,
                         help=f"{', '.join(SCENARIOS)} (config/scenarios/NAME.yaml) or a path")
     parser.add_argument("--mu-s", type=float, default=None,

@@ -1,4 +1,4 @@
-"""Cycle-mean forward speed, one value per complete undulation cycle (SPEC §3, §5).
+"""Cycle-mean forward speed, one value per complete undulation cycle (docs/model.md §6 and §8).
 
 A cycle is a phase advance of 2π of the gait, φ = ∫ω dt, so it stays one cycle when
 ω changes on the way.  Samples are (t, v_forward, ω): time (s), the head's forward

@@ -1,6 +1,6 @@
 """Direct locomotion dynamics of the planar wheeled snake (paper Eqs. 1, 2, 22-28).
 
-Conventions (SPEC §1): frame F_1 sits at the nose with x_1 pointing toward the tail;
+Conventions (docs/model.md §1): frame F_1 sits at the nose with x_1 pointing toward the tail;
 F_j is at +L along x_{j-1}; module j has its CoM and wheel contact at +L_c along x_j.
 The free motion is the head twist η_1 = (V_1x, V_1y, Ω_1z) in F_1 and the head pose
 (x_1, y_1, θ_1) of F_1 in the world; joint motion (q, q̇, q̈) of joints 2..p is imposed.
@@ -164,7 +164,7 @@ def _friction(v, mu_s, mu_k, weight, eps):
 
 @njit(cache=True)
 def _frames(pose, q, L, Lc, origins, headings, centres):
-    """Frame origins P_j, headings θ_j and module centres G_j in the world (SPEC §1)."""
+    """Frame origins P_j, headings θ_j and module centres G_j in the world (docs/model.md §1)."""
     p = origins.shape[0]
     x, y, theta = pose[0], pose[1], pose[2]
     for j in range(p):

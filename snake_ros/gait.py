@@ -1,4 +1,4 @@
-"""Serpenoid joint motion of Eqs. 14-18 with the two corrections of SPEC §2.
+"""Serpenoid joint motion of Eqs. 14-18 with the two corrections to the paper (docs/model.md §4).
 
 The phase φ = ∫ω dt is integrated (``PhaseIntegrator``), never recomputed as ω t,
 so a change of ω keeps q continuous.  Angles in rad, ω in rad/s.
@@ -21,7 +21,7 @@ class SerpenoidGait:
         self.gait = gait
         self.beta = 2.0 * math.pi * gait.wave_number / robot.num_modules            # Eq. 15
         self.spatial_wavenumber = 2.0 * math.pi * gait.wave_number / robot.total_length  # k
-        # SPEC §2: the discrete serpenoid joint angle, not the curvature k α_o of Eq. 15.
+        # docs/model.md §4: the discrete serpenoid joint angle, not Eq. 15's curvature k α_o.
         self.amplitude = 2.0 * gait.winding_angle * math.sin(self.beta / 2.0)
         self.direction = gait.direction
         # (j - 1) β for j = 2..p, signed so that +1 sends the wave head to tail.

@@ -1,4 +1,4 @@
-"""Physical, gait and ground parameters of the snake robot (SPEC §4), validated.
+"""Physical, gait and ground parameters of the snake robot (docs/model.md §5), validated.
 
 Every value is SI (kg, m, s, rad).  A bad value raises ``ValueError`` naming the
 parameter, the value and what is allowed, so that nodes can hand the message back
@@ -65,7 +65,7 @@ def _interval(low, high, low_open, high_open) -> str:
 
 @dataclass(frozen=True)
 class RobotParams:
-    """The robot of SPEC §1/§4: p identical modules on wheels with lateral Coulomb friction."""
+    """The robot (docs/model.md §1, §5): p identical modules on wheels, lateral Coulomb friction."""
 
     num_modules: int = 10                      # p
     module_mass: float = 0.5                   # m, kg
@@ -116,7 +116,7 @@ class RobotParams:
 
 @dataclass(frozen=True)
 class GaitParams:
-    """The serpenoid gait of Eqs. 14-18 with the SPEC §2 corrections."""
+    """The serpenoid gait of Eqs. 14-18 with the two corrections of docs/model.md §4."""
 
     omega: float = math.radians(100.0)          # ω, rad/s
     winding_angle: float = math.radians(30.0)   # α_o, rad

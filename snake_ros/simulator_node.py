@@ -3,7 +3,7 @@
 It plays the joint motion received on ``joint_trajectory`` (interpolated as
 joint_trajectory_controller does, snake_ros.trajectory), advances the model and
 publishes ``joint_states``, ``odom``, ``com`` and ``/clock`` at ``publish_rate`` of
-sim time (SPEC §5), and the visualization, ``module_poses`` and ``markers``, at
+sim time (docs/model.md §8), and the visualization, ``module_poses`` and ``markers``, at
 ``visualization_rate`` (default 20 Hz of sim time, at most ``publish_rate``): they
 are ten times bigger than odom and meant for eyes (RViz, plots), so by default they
 go out every fifth publish period only.
@@ -32,7 +32,7 @@ Waiting for commands. Sim time can run far ahead of a command source that is
 slow to follow it (a gait on a loaded machine at real_time_factor 0). When the
 trajectory in force would run out within the next period, the physics waits for a
 new one, for at most ``trajectory_wait`` s of wall time (default 1 s, 0 = never),
-then holds the joints as SPEC §5 says. Before the first trajectory it never waits
+then holds the joints as docs/model.md §8 says. Before the first trajectory it never waits
 (the joints hold q = 0, straight).
 """
 
@@ -90,7 +90,7 @@ NODE_NAME = 'snake_simulator'
 ODOM_FRAME = 'odom'
 HEAD_FRAME = 'head_link'
 
-# Physical parameters (SPEC §4) -> live (True) or read-only (False).
+# Physical parameters (docs/model.md §5) -> live (True) or read-only (False).
 ROBOT_PARAMETERS = {
     'num_modules': False, 'module_mass': False, 'module_length': False,
     'contact_offset': False, 'module_inertia': False, 'gravity': False,
@@ -244,7 +244,7 @@ class SimulatorNode(ros_common.SnakeNode):
         self.declare_parameter('contact_offset', d.contact_offset, fd(
             'offset L_c of the module CoM and wheel contact along x_j', 'm',
             from_value=0.0, to_value=10.0, read_only=True, constraints='<= module_length'))
-        # Default I_z = m L^2 / 3 from the mass and length in force (SPEC §4), as
+        # Default I_z = m L^2 / 3 from the mass and length in force (docs/model.md §5), as
         # params.robot_params_from does when a file gives no module_inertia.
         inertia = self._value('module_mass') * self._value('module_length') ** 2 / 3.0
         self.declare_parameter('module_inertia', inertia, fd(

@@ -11,7 +11,7 @@ samples it, vectorised, at any array of times, with JTC's rules:
 - before the first point, the motion runs from the commanded state at the time the
   trajectory was received to the first point (JTC's ``state_before_traj_msg``);
 - after the last point the joints hold its position with zero velocity and
-  acceleration (SPEC §5); at the last point's time exactly they have its full state.
+  acceleration (docs/model.md §8); at the last point's time exactly they have its full state.
 
 Times are seconds of the simulator's clock, angles rad.
 """

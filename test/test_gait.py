@@ -1,4 +1,4 @@
-"""Serpenoid gait, Eqs. 14-18 with the SPEC §2 corrections (no ROS)."""
+"""Serpenoid gait, Eqs. 14-18 with the two corrections of docs/model.md §4 (no ROS)."""
 
 import math
 

@@ -186,7 +186,7 @@ def test_trajectory_follows_eqs_16_to_18_over_the_horizon(harness):
     np.testing.assert_allclose(q, q_e, atol=1e-12)
     np.testing.assert_allclose(qd, qd_e, atol=1e-12)
     np.testing.assert_allclose(qdd, qdd_e, atol=1e-12)
-    # Head-first: joint j lags joint j-1 by β (SPEC §2, direction +1).
+    # Head-first: joint j lags joint j-1 by β (docs/model.md §4, direction +1).
     assert OFFSETS[1] - OFFSETS[0] == pytest.approx(-SERPENOID.beta)
     # Published every publish_period of sim time, and gait/omega, gait/celerity with it.
     stamps = [stamp(m) for m in harness.trajectories]

@@ -27,7 +27,7 @@ ENTRY_POINTS = {
     'snake-study': 'snake_ros.study:main',
 }
 
-# SPEC §6 options of the sweep, and issue 4's of the adaptation run.
+# the sweep's CLI (README) options of the sweep, and the adaptive gait's of the adaptation run.
 SWEEP_OPTIONS = ('--mu-s', '--mu-k-ratio', '--omega-deg', '--settle-cycles', '--out',
                  '--params', '--jobs')
 ADAPT_OPTIONS = ('--scenario', '--mu-s', '--engine', '--out')

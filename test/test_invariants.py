@@ -28,7 +28,7 @@ from snake_ros.dynamics import SnakeSimulation, default_dt  # noqa: E402
 from snake_ros.measures import run_gait  # noqa: E402
 from snake_ros.params import GaitParams, RobotParams  # noqa: E402
 
-OMEGA = math.radians(100.0)            # SPEC §4 default
+OMEGA = math.radians(100.0)            # docs/model.md §5 default
 PERIOD = 2.0 * math.pi / OMEGA         # 3.6 s
 WINDING = math.radians(30.0)
 FRICTIONLESS = RobotParams().replace(mu_s=0.0, mu_k=0.0)
@@ -244,7 +244,7 @@ def test_halving_the_step_changes_v1x_by_less_than_a_thousandth(case):
 
 def test_no_slip_plateau_between_100_and_300_deg_s():
     """mu_s = 0.6: the slip factor is constant within 0.5 pp from 100 to 300 deg/s, and it is
-    a plateau of grip (a few %, SPEC §3), not the flat ~85 % of a frictionless robot."""
+    a plateau of grip (a few %, model.md §6), not the flat ~85 % of a frictionless robot."""
     robot = RobotParams()          # mu_s = 0.6, mu_k = 0.48
     slips = [run_gait(robot, GaitParams(), math.radians(deg)).slip_percent
              for deg in (100.0, 150.0, 200.0, 250.0, 300.0)]

@@ -1,4 +1,4 @@
-"""Measures of SPEC §3 on the model (no ROS)."""
+"""Measures of docs/model.md §6–7 on the model (no ROS)."""
 
 import math
 

@@ -117,6 +117,10 @@ def test_live_omega_follows_and_joints_do_not_jump():
         params = ros.parameters('snake_gait')
         assert params.get_one('omega') == OMEGA_START
 
+        # The joints are on the gait once a trajectory is in force: until then (a gait
+        # that starts late under load) the simulator holds its initial pose, q = 0.
+        ros.spin_until(lambda: max(abs(v) for v in joint_positions(states.last, names))
+                       > 0.1 * serpenoid.amplitude, TIMEOUT, 'joints on the gait')
         # Let the joints move for a while, then change ω by parameter.
         first_stamp = stamp_seconds(states.last.header.stamp)
         ros.spin_until(lambda: stamp_seconds(states.last.header.stamp) > first_stamp + 1.0,

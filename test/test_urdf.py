@@ -1,5 +1,5 @@
 """The URDF, checked with an independent URDF library (yourdfpy) against the frames of
-SPEC §1 as test/independent_model.py-style formulas write them (no snake_ros FK)."""
+docs/model.md §1 as test/independent_model.py-style formulas write them (no snake_ros FK)."""
 
 import io
 import math
@@ -19,7 +19,7 @@ def load(text):
 
 
 def frames(pose, q, length, offset):
-    """Module centres G_j and headings θ_j (SPEC §1): P_{j+1} = P_j + L (cos θ_j, sin θ_j)."""
+    """Module centres G_j and headings θ_j (model.md §1): P_{j+1} = P_j + L (cos θ_j, sin θ_j)."""
     x, y, theta = pose
     headings = theta + np.concatenate(([0.0], np.cumsum(q)))
     origins = [np.array([x, y])]
