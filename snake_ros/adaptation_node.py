@@ -4,7 +4,7 @@ Subscribes to ``odom`` (forward head speed = twist.linear.x, head-first positive
 at the odometry's header.stamp), ``gait/omega`` (the ω in use, which gives the gait
 phase) and ``gait/celerity`` (c).  A ``CycleMonitor`` cuts the odometry into complete
 undulation cycles (2π of ∫ω dt); for each it publishes ``slip_factor`` = ε of Eq. 21
-(``measures.slip_factor``, %) from the cycle-mean forward speed.  A change of the ω
+(``separation.slip_factor``, %) from the cycle-mean forward speed.  A change of the ω
 in use starts a fresh cycle, so every cycle is at one ω.
 
 With ``enabled`` true, every such cycle goes to the strategy
@@ -30,7 +30,7 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
 from .cycle_monitor import CycleMonitor
-from .measures import slip_factor
+from .separation import slip_factor
 from .qos import COMMAND_QOS
 from .qos import STATE_QOS
 from .ros_common import accept

@@ -10,6 +10,9 @@ the module that does the work:
   node exits with 0 once rclpy is up;
 - ``snake-adapt``: the first stop signal raises ``Stopped``; ``adapt.main`` keeps what
   finished, stops its child processes and exits with 128 + the signal number.
+- ``sweep`` / ``snake-sweep``: SIGINT and SIGTERM are noted while the sweep starts;
+  ``sweep.main`` turns them into ``Stopped`` where it can stop cleanly, writes the
+  mu_s values that completed and exits with 128 + the signal number.
 
 A process started with ``SNAKE_ROS_STOP_WITH_PARENT`` set (``snake-adapt --engine
 ros`` does so for its nodes) also gets SIGTERM when that parent dies.
@@ -19,6 +22,7 @@ import importlib
 import sys
 
 from .stop_signals import hold_stop_signals
+from .stop_signals import hold_tool_signals
 from .stop_signals import raise_on_stop_signals
 from .stop_signals import Stopped
 from .stop_signals import stop_with_parent
@@ -68,4 +72,11 @@ def adapt():
     return main()
 
 
-__all__ = ['simulator', 'gait', 'adaptation', 'bringup', 'recorder', 'adapt']
+def sweep():
+    """``sweep`` / ``snake-sweep``: the friction x frequency sweep."""
+    hold_tool_signals()
+    from .sweep import main
+    return main()
+
+
+__all__ = ['simulator', 'gait', 'adaptation', 'bringup', 'recorder', 'adapt', 'sweep']

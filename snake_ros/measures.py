@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -11,15 +10,9 @@ import numpy as np
 from .dynamics import SnakeSimulation, default_dt
 from .gait import SerpenoidGait
 from .params import FrictionZones, GaitParams, RobotParams, check_range
-
-SEPARATION_THRESHOLD_PP = 1.0   # slip above plateau + this marks separation (SPEC §3)
-NO_PLATEAU_SLIP = 50.0          # a lowest-ω slip above this (%) means no grip at all
-
-
-def slip_factor(celerity: float, v1x: float) -> float:
-    """ε = (c - |V_1x|) / c · 100 (Eq. 21), percent."""
-    check_range("celerity", celerity, 0.0, low_open=True, units="m/s")
-    return (celerity - abs(v1x)) / celerity * 100.0
+# The slip factor and the separation rule live where the controller can load them without
+# the physics; they stay importable from here.
+from .separation import NO_PLATEAU_SLIP, SEPARATION_THRESHOLD_PP, find_separation, slip_factor
 
 
 @dataclass(frozen=True)
@@ -67,26 +60,6 @@ def run_gait(robot: RobotParams, gait: GaitParams, omega: float, settle_cycles: 
     return CycleResult(omega, celerity, v1x, slip_factor(celerity, v1x), com_speed)
 
 
-def find_separation(omegas, slips, threshold_pp: float = SEPARATION_THRESHOLD_PP):
-    """Index of ω_sep on an increasing ω grid, or None (SPEC §3).
 
-    The plateau is the slip at the lowest ω; ω_sep is the last grid point before slip
-    first exceeds plateau + ``threshold_pp``.  None when there is no plateau (the robot
-    does not grip: lowest-ω slip above NO_PLATEAU_SLIP %, as with μ = 0), when even the
-    lowest ω is past separation, or when slip never leaves the plateau on the grid.
-    """
-    omegas = np.asarray(omegas, dtype=float)
-    slips = np.asarray(slips, dtype=float)
-    if omegas.shape != slips.shape or omegas.ndim != 1 or omegas.size < 2:
-        raise ValueError("omegas and slips must be 1-D arrays of the same length >= 2")
-    if np.any(np.diff(omegas) <= 0):
-        raise ValueError("omegas must be strictly increasing")
-    plateau = slips[0]
-    if not math.isfinite(plateau) or plateau > NO_PLATEAU_SLIP:
-        return None
-    above = np.nonzero(slips > plateau + threshold_pp)[0]
-    if above.size == 0:
-        return None
-    first = int(above[0])
-    return first - 1 if first > 0 else None
-
+__all__ = ["NO_PLATEAU_SLIP", "SEPARATION_THRESHOLD_PP", "CycleResult", "find_separation",
+           "run_gait", "slip_factor"]

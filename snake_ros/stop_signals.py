@@ -9,13 +9,19 @@ being imported is handled like one that lands later:
 - tools that do work and then write results (:func:`raise_on_stop_signals`): the
   first signal raises :class:`Stopped` in the main thread, so the tool can keep what
   finished, stop its children and say so in one line; later signals are ignored
-  while it does that.
+  while it does that;
+- batch tools that manage worker processes, such as ``sweep``
+  (:func:`hold_tool_signals`): SIGINT and SIGTERM are noted; inside ``with
+  raising():`` one raises :class:`Stopped` in the main thread, once; :func:`blocked`
+  holds them back while workers fork and :func:`worker_ignores_stop_signals` leaves
+  them to the parent in a worker.
 
 :func:`stop_with_parent` makes a child process receive SIGTERM when the process that
 started it dies, even by SIGKILL (Linux ``prctl(PR_SET_PDEATHSIG)``), so that the
 nodes ``snake-adapt --engine ros`` starts never outlive it.
 """
 
+import contextlib
 import os
 import signal
 import sys
@@ -151,5 +157,116 @@ def child_environment(environ=None) -> dict:
     return env
 
 
+# ----------------------------------------------------------- batch tools with workers
+
+TOOL_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)   # held by hold_tool_signals
+
+
+class _ToolSignals:
+    """Stop-signal state of a batch tool (see hold_tool_signals; main thread only)."""
+
+    def __init__(self):
+        self.installed = False
+        self.raising = False
+        self.received = None         # the first stop signal noted (its number)
+        self.previous = {}
+
+
+_TOOL = _ToolSignals()
+
+
+def _tool_handler(signum, frame):
+    if _TOOL.received is None:
+        _TOOL.received = signum
+    if _TOOL.raising:
+        _TOOL.raising = False        # raise once; later signals are only noted
+        raise Stopped(signum)
+
+
+def hold_tool_signals() -> bool:
+    """Note SIGINT and SIGTERM from now on (main thread only; False elsewhere). Idempotent.
+
+    For a batch tool: call it before the heavy imports; inside ``with raising():`` a stop
+    signal (or one noted before) then raises :class:`Stopped`.
+    """
+    if _TOOL.installed:
+        return True
+    if threading.current_thread() is not threading.main_thread():
+        return False
+    _TOOL.previous = {signum: signal.getsignal(signum) for signum in TOOL_STOP_SIGNALS}
+    for signum in TOOL_STOP_SIGNALS:
+        signal.signal(signum, _tool_handler)
+    _TOOL.installed = True
+    return True
+
+
+def release_tool_signals() -> None:
+    """Put back the handlers that were there before :func:`hold_tool_signals`."""
+    if not _TOOL.installed or threading.current_thread() is not threading.main_thread():
+        return
+    for signum, handler in _TOOL.previous.items():
+        signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
+    _TOOL.installed = False
+    _TOOL.raising = False
+    _TOOL.received = None
+
+
+def tool_signal_received():
+    """The first stop signal noted since :func:`hold_tool_signals` (its number), or None."""
+    return _TOOL.received
+
+
+@contextlib.contextmanager
+def raising():
+    """Within the block a stop signal raises :class:`Stopped`, at once if one was noted.
+
+    Does nothing unless :func:`hold_tool_signals` is in force.
+    """
+    if not _TOOL.installed:
+        yield
+        return
+    if _TOOL.received is not None:
+        raise Stopped(_TOOL.received)
+    _TOOL.raising = True
+    try:
+        yield
+    finally:
+        _TOOL.raising = False
+
+
+@contextlib.contextmanager
+def blocked():
+    """Stop signals held back inside the block, e.g. while forking workers.
+
+    The calling thread blocks them (pthread_sigmask, which a forked child inherits, so it
+    never starts with the parent's handler armed), and a signal that another thread
+    takes meanwhile is only noted; if one came, :class:`Stopped` is raised on leaving
+    the block (inside ``raising()``).
+    """
+    was_raising = _TOOL.raising
+    _TOOL.raising = False
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, TOOL_STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        if was_raising and _TOOL.received is not None:
+            raise Stopped(_TOOL.received)
+        _TOOL.raising = was_raising
+
+
+def worker_ignores_stop_signals() -> None:
+    """For a worker process: the parent handles stop signals and terminates the workers.
+
+    SIGINT (a terminal sends it to the whole process group) is ignored, SIGTERM has its
+    default action (the pool's terminate), and both are unblocked.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, TOOL_STOP_SIGNALS)
+
+
 __all__ = ['STOP_SIGNALS', 'PARENT_PID_ENV', 'Stopped', 'hold_stop_signals',
-           'raise_on_stop_signals', 'stop_requested', 'stop_with_parent', 'child_environment']
+           'raise_on_stop_signals', 'stop_requested', 'stop_with_parent', 'child_environment',
+           'TOOL_STOP_SIGNALS', 'hold_tool_signals', 'release_tool_signals',
+           'tool_signal_received', 'raising', 'blocked', 'worker_ignores_stop_signals']

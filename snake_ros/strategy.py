@@ -24,9 +24,9 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Callable, Optional
 
-from .measures import NO_PLATEAU_SLIP
-from .measures import SEPARATION_THRESHOLD_PP
-from .measures import slip_factor
+from .separation import NO_PLATEAU_SLIP
+from .separation import SEPARATION_THRESHOLD_PP
+from .separation import slip_factor
 
 LOGGER = logging.getLogger(__name__)
 

@@ -13,11 +13,13 @@ protocols (DIR/ramp, DIR/steady, DIR/rest), draws DIR/protocols.png and prints t
 
 from __future__ import annotations
 
-from . import cli_stop
+from . import stop_signals
 
-# A Ctrl-C while the heavy modules below are still importing is noted, not a traceback.
-if cli_stop.launched_as("sweep", "snake-sweep", "sweep.py"):   # also python -m snake_ros.sweep
-    cli_stop.hold_stop_signals()
+# Run as ``python -m snake_ros.sweep``: a Ctrl-C while the heavy modules below are still
+# importing is noted, not a traceback.  (The ``sweep`` console script does this in
+# snake_ros.entry before it imports this module; a plain import installs nothing.)
+if __name__ == "__main__":
+    stop_signals.hold_tool_signals()
 
 import argparse  # noqa: E402
 import math  # noqa: E402
@@ -134,7 +136,7 @@ _PROGRESS_QUEUE = None            # set in each worker process
 
 def _worker_init(progress_queue) -> None:
     global _PROGRESS_QUEUE
-    cli_stop.worker_ignores_stop_signals()
+    stop_signals.worker_ignores_stop_signals()
     _PROGRESS_QUEUE = progress_queue
 
 
@@ -168,8 +170,8 @@ def _warm_up(robot: RobotParams, gait: GaitParams) -> None:
 class SweepStopped(Exception):
     """The sweep was stopped; ``points`` holds the μ values that completed, whole."""
 
-    def __init__(self, signal: "cli_stop.Stopped", points: list[SweepPoint], mu_done: list,
-                 mu_total: int):
+    def __init__(self, signal: "stop_signals.Stopped", points: list[SweepPoint],
+                 mu_done: list, mu_total: int):
         super().__init__(signal.name)
         self.signal = signal
         self.points = points
@@ -197,7 +199,7 @@ def run_sweep(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: flo
     ``settle_cycles`` / ``max_cycles`` None take the protocol's defaults.  ``ramp`` runs
     one task per μ (ω in the given, ascending, order); ``steady`` and ``rest`` one per
     cell.  Raises ValueError for bad options (before any work), and SweepStopped when a
-    stop signal arrives inside ``cli_stop.raising()``.
+    stop signal arrives inside ``stop_signals.raising()``.
     """
     mu_s_values = [float(m) for m in mu_s_values]
     omega_deg = [float(w) for w in omega_deg]
@@ -232,7 +234,7 @@ def run_sweep(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: flo
                 _run_parallel(tasks, order, jobs, results, bar)
         finally:
             bar.close()
-    except cli_stop.Stopped as stop:
+    except stop_signals.Stopped as stop:
         done, points = [], []
         for mu in mu_s_values:
             rows = [r for t, r in zip(tasks, results) if t[3] == mu]
@@ -248,7 +250,7 @@ def _run_parallel(tasks, order, jobs, results, bar) -> None:
     progress_queue = context.Queue()
     pool = None
     try:
-        with cli_stop.blocked():      # workers start with the stop signals held back
+        with stop_signals.blocked():      # workers start with the stop signals held back
             pool = context.Pool(jobs, initializer=_worker_init, initargs=(progress_queue,))
         # (a stop signal held back during the fork is raised here, and the pool is
         # terminated below like at any other moment)
@@ -527,10 +529,10 @@ def _run_protocol(args, robot, gait, mu_s_values, omega_deg, protocol, out_dir,
                   quiet=False):
     """Run one protocol into ``out_dir``: CSVs, figures, the printed summary.
 
-    Returns (points, seps) or raises cli_stop.Stopped after writing what completed.
+    Returns (points, seps) or raises stop_signals.Stopped after writing what completed.
     """
     try:
-        with cli_stop.raising():
+        with stop_signals.raising():
             points = run_sweep(robot, gait, mu_s_values, args.mu_k_ratio, omega_deg,
                                args.settle_cycles, args.jobs, progress=not args.no_progress,
                                protocol=protocol, max_cycles=args.max_cycles)
@@ -542,11 +544,11 @@ def _run_protocol(args, robot, gait, mu_s_values, omega_deg, protocol, out_dir,
         raise stopped.signal from None
     seps = separations(points)
     write_results(out_dir, points, seps)          # signals only noted while writing
-    if cli_stop.received() is None:
-        with cli_stop.raising():
+    if stop_signals.tool_signal_received() is None:
+        with stop_signals.raising():
             try:
                 plot_figures(points, seps, out_dir)
-            except cli_stop.Stopped as stop:
+            except stop_signals.Stopped as stop:
                 print(f"sweep: stopped by {stop.name} ({protocol}) while drawing; "
                       f"{os.path.join(out_dir, 'sweep.csv')} and separation.csv are "
                       "complete, some figures were not written", file=sys.stderr)
@@ -557,9 +559,9 @@ def _run_protocol(args, robot, gait, mu_s_values, omega_deg, protocol, out_dir,
     if not quiet:
         for line in _separation_lines(protocol, seps):
             print(line)
-    if cli_stop.received() is not None:
-        signum = cli_stop.received()
-        stop = cli_stop.Stopped(signum)
+    if stop_signals.tool_signal_received() is not None:
+        signum = stop_signals.tool_signal_received()
+        stop = stop_signals.Stopped(signum)
         print(f"sweep: stopped by {stop.name} ({protocol}) while writing; "
               f"{os.path.join(out_dir, 'sweep.csv')} and separation.csv are complete, "
               "no figures", file=sys.stderr)
@@ -570,25 +572,25 @@ def _run_protocol(args, robot, gait, mu_s_values, omega_deg, protocol, out_dir,
 
 def main(argv=None) -> int:
     """Run the sweep CLI; returns the exit code (2 for bad input, 128 + signal when stopped)."""
-    held_here = cli_stop.hold_stop_signals()
+    held_here = stop_signals.hold_tool_signals()
     try:
         return _main(argv)
-    except cli_stop.Stopped as stop:
+    except stop_signals.Stopped as stop:
         if not getattr(stop, "reported", False):
             print(f"sweep: stopped by {stop.name}", file=sys.stderr)
         return stop.exit_code
     finally:
         if held_here:
-            cli_stop.release_stop_signals()
+            stop_signals.release_tool_signals()
 
 
 def _main(argv) -> int:
-    if cli_stop.received() is not None:           # stopped while starting up
-        stop = cli_stop.Stopped(cli_stop.received())
+    if stop_signals.tool_signal_received() is not None:      # stopped while starting up
+        stop = stop_signals.Stopped(stop_signals.tool_signal_received())
         print(f"sweep: stopped by {stop.name} while starting; nothing written", file=sys.stderr)
         return stop.exit_code
     parser = build_parser()
-    with cli_stop.raising():
+    with stop_signals.raising():
         args = parser.parse_args(argv)
     try:
         if args.compare and (args.protocol or args.settle_cycles is not None
@@ -623,7 +625,7 @@ def _main(argv) -> int:
             args, robot, gait, mu_s_values, omega_deg, name, out_dirs[name], quiet=True)
     mus = sorted(set(mu_s_values))
     figure_mu = 0.6 if 0.6 in mus else mus[len(mus) // 2]
-    with cli_stop.raising():
+    with stop_signals.raising():
         plot_protocols(points_by, seps_by, figure_mu, os.path.join(out_dir, PROTOCOLS_FIGURE))
     for line in separation_table(seps_by):
         print(line)

@@ -1,0 +1,48 @@
+"""Slip factor (Eq. 21) and the point-of-separation rule, without the physics.
+
+What the controller needs to judge a measured cycle: ε from the celerity and the cycle-mean
+forward speed, and the thresholds that mark separation.  Imports numpy and the parameter
+checks only (no dynamics, no numba, no rclpy), so the adaptation node can use it without
+loading the simulator.  ``snake_ros.measures`` re-exports every name here.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .params import check_range
+
+SEPARATION_THRESHOLD_PP = 1.0   # slip above plateau + this (percentage points) marks separation
+NO_PLATEAU_SLIP = 50.0          # a lowest-ω slip above this (%) means no grip at all
+
+
+def slip_factor(celerity: float, v1x: float) -> float:
+    """ε = (c - |V_1x|) / c · 100 (Eq. 21), percent; celerity c and V_1x in m/s."""
+    check_range("celerity", celerity, 0.0, low_open=True, units="m/s")
+    return (celerity - abs(v1x)) / celerity * 100.0
+
+
+def find_separation(omegas, slips, threshold_pp: float = SEPARATION_THRESHOLD_PP):
+    """Index of ω_sep on an increasing ω grid, or None.
+
+    The plateau is the slip at the lowest ω; ω_sep is the last grid point before slip
+    first exceeds plateau + ``threshold_pp``.  None when there is no plateau (the robot
+    does not grip: lowest-ω slip above NO_PLATEAU_SLIP %, as with μ = 0), when even the
+    lowest ω is past separation, or when slip never leaves the plateau on the grid.
+    """
+    omegas = np.asarray(omegas, dtype=float)
+    slips = np.asarray(slips, dtype=float)
+    if omegas.shape != slips.shape or omegas.ndim != 1 or omegas.size < 2:
+        raise ValueError("omegas and slips must be 1-D arrays of the same length >= 2")
+    if np.any(np.diff(omegas) <= 0):
+        raise ValueError("omegas must be strictly increasing")
+    plateau = slips[0]
+    if not math.isfinite(plateau) or plateau > NO_PLATEAU_SLIP:
+        return None
+    above = np.nonzero(slips > plateau + threshold_pp)[0]
+    if above.size == 0:
+        return None
+    first = int(above[0])
+    return first - 1 if first > 0 else None
