@@ -1,4 +1,4 @@
-"""Locomotion measures of SPEC §3: speed of propulsion, slip factor (Eq. 21), CoM speed
+"""Locomotion measures of docs/model.md §6–7: speed of propulsion, slip factor (Eq. 21), CoM speed
 (Eqs. 29-30) and the point of separation."""
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ class CycleResult:
 def run_gait(robot: RobotParams, gait: GaitParams, omega: float, settle_cycles: int = 1,
              dt: float | None = None, zones: FrictionZones | None = None) -> CycleResult:
     """Simulate from rest (η_1 = 0, joints on the gait from t = 0) for ``settle_cycles``
-    cycles, then measure one full cycle T = 2π/ω (SPEC §3)."""
+    cycles, then measure one full cycle T = 2π/ω (docs/model.md §6–7)."""
     check_range("omega", omega, 0.0, low_open=True, units="rad/s")
     if isinstance(settle_cycles, bool) or not isinstance(settle_cycles, int) or settle_cycles < 0:
         raise ValueError(f"settle_cycles = {settle_cycles!r} is not allowed: must be an "

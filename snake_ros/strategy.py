@@ -6,9 +6,9 @@ name (``Decision``).  It judges the cycle by the slip factor ε of Eq. 21 only; 
 never told μ.  Pure Python (no rclpy): the adaptation node, ``snake-adapt`` and the
 tests drive the same classes.
 
-- ``RampAndHold``: the paper's strategy in its simplest form (issue 3): raise ω step
+- ``RampAndHold``: the paper's strategy in its simplest form: raise ω step
   by step while ε stays on its low-frequency plateau, hold once it departs.
-- ``GroundAdaptiveController`` (issue 4): learns the plateau, brackets the point of
+- ``GroundAdaptiveController``: learns the plateau, brackets the point of
   separation (geometric growth, then bisection helped by speed matching), holds it
   within a tolerance and re-finds it when the ground changes.
 - ``FixedOmega``: a constant ω, the baseline of the efficiency comparison.
