@@ -254,19 +254,29 @@ def _flatten(tree: Mapping, prefix: str = "") -> dict:
     return flat
 
 
+def read_yaml(path: str, what: str):
+    """The YAML document in ``path`` ({} when empty).
+
+    Raises ValueError naming ``what`` (e.g. "params file") and the path when the file
+    cannot be read or is not valid YAML.
+    """
+    try:
+        with open(path, encoding="utf-8") as stream:
+            return yaml.safe_load(stream) or {}
+    except OSError as error:
+        raise ValueError(f"{what} {path!r} cannot be read: {error.strerror}") from None
+    except yaml.YAMLError as error:
+        raise ValueError(f"{what} {path!r} is not valid YAML: "
+                         f"{str(error).splitlines()[0]}") from None
+
+
 def load_param_file(path: str) -> dict:
     """Merge the ``ros__parameters`` of a ROS 2 parameter file into one flat dict.
 
     The ``/**`` section is read first, then the sections of NODE_SECTIONS in order
     (with or without a leading ``/``); later sections win.
     """
-    try:
-        with open(path, encoding="utf-8") as stream:
-            document = yaml.safe_load(stream) or {}
-    except OSError as error:
-        raise ValueError(f"params file {path!r} cannot be read: {error.strerror}") from None
-    except yaml.YAMLError as error:
-        raise ValueError(f"params file {path!r} is not valid YAML: {error}") from None
+    document = read_yaml(path, "params file")
     if not isinstance(document, Mapping):
         raise ValueError(f"params file {path!r} must map node names to ros__parameters")
     merged = {}

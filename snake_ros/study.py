@@ -32,7 +32,6 @@ import time
 from dataclasses import asdict
 
 import numpy as np
-import yaml
 
 from .measures import find_separation
 from .output import OutputError, atomic_open, check_output_dir, write_csv_atomic
@@ -398,14 +397,8 @@ def _progress(total: int, initial: int, enabled: bool):
 
 def load_study_file(path: str) -> dict:
     """The settings of a study file (YAML mapping with keys of STUDY_KEYS)."""
-    try:
-        with open(path, encoding="utf-8") as stream:
-            document = yaml.safe_load(stream) or {}
-    except OSError as error:
-        raise ValueError(f"--study {path!r} cannot be read: {error.strerror}") from None
-    except yaml.YAMLError as error:
-        raise ValueError(f"--study {path!r} is not valid YAML: "
-                         f"{str(error).splitlines()[0]}") from None
+    from .params import read_yaml
+    document = read_yaml(path, "--study")
     if not isinstance(document, dict):
         raise ValueError(f"--study {path!r} must be a mapping with keys {', '.join(STUDY_KEYS)}")
     unknown = sorted(set(document) - set(STUDY_KEYS))
