@@ -50,9 +50,9 @@ setup(
             'adapt = snake_ros.entry:adapt',
             'snake-adapt = snake_ros.entry:adapt',
             'recorder = snake_ros.entry:recorder',
-            'snake-urdf = snake_ros.urdf:main',
-            'study = snake_ros.study:main',
-            'snake-study = snake_ros.study:main',
+            'snake-urdf = snake_ros.model.urdf:main',
+            'study = snake_ros.tools.study:main',
+            'snake-study = snake_ros.tools.study:main',
         ],
     },
 )

@@ -57,8 +57,8 @@ STATE_PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                              reliability=ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.VOLATILE)
 STARTUP_TIMEOUT = 120.0
-MODULES = {'bringup': 'snake_ros.bringup', 'simulator': 'snake_ros.simulator_node',
-           'gait': 'snake_ros.gait_node', 'adaptation': 'snake_ros.adaptation_node'}
+MODULES = {'bringup': 'snake_ros.nodes.bringup', 'simulator': 'snake_ros.nodes.simulator_node',
+           'gait': 'snake_ros.nodes.gait_node', 'adaptation': 'snake_ros.nodes.adaptation_node'}
 
 
 class TreeProcess:
@@ -248,7 +248,7 @@ def main(argv=None):
     if args.tree:
         args.tree = os.path.abspath(args.tree)
         if not os.path.isfile(os.path.join(args.tree, 'snake_ros', 'bringup.py')):
-            parser.error(f'--tree {args.tree}: no snake_ros/bringup.py there')
+            parser.error(f'--tree {args.tree}: no snake_ros/nodes/bringup.py there')
     print(f'machine: {os.cpu_count()} CPUs, load average {os.getloadavg()}')
     speeds = {}
     for mode in args.modes.split(','):

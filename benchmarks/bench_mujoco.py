@@ -4,7 +4,7 @@
 The MuJoCo model (MJCF below) is the robot of docs/model.md §1, §5: p = 10 modules of 0.5 kg and
 0.1 m, CoM and wheel contact 0.05 m along the module, I_z = m L^2/12 about the CoM
 (m L^2/3 about the frame origin), a free planar head (slide x, slide y, hinge z) and
-p - 1 hinge joints.  The joints follow the serpenoid of snake_ros.gait.SerpenoidGait
+p - 1 hinge joints.  The joints follow the serpenoid of snake_ros.model.gait.SerpenoidGait
 through stiff PD servos (position gain kp on a general actuator whose control is
 q* + (kv/kp) q̇*, velocity gain kv as joint damping, so Euler and implicitfast treat it
 implicitly).  Lateral Coulomb friction of Eq. 1 (μ_s, μ_k, stick band ε) acts at each
@@ -29,7 +29,7 @@ the same trajectory, at a different cost per step.
 For each variant the largest time step is found on a grid (scanned upward from the
 smallest; the answer is the last step before the first one outside the tolerance), the
 tolerance being 0.5 % on v1x (|mean head forward speed| over the 2nd cycle from rest,
-as snake_ros.measures.run_gait measures it) against snake_ros at its default dt.  Then
+as snake_ros.model.measures.run_gait measures it) against snake_ros at its default dt.  Then
 both are timed at that accuracy (best of --repeats), and both are run at a slipping
 point (μ_s 0.2, μ_k 0.16, ω 600 deg/s) to report their agreement there.
 
@@ -55,10 +55,10 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from snake_ros.dynamics import default_dt  # noqa: E402
-from snake_ros.gait import SerpenoidGait  # noqa: E402
-from snake_ros.measures import run_gait  # noqa: E402
-from snake_ros.params import GaitParams, RobotParams  # noqa: E402
+from snake_ros.model.dynamics import default_dt  # noqa: E402
+from snake_ros.model.gait import SerpenoidGait  # noqa: E402
+from snake_ros.model.measures import run_gait  # noqa: E402
+from snake_ros.model.params import GaitParams, RobotParams  # noqa: E402
 
 try:
     import mujoco

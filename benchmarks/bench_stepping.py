@@ -36,7 +36,7 @@ from simulation_interfaces.msg import Result, SimulationState  # noqa: E402
 from simulation_interfaces.srv import SetSimulationState, StepSimulation  # noqa: E402
 
 from ros_harness import NodeProcess, reserved_domain, stamp_seconds, TestNode  # noqa: E402
-from snake_ros.qos import STATE_SUBSCRIBER_QOS  # noqa: E402
+from snake_ros.nodes.qos import STATE_SUBSCRIBER_QOS  # noqa: E402
 
 NS = '/snake_simulator/'
 PERIOD = 0.01

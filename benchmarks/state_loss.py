@@ -1,7 +1,7 @@
 """What a reliable odom subscriber loses at real_time_factor 0 (state topic history).
 
 Starts the installed simulator alone at real_time_factor 0 and reads odom for
-DURATION s of wall time with snake_ros.qos.STATE_RECORDER_QOS, taking every waiting
+DURATION s of wall time with snake_ros.nodes.qos.STATE_RECORDER_QOS, taking every waiting
 sample in one batch every POLL_S s (0 = every 2 ms, a reader that keeps up; 0.15 or 1.0
 a starved one). Prints samples received and lost (gaps in the 100 Hz stamps), the
 reader's worst poll gap and the simulator's RSS.
@@ -21,8 +21,8 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 
-from snake_ros.adaptation_node import odometry_time_and_forward_speed  # noqa: E402
-from snake_ros.qos import STATE_RECORDER_QOS  # noqa: E402
+from snake_ros.nodes.adaptation_node import odometry_time_and_forward_speed  # noqa: E402
+from snake_ros.nodes.qos import STATE_RECORDER_QOS  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

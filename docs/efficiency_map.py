@@ -19,7 +19,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from snake_ros.output import savefig_atomic  # noqa: E402
+from snake_ros.tools.output import savefig_atomic  # noqa: E402
 
 DEFAULT_ALPHA_DEG = 30.0
 

@@ -19,11 +19,11 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from snake_ros import adapt, sweep  # noqa: E402
-from snake_ros.dynamics import SnakeSimulation, module_frames  # noqa: E402
-from snake_ros.gait import SerpenoidGait  # noqa: E402
-from snake_ros.params import GaitParams, RobotParams  # noqa: E402
-from snake_ros.render import render_snapshots  # noqa: E402
+from snake_ros.tools import adapt, sweep  # noqa: E402
+from snake_ros.model.dynamics import SnakeSimulation, module_frames  # noqa: E402
+from snake_ros.model.gait import SerpenoidGait  # noqa: E402
+from snake_ros.model.params import GaitParams, RobotParams  # noqa: E402
+from snake_ros.tools.render import render_snapshots  # noqa: E402
 
 FIGURES = os.path.join(ROOT, "docs", "figures")
 

@@ -19,7 +19,7 @@ what arrived so far is drawn, exit code 0.  On a machine with RViz, ``markers``
 # The stop signals first: a Ctrl-C during the imports below must not print a traceback.
 import sys  # noqa: I100
 
-from snake_ros.stop_signals import Stopped, raise_on_stop_signals  # noqa: I100
+from snake_ros.nodes.stop_signals import Stopped, raise_on_stop_signals  # noqa: I100
 
 raise_on_stop_signals()
 
@@ -43,7 +43,7 @@ def yaw(orientation) -> float:
 
 
 def parse_args(argv=None):
-    from snake_ros.startup import OneLineArgumentParser
+    from snake_ros.nodes.startup import OneLineArgumentParser
     parser = OneLineArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument("--cycles", type=float, default=3.0,
                         help="undulation cycles to record (default 3)")
@@ -67,7 +67,7 @@ def parse_args(argv=None):
 
 def check_out(parser, path: str) -> str:
     """The absolute PNG path, refused in one line before any work if it cannot be written."""
-    from snake_ros.output import OutputError, check_output_dir
+    from snake_ros.tools.output import OutputError, check_output_dir
     absolute = os.path.abspath(path)
     if os.path.isdir(absolute):
         parser.error(f"--out = {path!r} is not allowed: it is a directory; give a file name")
@@ -105,8 +105,8 @@ def record_and_draw(args, out, samples, state) -> int:
     from rclpy.signals import SignalHandlerOptions
     from std_msgs.msg import Float64
 
-    from snake_ros.params import default_config_path, gait_params_from, load_param_file
-    from snake_ros.qos import COMMAND_QOS, STATE_SUBSCRIBER_QOS
+    from snake_ros.model.params import default_config_path, gait_params_from, load_param_file
+    from snake_ros.nodes.qos import COMMAND_QOS, STATE_SUBSCRIBER_QOS
 
     state["omega"] = gait_params_from(load_param_file(default_config_path())).omega
     holder, process = None, None
@@ -186,7 +186,7 @@ def period(state) -> float:
 def start_bringup(domain: str):
     from ament_index_python.packages import get_package_prefix
 
-    from snake_ros.stop_signals import child_environment
+    from snake_ros.nodes.stop_signals import child_environment
     bringup = os.path.join(get_package_prefix("snake_ros"), "lib", "snake_ros", "bringup")
     env = dict(child_environment(), ROS_DOMAIN_ID=domain)   # bringup dies with this script
     return subprocess.Popen([bringup, "--ros-args", "-p",
@@ -210,8 +210,8 @@ def stop_bringup(process) -> int:
 def draw(out, samples, state, cycles) -> None:
     import numpy as np
 
-    from snake_ros.params import default_config_path, load_param_file, robot_params_from
-    from snake_ros.render import render_snapshots
+    from snake_ros.model.params import default_config_path, load_param_file, robot_params_from
+    from snake_ros.tools.render import render_snapshots
 
     robot = robot_params_from(load_param_file(default_config_path()))
     half = period(state) / 2

@@ -3,7 +3,7 @@
 Importing rclpy, numpy and a node module takes a large part of a second; a SIGINT,
 SIGTERM or SIGHUP in that time used to end the process with a KeyboardInterrupt
 traceback (or kill it without clean-up). Each entry point here installs the stop
-signals (``snake_ros.stop_signals``, which imports nothing slow) and only then imports
+signals (``snake_ros.nodes.stop_signals``, which imports nothing slow) and only then imports
 the module that does the work:
 
 - ``simulator``, ``gait``, ``adaptation``, ``bringup``, ``recorder``: a stop signal is noted and the
@@ -21,11 +21,11 @@ ros`` does so for its nodes) also gets SIGTERM when that parent dies.
 import importlib
 import sys
 
-from .stop_signals import hold_stop_signals
-from .stop_signals import hold_tool_signals
-from .stop_signals import raise_on_stop_signals
-from .stop_signals import Stopped
-from .stop_signals import stop_with_parent
+from .nodes.stop_signals import hold_stop_signals
+from .nodes.stop_signals import hold_tool_signals
+from .nodes.stop_signals import raise_on_stop_signals
+from .nodes.stop_signals import Stopped
+from .nodes.stop_signals import stop_with_parent
 
 
 def _run_node(module_name: str):
@@ -36,27 +36,27 @@ def _run_node(module_name: str):
 
 def simulator():
     """``simulator``: node snake_simulator."""
-    return _run_node('snake_ros.simulator_node')
+    return _run_node('snake_ros.nodes.simulator_node')
 
 
 def gait():
     """``gait``: node snake_gait."""
-    return _run_node('snake_ros.gait_node')
+    return _run_node('snake_ros.nodes.gait_node')
 
 
 def adaptation():
     """``adaptation``: node snake_adaptation."""
-    return _run_node('snake_ros.adaptation_node')
+    return _run_node('snake_ros.nodes.adaptation_node')
 
 
 def bringup():
     """``bringup``: the three nodes in one process."""
-    return _run_node('snake_ros.bringup')
+    return _run_node('snake_ros.nodes.bringup')
 
 
 def recorder():
     """``recorder``: node snake_recorder."""
-    return _run_node('snake_ros.recorder_node')
+    return _run_node('snake_ros.nodes.recorder_node')
 
 
 def adapt():
@@ -64,7 +64,7 @@ def adapt():
     raise_on_stop_signals()
     stop_with_parent()
     try:
-        from .adapt import main
+        from .tools.adapt import main
     except Stopped as stop:
         sys.stderr.write(f'snake-adapt: stopped by {stop.name} while starting; nothing was '
                          'run or written\n')
@@ -75,7 +75,7 @@ def adapt():
 def sweep():
     """``sweep`` / ``snake-sweep``: the friction x frequency sweep."""
     hold_tool_signals()
-    from .sweep import main
+    from .tools.sweep import main
     return main()
 
 

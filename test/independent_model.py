@@ -1,7 +1,7 @@
 """A second, independent formulation of the planar wheeled snake, for the tests.
 
 Written from scratch, it imports nothing from ``snake_ros`` and shares no code with it.
-Where ``snake_ros.dynamics`` uses the composite-body recursion of the paper (Eqs. 22-26)
+Where ``snake_ros.model.dynamics`` uses the composite-body recursion of the paper (Eqs. 22-26)
 in the body frame of the head, this module writes Lagrange's equations (d'Alembert's
 principle) in the world frame, with complex numbers z = x + i*y for planar vectors:
 

@@ -1,7 +1,7 @@
 """snake-adapt in closed loop: the claims of issue 4, measured on the model.
 
 The reference ω_sep is the steady one: it comes from running the sweep tool
-(``snake_ros.sweep.main``) in the test with ``--protocol steady`` (each cell cycled from
+(``snake_ros.tools.sweep.main``) in the test with ``--protocol steady`` (each cell cycled from
 rest until two cycles agree within 1e-4) on a grid of 20°/s (the plateau) and 2 % steps
 from 200 to 1000°/s.  The closed loop runs the gait for many cycles in a row, so the
 slip it meets is the steady one; the ``rest`` protocol measures the start from rest,
@@ -25,10 +25,10 @@ import os
 import numpy as np
 import pytest
 
-from snake_ros import adapt, sweep
-from snake_ros.adapt import (CSV_COLUMNS, change_indices, first_hold_index, load_scenario,
+from snake_ros.tools import adapt, sweep
+from snake_ros.tools.adapt import (CSV_COLUMNS, change_indices, first_hold_index, load_scenario,
                              mean_com_speed, run_model)
-from snake_ros.strategy import FixedOmega
+from snake_ros.control.strategy import FixedOmega
 
 REFERENCE_PROTOCOL = 'steady'
 COURSE_MU = (0.2, 0.3, 0.6, 0.8, 0.9, 1.0)

@@ -15,8 +15,8 @@ import pytest
 from bag_readers import metadata, read_both
 from std_msgs.msg import Float64
 
-from snake_ros import adapt
-from snake_ros.output import format_float
+from snake_ros.tools import adapt
+from snake_ros.tools.output import format_float
 
 
 REAL_TIME_FACTOR = 2.0   # ros engine; sim time per wall time
@@ -84,7 +84,7 @@ def test_from_bag_refuses_a_directory_without_a_bag(tmp_path):
 
 def test_ros_run_rebuilds_from_its_bag(tmp_path):
     from domain_coordinator import domain_id
-    from snake_ros.adapt_bag import custom_data, rows_from_bag
+    from snake_ros.tools.adapt_bag import custom_data, rows_from_bag
 
     scenario = adapt.load_scenario('constant', 0.6)
     bag = tmp_path / 'bag'

@@ -16,9 +16,9 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 
-from snake_ros.adaptation_node import AdaptationNode
-from snake_ros.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS
-from snake_ros.ros_common import time_msg
+from snake_ros.nodes.adaptation_node import AdaptationNode
+from snake_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS
+from snake_ros.nodes.ros_common import time_msg
 
 OMEGA = 2.0 * math.pi        # rad/s: one cycle per second of sim time
 CELERITY = 0.26              # m/s

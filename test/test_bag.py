@@ -1,4 +1,4 @@
-"""snake_ros.bag without ROS nodes: stamps from CDR, the writer, two readers, SIGKILL."""
+"""snake_ros.nodes.bag without ROS nodes: stamps from CDR, the writer, two readers, SIGKILL."""
 
 import os
 import subprocess
@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from snake_ros.bag import (BagError, BagWriter, METADATA_VERSION, OfferedQos,
+from snake_ros.nodes.bag import (BagError, BagWriter, METADATA_VERSION, OfferedQos,
                            check_new_bag_dir, header_stamp_ns, read_messages, recover)
 
 
@@ -76,7 +76,7 @@ def test_written_bag_reads_back_with_rosbags_and_mcap(tmp_path):
 
 KILLED_WRITER = r'''
 import sys, time
-from snake_ros.bag import BagWriter, OfferedQos
+from snake_ros.nodes.bag import BagWriter, OfferedQos
 bag = BagWriter(sys.argv[1]).open()
 types = bag.message_types()
 bag.add_topic('/x', 'std_msgs/msg/String', [OfferedQos()])

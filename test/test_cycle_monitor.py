@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from snake_ros.cycle_monitor import CycleMonitor, CycleStats
+from snake_ros.control.cycle_monitor import CycleMonitor, CycleStats
 
 
 def feed(monitor, times, speeds, omegas):

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from snake_ros.gait import PhaseIntegrator, SerpenoidGait
-from snake_ros.params import GaitParams, RobotParams
+from snake_ros.model.gait import PhaseIntegrator, SerpenoidGait
+from snake_ros.model.params import GaitParams, RobotParams
 
 
 def test_amplitude_is_the_discrete_serpenoid_angle():
@@ -84,7 +84,7 @@ def _numeric_phase(schedule, times):
 
 
 def test_omega_schedule_ramp_is_smooth_and_integrates_exactly():
-    from snake_ros.gait import OmegaSchedule
+    from snake_ros.model.gait import OmegaSchedule
     schedule = OmegaSchedule(1.0, t0=10.0, phase=0.5)
     schedule.command(now=11.0, omega=3.0, ramp_time=0.4, lead=0.1)
     times = np.linspace(10.0, 13.0, 301)
@@ -99,7 +99,7 @@ def test_omega_schedule_ramp_is_smooth_and_integrates_exactly():
 
 
 def test_omega_schedule_keeps_what_was_published_before_the_lead():
-    from snake_ros.gait import OmegaSchedule
+    from snake_ros.model.gait import OmegaSchedule
     schedule = OmegaSchedule(2.0, t0=0.0)
     before = schedule.sample(np.linspace(5.0, 5.05, 11))[0]
     schedule.command(now=5.0, omega=4.0, ramp_time=0.2, lead=0.05)
@@ -109,7 +109,7 @@ def test_omega_schedule_keeps_what_was_published_before_the_lead():
 
 
 def test_omega_schedule_command_mid_ramp_and_rebase_keep_phase_continuous():
-    from snake_ros.gait import OmegaSchedule
+    from snake_ros.model.gait import OmegaSchedule
     schedule = OmegaSchedule(1.0)
     schedule.command(0.0, 5.0, 1.0)
     phase_mid, omega_mid, _ = schedule.sample(0.5)

@@ -16,11 +16,11 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 
-from snake_ros.gait import SerpenoidGait
-from snake_ros.gait_node import GaitNode
-from snake_ros.params import GaitParams, RobotParams
-from snake_ros.qos import CLOCK_QOS, COMMAND_QOS, TRAJECTORY_QOS
-from snake_ros.ros_common import time_msg, to_seconds
+from snake_ros.model.gait import SerpenoidGait
+from snake_ros.nodes.gait_node import GaitNode
+from snake_ros.model.params import GaitParams, RobotParams
+from snake_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, TRAJECTORY_QOS
+from snake_ros.nodes.ros_common import time_msg, to_seconds
 
 OMEGA_0 = math.radians(100.0)
 SERPENOID = SerpenoidGait(RobotParams(), GaitParams())

@@ -17,14 +17,14 @@ from rclpy.parameter import Parameter
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from snake_ros.dynamics import NonFiniteStep
-from snake_ros.dynamics import SnakeSimulation
-from snake_ros.gait import OmegaSchedule
-from snake_ros.gait_node import GaitNode
-from snake_ros.params import FrictionZones, RobotParams, load_param_file, zones_from
-from snake_ros.ros_common import duration_msg
-from snake_ros.simulator_node import SimulatorNode
-from snake_ros.trajectory import Trajectory, TrajectoryPoints, validate_trajectory
+from snake_ros.model.dynamics import NonFiniteStep
+from snake_ros.model.dynamics import SnakeSimulation
+from snake_ros.model.gait import OmegaSchedule
+from snake_ros.nodes.gait_node import GaitNode
+from snake_ros.model.params import FrictionZones, RobotParams, load_param_file, zones_from
+from snake_ros.nodes.ros_common import duration_msg
+from snake_ros.nodes.simulator_node import SimulatorNode
+from snake_ros.model.trajectory import Trajectory, TrajectoryPoints, validate_trajectory
 
 ROBOT = RobotParams()
 NAMES = ROBOT.joint_names
@@ -339,7 +339,7 @@ def test_max_phase_step_has_a_lower_bound(make_node, context):
 
 @pytest.mark.parametrize('tool', ['sweep', 'adapt'])
 def test_cli_params_file_with_zones_the_simulator_refuses_fails_first(tool, tmp_path, capsys):
-    from snake_ros import adapt, sweep
+    from snake_ros.tools import adapt, sweep
     path = tmp_path / 'bad.yaml'
     path.write_text('snake_simulator:\n  ros__parameters:\n    friction_zones: '
                     '{x_bounds: [1.0], mu_s: [0.6, 1.0e+300], mu_k: [0.4, 0.4]}\n')

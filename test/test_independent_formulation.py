@@ -1,4 +1,4 @@
-"""The composite-body model (snake_ros.dynamics, Eqs. 22-26) against a second formulation.
+"""The composite-body model (snake_ros.model.dynamics, Eqs. 22-26) against a second formulation.
 
 ``independent_model`` writes Lagrange's equations for the free head coordinates in the
 world frame with complex positions of the module centres; it shares no code with
@@ -35,9 +35,9 @@ from independent_model import (  # noqa: E402
     world_to_body_velocity,
 )
 
-from snake_ros import dynamics  # noqa: E402
-from snake_ros.gait import SerpenoidGait  # noqa: E402
-from snake_ros.params import GaitParams, RobotParams  # noqa: E402
+from snake_ros.model import dynamics  # noqa: E402
+from snake_ros.model.gait import SerpenoidGait  # noqa: E402
+from snake_ros.model.params import GaitParams, RobotParams  # noqa: E402
 
 RTOL = 1e-9
 DEFAULTS = dict(num_modules=10, module_mass=0.5, module_length=0.1, contact_offset=0.05,

@@ -2,7 +2,7 @@
 
 Every quantity (CoM, momenta, kinetic energy, joint and friction power) is computed by the
 independent world-frame formulation of ``independent_model`` from the states that
-snake_ros.dynamics.SnakeSimulation records, so the checks do not trust the model's own
+snake_ros.model.dynamics.SnakeSimulation records, so the checks do not trust the model's own
 bookkeeping. Joint motion is the head-first serpenoid q_j = A sin(omega t - (j-1) beta),
 written in ``independent_model`` too.
 """
@@ -24,9 +24,9 @@ from independent_model import (  # noqa: E402
     world_to_body_velocity,
 )
 
-from snake_ros.dynamics import SnakeSimulation, default_dt  # noqa: E402
-from snake_ros.measures import run_gait  # noqa: E402
-from snake_ros.params import GaitParams, RobotParams  # noqa: E402
+from snake_ros.model.dynamics import SnakeSimulation, default_dt  # noqa: E402
+from snake_ros.model.measures import run_gait  # noqa: E402
+from snake_ros.model.params import GaitParams, RobotParams  # noqa: E402
 
 OMEGA = math.radians(100.0)            # docs/model.md §5 default
 PERIOD = 2.0 * math.pi / OMEGA         # 3.6 s

@@ -14,8 +14,8 @@ IMPORT_TIMEOUT = 120.0  # s; generous: 2 shared cores, rclpy takes a while to im
 
 # The controller, the cycle monitor and the adaptation node judge cycles from the slip
 # factor; none of them simulates, so none may load the dynamics kernels or numba.
-CONTROL_MODULES = ('snake_ros.separation', 'snake_ros.strategy', 'snake_ros.cycle_monitor',
-                   'snake_ros.adaptation_node')
+CONTROL_MODULES = ('snake_ros.model.separation', 'snake_ros.control.strategy',
+                   'snake_ros.control.cycle_monitor', 'snake_ros.nodes.adaptation_node')
 
 
 def _python(code):
@@ -28,13 +28,13 @@ def _python(code):
 @pytest.mark.parametrize('module', CONTROL_MODULES)
 def test_control_modules_do_not_load_the_physics(module):
     loaded = _python(f'import sys, {module}; '
-                     "print(sorted(m for m in ('numba', 'snake_ros.dynamics', "
-                     "'snake_ros.measures') if m in sys.modules))")
+                     "print(sorted(m for m in ('numba', 'snake_ros.model.dynamics', "
+                     "'snake_ros.model.measures') if m in sys.modules))")
     assert loaded == '[]', f'importing {module} loaded {loaded}'
 
 
 def test_measures_still_exports_the_slip_factor_and_separation_rule():
-    from snake_ros import measures, separation
+    from snake_ros.model import measures, separation
 
     for name in ('slip_factor', 'find_separation', 'SEPARATION_THRESHOLD_PP',
                  'NO_PLATEAU_SLIP'):
@@ -45,7 +45,7 @@ def test_measures_still_exports_the_slip_factor_and_separation_rule():
 def test_importing_the_sweep_installs_no_signal_handler(argv0):
     # Whatever the process is called, the handlers are the entry point's job.
     handlers = _python(f'import signal, sys; sys.argv[0] = {argv0!r}; '
-                       'import snake_ros.sweep; '
+                       'import snake_ros.tools.sweep; '
                        'print(signal.getsignal(signal.SIGINT) is signal.default_int_handler, '
                        'signal.getsignal(signal.SIGTERM) is signal.SIG_DFL)')
     assert handlers == 'True True'
@@ -54,11 +54,11 @@ def test_importing_the_sweep_installs_no_signal_handler(argv0):
 def test_the_sweep_entry_point_holds_the_stop_signals_before_importing_the_sweep():
     # A stop signal that lands while the sweep is still importing is only noted.
     code = ('import os, signal, sys\n'
-            'from snake_ros import stop_signals\n'
+            'from snake_ros.nodes import stop_signals\n'
             'import importlib.abc\n'
             'class Hook(importlib.abc.MetaPathFinder):\n'
             '    def find_spec(self, name, path=None, target=None):\n'
-            "        if name == 'snake_ros.sweep':\n"
+            "        if name == 'snake_ros.tools.sweep':\n"
             '            os.kill(os.getpid(), signal.SIGTERM)\n'
             '        return None\n'
             'sys.meta_path.insert(0, Hook())\n'

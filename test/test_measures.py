@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from snake_ros.gait import SerpenoidGait
-from snake_ros.measures import find_separation, run_gait, slip_factor
-from snake_ros.params import GaitParams, RobotParams
+from snake_ros.model.gait import SerpenoidGait
+from snake_ros.model.measures import find_separation, run_gait, slip_factor
+from snake_ros.model.params import GaitParams, RobotParams
 
 
 def test_slip_factor_is_eq_21():
@@ -34,7 +34,7 @@ def test_head_first_by_default_and_tail_first_with_literal_eq16():
     backward = run_gait(robot, GaitParams(direction=-1), omega)
     # both grip; the measures are |mean V_1x|, so look at the sign in the simulation itself
     assert forward.slip_percent < 5.0 and backward.slip_percent < 5.0
-    from snake_ros.dynamics import SnakeSimulation
+    from snake_ros.model.dynamics import SnakeSimulation
     for direction, sign in ((1, -1.0), (-1, 1.0)):
         gait = SerpenoidGait(robot, GaitParams(direction=direction))
         sim = SnakeSimulation(robot, dt=2e-3)

@@ -1,10 +1,10 @@
-"""Atomic result files and the output-directory check (snake_ros.output)."""
+"""Atomic result files and the output-directory check (snake_ros.tools.output)."""
 
 import os
 
 import pytest
 
-from snake_ros.output import (OutputError, atomic_open, check_output_dir, format_float,
+from snake_ros.tools.output import (OutputError, atomic_open, check_output_dir, format_float,
                               write_csv_atomic)
 
 

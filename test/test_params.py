@@ -5,7 +5,7 @@ from dataclasses import asdict
 
 import pytest
 
-from snake_ros.params import (FrictionZones, GaitParams, RobotParams, gait_params_from,
+from snake_ros.model.params import (FrictionZones, GaitParams, RobotParams, gait_params_from,
                               load_param_file, robot_params_from, zones_from)
 
 
@@ -66,7 +66,7 @@ def test_friction_zones_lookup_and_validation():
 
 
 def test_config_file_holds_the_spec_defaults(tmp_path):
-    from snake_ros.params import default_config_path
+    from snake_ros.model.params import default_config_path
     values = load_param_file(default_config_path())
     assert asdict(robot_params_from(values)) == pytest.approx(asdict(RobotParams()), rel=1e-12)
     assert asdict(gait_params_from(values)) == pytest.approx(asdict(GaitParams()), rel=1e-12)

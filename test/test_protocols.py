@@ -1,4 +1,4 @@
-"""The three sweep protocols of snake_ros.protocols (ramp, steady, rest), without ROS.
+"""The three sweep protocols of snake_ros.model.protocols (ramp, steady, rest), without ROS.
 
 - rest reproduces measures.run_gait bit for bit (today's sweep), and a ramp that holds a
   single grid value reproduces rest with the same number of cycles bit for bit;
@@ -21,9 +21,9 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from independent_model import (IndependentSnake, body_to_world_velocity,  # noqa: E402
                                ramp_cycle_means)
 
-from snake_ros import protocols  # noqa: E402
-from snake_ros.measures import run_gait  # noqa: E402
-from snake_ros.params import GaitParams, RobotParams  # noqa: E402
+from snake_ros.model import protocols  # noqa: E402
+from snake_ros.model.measures import run_gait  # noqa: E402
+from snake_ros.model.params import GaitParams, RobotParams  # noqa: E402
 
 GAIT = GaitParams()
 

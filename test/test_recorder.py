@@ -53,7 +53,7 @@ def test_bringup_record_is_lossless_in_sim_time(tmp_path):
         '/slip_factor': 'std_msgs/msg/Float64', '/robot_description': 'std_msgs/msg/String'}
     for name, msg_type in expected_types.items():
         assert topics[name]['topic_metadata']['type'] == msg_type, name
-    # the QoS the nodes offer (snake_ros.qos), as the ROS graph reports it: reliability,
+    # the QoS the nodes offer (snake_ros.nodes.qos), as the ROS graph reports it: reliability,
     # durability, deadline, lifespan and liveliness; history and depth are not part of
     # what DDS discovery tells (unknown, 0), as in bags that ros2 bag records
     odom_qos = topics['/odom']['topic_metadata']['offered_qos_profiles'][0]

@@ -15,7 +15,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ros_harness import (assert_clean_exit, joint_positions, joint_state_is_finite,
                          odom_is_finite, ros_session, stamp_seconds)
-from snake_ros.params import RobotParams
+from snake_ros.model.params import RobotParams
 
 TIMEOUT = 120.0          # s wall
 REAL_TIME_FACTOR = 2.0   # a bad message is delivered long before OBSERVE has passed

@@ -1,7 +1,7 @@
 """Closed loop (issue 3, process test 1): simulator + gait, adaptation disabled.
 
 At ω = 100°/s and μ_s = 0.6 the cycle mean of ``odom`` twist.linear.x matches the
-model's v1x (snake_ros.measures.run_gait) within 2 %, and is forward (positive).
+model's v1x (snake_ros.model.measures.run_gait) within 2 %, and is forward (positive).
 """
 
 import math
@@ -11,8 +11,8 @@ from std_msgs.msg import Float64
 
 from ros_harness import (assert_clean_exit, odom_is_finite, ros_session, stamp_seconds,
                          time_mean)
-from snake_ros.measures import run_gait
-from snake_ros.params import GaitParams, RobotParams
+from snake_ros.model.measures import run_gait
+from snake_ros.model.params import GaitParams, RobotParams
 
 OMEGA = math.radians(100.0)         # rad/s
 MU_S, MU_K = 0.6, 0.48

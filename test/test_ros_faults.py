@@ -17,8 +17,8 @@ from std_msgs.msg import Float64
 
 from ros_harness import (assert_clean_exit, joint_positions, joint_state_is_finite,
                          ros_session, stamp_seconds)
-from snake_ros.measures import SEPARATION_THRESHOLD_PP, run_gait
-from snake_ros.params import GaitParams, RobotParams
+from snake_ros.model.measures import SEPARATION_THRESHOLD_PP, run_gait
+from snake_ros.model.params import GaitParams, RobotParams
 
 TIMEOUT = 120.0                 # s wall
 OMEGA = math.radians(300.0)     # T = 1.2 s of sim time: quick cycles for slip_factor

@@ -23,11 +23,11 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ros_harness import (assert_clean_exit, joint_positions, joint_state_is_finite,
                          odom_is_finite, ros_session, stamp_seconds)
-from snake_ros.adaptation_node import odometry_time_and_forward_speed
-from snake_ros.params import RobotParams
-from snake_ros.qos import STATE_RECORDER_QOS
-from snake_ros.ros_common import duration_msg, time_msg
-from snake_ros.trajectory import Trajectory, validate_trajectory
+from snake_ros.nodes.adaptation_node import odometry_time_and_forward_speed
+from snake_ros.model.params import RobotParams
+from snake_ros.nodes.qos import STATE_RECORDER_QOS
+from snake_ros.nodes.ros_common import duration_msg, time_msg
+from snake_ros.model.trajectory import Trajectory, validate_trajectory
 
 TIMEOUT = 120.0
 NAMES = RobotParams().joint_names

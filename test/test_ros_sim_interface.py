@@ -15,7 +15,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from ros_harness import assert_clean_exit, ros_session, stamp_seconds, yaw_of
-from snake_ros.qos import FEEDBACK_QOS
+from snake_ros.nodes.qos import FEEDBACK_QOS
 
 srv = pytest.importorskip('simulation_interfaces.srv')
 msg = pytest.importorskip('simulation_interfaces.msg')

@@ -5,7 +5,7 @@ import sys
 
 from rclpy.parameter import Parameter
 
-from snake_ros.simulator_node import SimulatorNode
+from snake_ros.nodes.simulator_node import SimulatorNode
 
 STANDARD = {'/snake_simulator/' + name for name in (
     'get_simulator_features', 'get_simulation_state', 'set_simulation_state',

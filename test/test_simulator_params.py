@@ -18,11 +18,11 @@ from std_srvs.srv import Empty
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from snake_ros.gait import SerpenoidGait
-from snake_ros.params import GaitParams, RobotParams
-from snake_ros.qos import CLOCK_SUBSCRIBER_QOS
-from snake_ros.ros_common import duration_msg, time_msg, to_seconds
-from snake_ros.simulator_node import SimulatorNode
+from snake_ros.model.gait import SerpenoidGait
+from snake_ros.model.params import GaitParams, RobotParams
+from snake_ros.nodes.qos import CLOCK_SUBSCRIBER_QOS
+from snake_ros.nodes.ros_common import duration_msg, time_msg, to_seconds
+from snake_ros.nodes.simulator_node import SimulatorNode
 
 ROBOT = RobotParams()
 NAMES = ROBOT.joint_names

@@ -1,9 +1,9 @@
-"""snake_ros.startup (no rclpy): the command-line checks of the node executables."""
+"""snake_ros.nodes.startup (no rclpy): the command-line checks of the node executables."""
 
 import pytest
 
-from snake_ros import startup
-from snake_ros.startup import StartupError, UsageError
+from snake_ros.nodes import startup
+from snake_ros.nodes.startup import StartupError, UsageError
 
 
 def test_ros_sections_are_split_as_rcl_reads_them():

@@ -1,4 +1,4 @@
-"""Adaptation strategies (snake_ros.strategy) on synthetic cycle data, no simulation.
+"""Adaptation strategies (snake_ros.control.strategy) on synthetic cycle data, no simulation.
 
 The synthetic plant has what the model shows: a slip plateau at low ω, a steep rise
 past a knee (cubic in ω/ω_knee − 1, as the model's steady cycles), and cycle means
@@ -13,7 +13,7 @@ import random
 
 import pytest
 
-from snake_ros.strategy import (CycleMeasurement, Decision, FixedOmega,
+from snake_ros.control.strategy import (CycleMeasurement, Decision, FixedOmega,
                                 GroundAdaptiveController, RampAndHold, make_strategy)
 
 DEG = math.pi / 180.0

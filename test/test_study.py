@@ -11,10 +11,11 @@ import time
 
 import pytest
 
-from snake_ros import protocols, study
-from snake_ros.params import (GaitParams, RobotParams, default_config_path, gait_params_from,
+from snake_ros.model import protocols
+from snake_ros.tools import study
+from snake_ros.model.params import (GaitParams, RobotParams, default_config_path, gait_params_from,
                               load_param_file, robot_params_from)
-from snake_ros.study_grid import Axis, StudyGrid, parse_spec
+from snake_ros.tools.study_grid import Axis, StudyGrid, parse_spec
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # The study's base robot and gait: the package's config/snake.yaml, as the CLI reads it.
@@ -130,7 +131,7 @@ def test_separation_and_best_follow_from_the_cells(tiny):
                              "celerity_sep_m_s", "v1x_sep_m_s", "com_speed_sep_m_s",
                              "protocol", "unconverged_cells", "unconverged_to_sep"]
     assert len(seps) == 4
-    from snake_ros.measures import find_separation
+    from snake_ros.model.measures import find_separation
     for sep in seps:
         cells = [r for r in rows if (r["mu_s"], r["winding_angle_deg"]) ==
                  (sep["mu_s"], sep["winding_angle_deg"])]
@@ -236,7 +237,7 @@ def test_sigterm_stops_cleanly_and_resume_finishes(tmp_path, tiny):
             "--settle-cycles", "6", "--no-progress", "--jobs", "2"]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     env["PYTHONPATH"] = REPO + os.pathsep + env.get("PYTHONPATH", "")
-    process = subprocess.Popen([sys.executable, "-m", "snake_ros.study", *slow, "--out",
+    process = subprocess.Popen([sys.executable, "-m", "snake_ros.tools.study", *slow, "--out",
                                 str(out)], env=env, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
     try:

@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-from snake_ros import study
+from snake_ros.tools import study
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DASK = os.path.join(os.path.dirname(sys.executable), "dask")
@@ -72,7 +72,7 @@ class DaskCluster:
         # Compile (or load) the kernels on both workers now, so that a cold worker cannot
         # sit out the start of a study.
         from distributed import Client
-        from snake_ros.study_exec import warm_up
+        from snake_ros.tools.study_exec import warm_up
         with Client(self.address, timeout=f"{START_TIMEOUT:.0f}s") as client:
             client.run(warm_up)
 
@@ -151,7 +151,8 @@ def references(tmp_path_factory):
 
 
 def _study_process(args, out):
-    return subprocess.Popen([sys.executable, "-m", "snake_ros.study", *args, "--out", str(out)],
+    return subprocess.Popen([sys.executable, "-m", "snake_ros.tools.study", *args, "--out",
+                             str(out)],
                             env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
 

@@ -287,7 +287,7 @@ def test_signals_at_many_moments_never_leave_a_traceback_or_a_partial_file(tmp_p
 
 WRITE_SLOWLY = """
 import sys, time
-import snake_ros.sweep as sweep
+import snake_ros.tools.sweep as sweep
 original = sweep.write_csv_atomic
 def slow(path, columns, rows):
     rows = list(rows)

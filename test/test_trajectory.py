@@ -1,4 +1,4 @@
-"""snake_ros.trajectory without ROS: JTC-style validation and spline sampling."""
+"""snake_ros.model.trajectory without ROS: JTC-style validation and spline sampling."""
 
 import math
 import re
@@ -7,15 +7,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from snake_ros.gait import SerpenoidGait
-from snake_ros.params import GaitParams, RobotParams
-from snake_ros.trajectory import check_not_stale
-from snake_ros.trajectory import DEFAULT_JOINT_LIMIT
-from snake_ros.trajectory import hold
-from snake_ros.trajectory import resolve_start_time
-from snake_ros.trajectory import Trajectory
-from snake_ros.trajectory import TrajectoryPoints
-from snake_ros.trajectory import validate_trajectory
+from snake_ros.model.gait import SerpenoidGait
+from snake_ros.model.params import GaitParams, RobotParams
+from snake_ros.model.trajectory import check_not_stale
+from snake_ros.model.trajectory import DEFAULT_JOINT_LIMIT
+from snake_ros.model.trajectory import hold
+from snake_ros.model.trajectory import resolve_start_time
+from snake_ros.model.trajectory import Trajectory
+from snake_ros.model.trajectory import TrajectoryPoints
+from snake_ros.model.trajectory import validate_trajectory
 
 NAMES = ['joint_2', 'joint_3', 'joint_4']
 

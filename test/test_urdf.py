@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import yourdfpy
 
-from snake_ros.params import RobotParams
-from snake_ros.urdf import robot_urdf, wheel_link
+from snake_ros.model.params import RobotParams
+from snake_ros.model.urdf import robot_urdf, wheel_link
 
 
 def load(text):

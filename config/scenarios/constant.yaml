@@ -9,4 +9,4 @@ mu_k_ratio: 0.8
 omega_start_deg_s: 20.0
 cycles: 40
 strategy: ground_adaptive
-strategy_params: {}        # keyword arguments of the strategy (snake_ros.strategy)
+strategy_params: {}        # keyword arguments of the strategy (snake_ros.control.strategy)

@@ -20,11 +20,11 @@ import signal
 import time
 from dataclasses import dataclass
 
-from .measures import run_gait
-from .params import GaitParams, RobotParams
+from ..model.measures import run_gait
+from ..model.params import GaitParams, RobotParams
 
 try:  # the sweep protocols (ramp, steady, rest); without them only today's `rest` runs
-    from . import protocols as _protocols
+    from ..model import protocols as _protocols
 except ImportError:  # pragma: no cover - depends on which branches are merged
     _protocols = None
 

@@ -8,8 +8,8 @@ topic was offered and log/receive times in sim time (ns).
 Metadata version 9, the one Jazzy's ``ros2 bag`` writes (offered_qos_profiles as a YAML
 list; Humble's rosbag2 reads only up to 8).
 
-No rclpy: the recorder node (snake_ros.recorder_node) and the model engine of snake-adapt
-(snake_ros.adapt_bag) are thin layers over this module.
+No rclpy: the recorder node (snake_ros.nodes.recorder_node) and the model engine of snake-adapt
+(snake_ros.tools.adapt_bag) are thin layers over this module.
 """
 
 from __future__ import annotations
@@ -372,10 +372,10 @@ __all__ = ["METADATA_VERSION", "recover", "PACKAGE_TOPICS", "BagError", "check_n
 
 
 def main(argv=None) -> int:
-    """``python -m snake_ros.bag recover FILE.mcap NEW_DIR``: see :func:`recover`."""
+    """``python -m snake_ros.nodes.bag recover FILE.mcap NEW_DIR``: see :func:`recover`."""
     import argparse
     parser = argparse.ArgumentParser(
-        prog="python -m snake_ros.bag", description="Bag tools. recover: copy what a "
+        prog="python -m snake_ros.nodes.bag", description="Bag tools. recover: copy what a "
         "SIGKILLed recording left (an .mcap without summary) into a new, complete bag.")
     parser.add_argument("command", choices=("recover",))
     parser.add_argument("mcap_file")

@@ -11,7 +11,7 @@
 - ``rest``: each cell from rest, ``settle_cycles`` cycles, then one measured cycle (the
   start-up transient is still in it).
 
-The measures of a cycle are those of ``snake_ros.measures``: v1x = |cycle mean of V_1x|
+The measures of a cycle are those of ``snake_ros.model.measures``: v1x = |cycle mean of V_1x|
 (m/s, trapezoidal over the cycle's steps), the slip factor of Eq. 21 (%) and the CoM speed
 D/T of Eqs. 29-30 (m/s).  No rclpy.
 """

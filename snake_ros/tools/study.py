@@ -33,9 +33,9 @@ from dataclasses import asdict
 
 import numpy as np
 
-from .measures import find_separation
+from ..model.measures import find_separation
 from .output import OutputError, atomic_open, check_output_dir, write_csv_atomic
-from .params import gait_params_from, load_param_file, robot_params_from
+from ..model.params import gait_params_from, load_param_file, robot_params_from
 from .study_exec import (DEFAULT_MAX_CYCLES, DEFAULT_PROTOCOL, DEFAULT_SETTLE, PROTOCOLS,
                          Runner, Task, Unit, validate_protocol)
 from .study_grid import (DEFAULT_OMEGA_DEG, OMEGA_AXIS, Axis, StudyGrid, format_value,
@@ -397,7 +397,7 @@ def _progress(total: int, initial: int, enabled: bool):
 
 def load_study_file(path: str) -> dict:
     """The settings of a study file (YAML mapping with keys of STUDY_KEYS)."""
-    from .params import read_yaml
+    from ..model.params import read_yaml
     document = read_yaml(path, "--study")
     if not isinstance(document, dict):
         raise ValueError(f"--study {path!r} must be a mapping with keys {', '.join(STUDY_KEYS)}")
@@ -481,7 +481,7 @@ def prepare(args) -> Study:
             settle = DEFAULT_SETTLE.get(protocol)
         if max_cycles is None and protocol == "steady":
             max_cycles = DEFAULT_MAX_CYCLES
-    from .params import default_config_path
+    from ..model.params import default_config_path
     params = load_param_file(args.params or settings.get("params") or default_config_path())
     robot, gait = robot_params_from(params), gait_params_from(params)
     from .study_grid import check_axis_name

@@ -302,5 +302,5 @@ def default_config_path() -> str:
             return path
     except (ImportError, LookupError, OSError):  # no ament index, or package not installed
         pass
-    return os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                        "config", "snake.yaml")
+    source_root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    return os.path.join(source_root, "config", "snake.yaml")

@@ -28,7 +28,7 @@ constant), so the simulator's joint motion does not depend on when a trajectory
 arrives: a lockstep run (StepSimulation) and a free run give bit-identical states.
 """
 
-from snake_ros import ros_common  # noqa: I100, F401
+from snake_ros.nodes import ros_common  # noqa: I100, F401
 
 import math  # noqa: I100
 
@@ -42,10 +42,10 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 
 import numpy as np
 
-from .gait import OmegaSchedule
-from .gait import SerpenoidGait
-from .params import GaitParams
-from .params import robot_params_from
+from ..model.gait import OmegaSchedule
+from ..model.gait import SerpenoidGait
+from ..model.params import GaitParams
+from ..model.params import robot_params_from
 from .qos import COMMAND_QOS
 from .qos import TRAJECTORY_QOS
 from .ros_common import accept

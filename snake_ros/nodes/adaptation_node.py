@@ -14,7 +14,7 @@ whenever ``gait/omega`` shows a different one (a restarted gait).  With ``enable
 false it only measures.
 """
 
-from snake_ros import ros_common  # noqa: I100
+from snake_ros.nodes import ros_common  # noqa: I100
 
 import copy  # noqa: I100
 import math
@@ -29,8 +29,8 @@ from rclpy.serialization import deserialize_message
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
-from .cycle_monitor import CycleMonitor
-from .separation import slip_factor
+from ..control.cycle_monitor import CycleMonitor
+from ..model.separation import slip_factor
 from .qos import COMMAND_QOS
 from .qos import STATE_QOS
 from .ros_common import accept
@@ -40,8 +40,8 @@ from .ros_common import range_reason
 from .ros_common import reject
 from .ros_common import spin_node
 from .ros_common import string_descriptor
-from .strategy import CycleMeasurement
-from .strategy import make_strategy
+from ..control.strategy import CycleMeasurement
+from ..control.strategy import make_strategy
 
 OMEGA_MAX_DEFAULT = math.radians(3000.0)   # rad/s
 MAX_ODOM_GAP = 0.5                         # s of sim time; a longer gap restarts the cycle
@@ -175,7 +175,7 @@ class AdaptationNode(ros_common.SnakeNode):
         self.declare_parameter('enabled', False, bool_descriptor(
             'Live. true: send the strategy\'s omega on gait/omega_cmd; false: only measure'))
         self.declare_parameter('strategy', 'ramp_and_hold', string_descriptor(
-            'Live. Adaptation strategy (snake_ros.strategy.make_strategy); a change '
+            'Live. Adaptation strategy (snake_ros.control.strategy.make_strategy); a change '
             'restarts it from omega_start', constraints='a name make_strategy knows'))
         self.declare_parameter('omega_max', OMEGA_MAX_DEFAULT, float_descriptor(
             'Live. Largest omega the strategy may command', 'rad/s',

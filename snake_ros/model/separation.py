@@ -3,7 +3,7 @@
 What the controller needs to judge a measured cycle: ε from the celerity and the cycle-mean
 forward speed, and the thresholds that mark separation.  Imports numpy and the parameter
 checks only (no dynamics, no numba, no rclpy), so the adaptation node can use it without
-loading the simulator.  ``snake_ros.measures`` re-exports every name here.
+loading the simulator.  ``snake_ros.model.measures`` re-exports every name here.
 """
 
 from __future__ import annotations

@@ -15,9 +15,9 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from .output import format_float
-from .params import GaitParams, RobotParams, check_range
+from ..model.params import GaitParams, RobotParams, check_range
 
-from .protocols import DEFAULT_OMEGA_DEG, OMEGA_DEG_MAX, OMEGA_DEG_MIN
+from ..model.protocols import DEFAULT_OMEGA_DEG, OMEGA_DEG_MAX, OMEGA_DEG_MIN
 
 OMEGA_AXIS = "omega_deg"
 # Parameters that are not plain RobotParams/GaitParams fields.

@@ -16,7 +16,7 @@ from typing import Callable, Optional, Sequence
 
 
 # Stop signals (SIGINT, SIGTERM, SIGHUP): the state and the handler live in
-# snake_ros.stop_signals, which has no rclpy, so that the entry points
+# snake_ros.nodes.stop_signals, which has no rclpy, so that the entry points
 # (snake_ros.entry) install them before the slow imports; start_ros() below acts on
 # them once rclpy is up.
 from .stop_signals import _STOP  # noqa: I100
@@ -457,7 +457,7 @@ def spin_node(node_factory: Callable[[], Node], args: Optional[Sequence[str]] = 
     """main() body of a single-node executable: the demos' shutdown block, race-proof.
 
     ``node_factory`` builds the node after rclpy.init (e.g. the Node subclass). The
-    command line is checked first (``snake_ros.startup``): ``--help`` prints the usage,
+    command line is checked first (``snake_ros.nodes.startup``): ``--help`` prints the usage,
     anything else outside ``--ros-args`` and an unreadable ``--params-file`` end the
     process with one line and exit code 2 or 1, before rclpy starts. A bad parameter
     value (refused by the node's constructor with ValueError, or by its descriptor)

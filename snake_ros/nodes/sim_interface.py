@@ -40,10 +40,10 @@ import time
 
 import numpy as np
 
-from snake_ros import ros_common
-from snake_ros.qos import FEEDBACK_QOS
-from snake_ros.qos import TF_QOS
-from snake_ros.trajectory import Trajectory
+from snake_ros.nodes import ros_common
+from snake_ros.nodes.qos import FEEDBACK_QOS
+from snake_ros.nodes.qos import TF_QOS
+from snake_ros.model.trajectory import Trajectory
 
 # Publish periods run between two turns of the executor in StepSimulation (the node's
 # block of sampled joint motion; one call of the model).

@@ -34,14 +34,14 @@ from rclpy.utilities import remove_ros_args
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
 
-from snake_ros import ros_common
-from snake_ros.bag import BagError
-from snake_ros.bag import BagWriter
-from snake_ros.bag import check_new_bag_dir
-from snake_ros.bag import header_stamp_ns
-from snake_ros.bag import OfferedQos
-from snake_ros.bag import PACKAGE_TOPICS
-from snake_ros.qos import STATE_HISTORY_DEPTH
+from snake_ros.nodes import ros_common
+from snake_ros.nodes.bag import BagError
+from snake_ros.nodes.bag import BagWriter
+from snake_ros.nodes.bag import check_new_bag_dir
+from snake_ros.nodes.bag import header_stamp_ns
+from snake_ros.nodes.bag import OfferedQos
+from snake_ros.nodes.bag import PACKAGE_TOPICS
+from snake_ros.nodes.qos import STATE_HISTORY_DEPTH
 
 NODE_NAME = 'snake_recorder'
 # Queue of each subscription: at real_time_factor 0 the simulator publishes bursts of

@@ -53,10 +53,10 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.executors import TimeoutException
 from rclpy.parameter import Parameter
 
-from snake_ros import ros_common
+from snake_ros.nodes import ros_common
 
 from . import startup
-from .params import default_config_path
+from ..model.params import default_config_path
 
 EXECUTORS = ('single', 'threads', 'multi')
 DEFAULT_EXECUTOR = 'single'

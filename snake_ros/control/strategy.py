@@ -24,11 +24,11 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Callable, Optional
 
-from .separation import NO_PLATEAU_SLIP
-from .separation import SEPARATION_THRESHOLD_PP
-from .separation import slip_factor
+from ..model.separation import NO_PLATEAU_SLIP
+from ..model.separation import SEPARATION_THRESHOLD_PP
+from ..model.separation import slip_factor
 
-LOGGER = logging.getLogger(__name__)
+LOGGER = logging.getLogger('snake_ros.strategy')  # the documented logger name
 
 OMEGA_START = math.radians(20.0)    # rad/s, where the paper's sweep (and adaptation) starts
 OMEGA_MIN = math.radians(20.0)      # rad/s

@@ -8,14 +8,14 @@
 Writes DIR/sweep.csv, DIR/separation.csv and DIR/fig3_propulsion_speed.png,
 DIR/fig4_slip_factor.png, DIR/fig5_com_speed.png.  ``--compare`` runs the three
 protocols (DIR/ramp, DIR/steady, DIR/rest), draws DIR/protocols.png and prints the
-ω_sep table.  The protocols are those of ``snake_ros.protocols``.  No rclpy.
+ω_sep table.  The protocols are those of ``snake_ros.model.protocols``.  No rclpy.
 """
 
 from __future__ import annotations
 
-from . import stop_signals
+from ..nodes import stop_signals
 
-# Run as ``python -m snake_ros.sweep``: a Ctrl-C while the heavy modules below are still
+# Run as ``python -m snake_ros.tools.sweep``: a Ctrl-C while the heavy modules below are still
 # importing is noted, not a traceback.  (The ``sweep`` console script does this in
 # snake_ros.entry before it imports this module; a plain import installs nothing.)
 if __name__ == "__main__":
@@ -31,10 +31,10 @@ from dataclasses import dataclass  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from . import protocols  # noqa: E402
-from .measures import find_separation  # noqa: E402
+from ..model import protocols  # noqa: E402
+from ..model.measures import find_separation  # noqa: E402
 from .output import OutputError, check_output_dir, savefig_atomic, write_csv_atomic  # noqa: E402
-from .params import (GaitParams, RobotParams, check_range, gait_params_from,  # noqa: E402
+from ..model.params import (GaitParams, RobotParams, check_range, gait_params_from,  # noqa: E402
                      load_param_file, robot_params_from)
 
 MEASURE_COLUMNS = ["mu_s", "mu_k", "omega_deg_s", "omega_rad_s", "celerity_m_s", "v1x_m_s",
@@ -609,7 +609,7 @@ def _main(argv) -> int:
         for name in ((protocol,) if not args.compare else protocols.PROTOCOLS):
             protocols.validate_protocol_options(name, omega_deg, args.settle_cycles,
                                                 args.max_cycles)
-        from .params import default_config_path
+        from ..model.params import default_config_path
         params = load_param_file(args.params or default_config_path())
         robot = robot_params_from(params)
         gait = gait_params_from(params)

@@ -27,10 +27,10 @@ from typing import Optional
 
 import numpy as np
 
-from .bag import BagWriter, OfferedQos, read_messages
-from .dynamics import joint_torques, module_frames
+from ..nodes.bag import BagWriter, OfferedQos, read_messages
+from ..model.dynamics import joint_torques, module_frames
 
-# The nodes' QoS (snake_ros.qos), as the ROS engine's bag records them as offered.
+# The nodes' QoS (snake_ros.nodes.qos), as the ROS engine's bag records them as offered.
 _STATE = OfferedQos(depth=10)
 _COMMAND = OfferedQos(depth=10)
 KEY = "snake_adapt."                       # prefix of the custom_data keys
@@ -216,10 +216,10 @@ def rows_from_bag(path: str, robot=None, gait=None, contact_offset: Optional[flo
     config/snake.yaml when it had none).
     """
     from .adapt import CycleRow, _com_speed, build_strategy, noise_hook
-    from .gait import SerpenoidGait
-    from .params import default_config_path, gait_params_from, load_param_file, \
+    from ..model.gait import SerpenoidGait
+    from ..model.params import default_config_path, gait_params_from, load_param_file, \
         robot_params_from
-    from .strategy import CycleMeasurement
+    from ..control.strategy import CycleMeasurement
 
     topics = ("/slip_factor", "/gait/omega", "/odom", "/com", "/clock", "/joint_states")
     custom, messages = read_messages(path, topics)
@@ -285,7 +285,7 @@ def replay_main(parser, args) -> int:
     import os
 
     from .adapt import plot, reference_separations, summary, write_csv
-    from .bag import BagError
+    from ..nodes.bag import BagError
     from .output import check_output_dir, OutputError
 
     if args.bag is not None:
@@ -315,7 +315,7 @@ def replay_main(parser, args) -> int:
 
 
 def _robot_gait(options):
-    from .params import default_config_path, gait_params_from, load_param_file, \
+    from ..model.params import default_config_path, gait_params_from, load_param_file, \
         robot_params_from
     values = load_param_file(options.get("params") or default_config_path())
     return robot_params_from(values), gait_params_from(values)

@@ -50,12 +50,12 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 import yaml
 
-from .dynamics import SnakeSimulation, module_frames
-from .gait import OmegaSchedule, SerpenoidGait
-from .measures import slip_factor
-from .params import (FrictionZones, GaitParams, RobotParams, check_range, gait_params_from,
+from ..model.dynamics import SnakeSimulation, module_frames
+from ..model.gait import OmegaSchedule, SerpenoidGait
+from ..model.measures import slip_factor
+from ..model.params import (FrictionZones, GaitParams, RobotParams, check_range, gait_params_from,
                      load_param_file, robot_params_from)
-from .strategy import CycleMeasurement, Strategy, make_strategy
+from ..control.strategy import CycleMeasurement, Strategy, make_strategy
 
 CSV_COLUMNS = ["time_s", "omega_rad_s", "celerity_m_s", "v1x_m_s", "slip_percent",
                "mu_s_head", "state"]
@@ -111,8 +111,8 @@ def scenario_dirs() -> list[str]:
                                  "scenarios"))
     except (ImportError, LookupError, OSError):   # no ament index, or not installed
         pass
-    dirs.append(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                             "config", "scenarios"))
+    source_root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    dirs.append(os.path.join(source_root, "config", "scenarios"))
     return dirs
 
 
@@ -522,7 +522,7 @@ def run_ros(scenario: Scenario, params_path: Optional[str] = None, cycles: Optio
     import tempfile
     import time
 
-    from .params import default_config_path
+    from ..model.params import default_config_path
 
     if scenario.strategy_params:
         raise ValueError("--engine ros: the adaptation node takes only omega_start, "
@@ -544,7 +544,7 @@ def run_ros(scenario: Scenario, params_path: Optional[str] = None, cycles: Optio
     overrides = os.path.join(log_dir, "scenario.yaml")
     with open(overrides, "w", encoding="utf-8") as stream:
         yaml.safe_dump(ros_parameters(scenario, robot, gait, real_time_factor), stream)
-    from .stop_signals import child_environment
+    from ..nodes.stop_signals import child_environment
     # the nodes get SIGTERM if this process dies, even by SIGKILL
     env = dict(child_environment(), ROS_DOMAIN_ID=str(domain),
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
@@ -559,8 +559,8 @@ def run_ros(scenario: Scenario, params_path: Optional[str] = None, cycles: Optio
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64
 
-    from .qos import STATE_QOS
-    from .ros_common import to_seconds
+    from ..nodes.qos import STATE_QOS
+    from ..nodes.ros_common import to_seconds
 
     # Every reading and command, none dropped while this process is busy.
     keep_all = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -941,7 +941,7 @@ def summary(scenario: Scenario, rows: Sequence[CycleRow], separations: dict) -> 
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .startup import OneLineArgumentParser
+    from ..nodes.startup import OneLineArgumentParser
     parser = OneLineArgumentParser(
         prog="snake-adapt", description="Run the ground-adaptive gait in closed loop on a "
         "named scenario and write DIR/adapt.csv and DIR/adapt.png.")
@@ -997,7 +997,7 @@ def main(argv=None) -> int:
     the ROS engine's nodes are stopped, a bag being recorded is closed, and the exit
     code is 128 + the signal number (130 for Ctrl-C).
     """
-    from .stop_signals import Stopped
+    from ..nodes.stop_signals import Stopped
 
     rows: list[CycleRow] = []
     stage, scenario, out, title = "starting", None, None, ""
@@ -1017,7 +1017,7 @@ def main(argv=None) -> int:
                 build_strategy(scenario)
             if args.cycles is not None:
                 scenario = replace(scenario, cycles=_positive_int("--cycles", args.cycles))
-            from .params import default_config_path
+            from ..model.params import default_config_path
             params = load_param_file(args.params or default_config_path())
             robot = robot_params_from(params)
             gait = gait_params_from(params)
@@ -1026,7 +1026,7 @@ def main(argv=None) -> int:
             ramp_time = float(params.get("omega_ramp_time", DEFAULT_RAMP_TIME))
             lead_time = float(params.get("omega_lead_time", DEFAULT_LEAD_TIME))
             if args.bag is not None:
-                from .bag import BagError, check_new_bag_dir
+                from ..nodes.bag import BagError, check_new_bag_dir
                 try:
                     args.bag = check_new_bag_dir(args.bag, "--bag")
                 except BagError as error:

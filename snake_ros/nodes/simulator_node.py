@@ -1,7 +1,7 @@
-"""Node ``snake_simulator``: the snake's dynamics (snake_ros.dynamics) on the ROS graph.
+"""Node ``snake_simulator``: the snake's dynamics (snake_ros.model.dynamics) on the ROS graph.
 
 It plays the joint motion received on ``joint_trajectory`` (interpolated as
-joint_trajectory_controller does, snake_ros.trajectory), advances the model and
+joint_trajectory_controller does, snake_ros.model.trajectory), advances the model and
 publishes ``joint_states``, ``odom``, ``com`` and ``/clock`` at ``publish_rate`` of
 sim time (docs/model.md §8), and the visualization, ``module_poses`` and ``markers``, at
 ``visualization_rate`` (default 20 Hz of sim time, at most ``publish_rate``): they
@@ -36,7 +36,7 @@ then holds the joints as docs/model.md §8 says. Before the first trajectory it 
 (the joints hold q = 0, straight).
 """
 
-from snake_ros import ros_common  # noqa: I100
+from snake_ros.nodes import ros_common  # noqa: I100
 
 import math  # noqa: I100
 import threading
@@ -59,32 +59,32 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import Marker
 from visualization_msgs.msg import MarkerArray
 
-from snake_ros.dynamics import joint_torques
-from snake_ros.dynamics import module_frames
-from snake_ros.dynamics import NonFiniteStep
-from snake_ros.dynamics import SnakeSimulation
-from snake_ros.params import FRICTION_EPS_MAX
-from snake_ros.params import FRICTION_EPS_MIN
-from snake_ros.params import FrictionZones
-from snake_ros.params import MU_MAX
-from snake_ros.params import RobotParams
-from snake_ros.params import zone_array
-from snake_ros.qos import CLOCK_QOS
-from snake_ros.qos import DESCRIPTION_QOS
-from snake_ros.qos import STATE_HISTORY_DEPTH
-from snake_ros.qos import STATE_QOS
-from snake_ros.qos import TRAJECTORY_QOS
-from snake_ros.ros_common import SerializedTemplate
-from snake_ros import sim_interface
-from snake_ros.trajectory import check_not_stale
-from snake_ros.trajectory import DEFAULT_ACCELERATION_LIMIT
-from snake_ros.trajectory import DEFAULT_JOINT_LIMIT
-from snake_ros.trajectory import DEFAULT_VELOCITY_LIMIT
-from snake_ros.trajectory import hold
-from snake_ros.trajectory import resolve_start_time
-from snake_ros.trajectory import Trajectory
-from snake_ros.trajectory import validate_trajectory
-from snake_ros.urdf import robot_urdf
+from snake_ros.model.dynamics import joint_torques
+from snake_ros.model.dynamics import module_frames
+from snake_ros.model.dynamics import NonFiniteStep
+from snake_ros.model.dynamics import SnakeSimulation
+from snake_ros.model.params import FRICTION_EPS_MAX
+from snake_ros.model.params import FRICTION_EPS_MIN
+from snake_ros.model.params import FrictionZones
+from snake_ros.model.params import MU_MAX
+from snake_ros.model.params import RobotParams
+from snake_ros.model.params import zone_array
+from snake_ros.nodes.qos import CLOCK_QOS
+from snake_ros.nodes.qos import DESCRIPTION_QOS
+from snake_ros.nodes.qos import STATE_HISTORY_DEPTH
+from snake_ros.nodes.qos import STATE_QOS
+from snake_ros.nodes.qos import TRAJECTORY_QOS
+from snake_ros.nodes.ros_common import SerializedTemplate
+from snake_ros.nodes import sim_interface
+from snake_ros.model.trajectory import check_not_stale
+from snake_ros.model.trajectory import DEFAULT_ACCELERATION_LIMIT
+from snake_ros.model.trajectory import DEFAULT_JOINT_LIMIT
+from snake_ros.model.trajectory import DEFAULT_VELOCITY_LIMIT
+from snake_ros.model.trajectory import hold
+from snake_ros.model.trajectory import resolve_start_time
+from snake_ros.model.trajectory import Trajectory
+from snake_ros.model.trajectory import validate_trajectory
+from snake_ros.model.urdf import robot_urdf
 
 NODE_NAME = 'snake_simulator'
 ODOM_FRAME = 'odom'
@@ -191,7 +191,7 @@ class SimulatorNode(ros_common.SnakeNode):
         self._com_pub = self.create_publisher(PointStamped, 'com', STATE_QOS)
         self._poses_pub = self.create_publisher(PoseArray, 'module_poses', STATE_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, 'markers', STATE_QOS)
-        # The URDF (snake_ros.urdf), latched, as robot_state_publisher offers it.
+        # The URDF (snake_ros.model.urdf), latched, as robot_state_publisher offers it.
         self._description_pub = self.create_publisher(String, 'robot_description',
                                                       DESCRIPTION_QOS)
         self._publish_description()
