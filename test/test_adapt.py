@@ -27,7 +27,7 @@ import pytest
 
 from snake_ros.tools import adapt, sweep
 from snake_ros.tools.adapt import (CSV_COLUMNS, change_indices, first_hold_index, load_scenario,
-                             mean_com_speed, run_model)
+                                   mean_com_speed, run_model)
 from snake_ros.control.strategy import FixedOmega
 
 REFERENCE_PROTOCOL = 'steady'

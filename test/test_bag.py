@@ -14,7 +14,7 @@ from std_msgs.msg import Float64, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from snake_ros.nodes.bag import (BagError, BagWriter, METADATA_VERSION, OfferedQos,
-                           check_new_bag_dir, header_stamp_ns, read_messages, recover)
+                                 check_new_bag_dir, header_stamp_ns, read_messages, recover)
 
 
 def test_stamps_come_from_the_serialized_header():

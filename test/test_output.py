@@ -5,7 +5,7 @@ import os
 import pytest
 
 from snake_ros.tools.output import (OutputError, atomic_open, check_output_dir, format_float,
-                              write_csv_atomic)
+                                    write_csv_atomic)
 
 
 def test_interrupted_write_keeps_old_file(tmp_path):

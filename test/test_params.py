@@ -6,7 +6,7 @@ from dataclasses import asdict
 import pytest
 
 from snake_ros.model.params import (FrictionZones, GaitParams, RobotParams, gait_params_from,
-                              load_param_file, robot_params_from, zones_from)
+                                    load_param_file, robot_params_from, zones_from)
 
 
 def test_defaults_match_spec_table():

@@ -14,7 +14,7 @@ import random
 import pytest
 
 from snake_ros.control.strategy import (CycleMeasurement, Decision, FixedOmega,
-                                GroundAdaptiveController, RampAndHold, make_strategy)
+                                        GroundAdaptiveController, RampAndHold, make_strategy)
 
 DEG = math.pi / 180.0
 WAVENUMBER = 2.0 * math.pi      # k of the default robot (1/m)

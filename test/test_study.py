@@ -14,7 +14,7 @@ import pytest
 from snake_ros.model import protocols
 from snake_ros.tools import study
 from snake_ros.model.params import (GaitParams, RobotParams, default_config_path, gait_params_from,
-                              load_param_file, robot_params_from)
+                                    load_param_file, robot_params_from)
 from snake_ros.tools.study_grid import Axis, StudyGrid, parse_spec
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -54,7 +54,7 @@ from ..model.dynamics import SnakeSimulation, module_frames
 from ..model.gait import OmegaSchedule, SerpenoidGait
 from ..model.measures import slip_factor
 from ..model.params import (FrictionZones, GaitParams, RobotParams, check_range, gait_params_from,
-                     load_param_file, robot_params_from)
+                            load_param_file, robot_params_from)
 from ..control.strategy import CycleMeasurement, Strategy, make_strategy
 
 CSV_COLUMNS = ["time_s", "omega_rad_s", "celerity_m_s", "v1x_m_s", "slip_percent",

@@ -35,7 +35,7 @@ from ..model import protocols  # noqa: E402
 from ..model.measures import find_separation  # noqa: E402
 from .output import OutputError, check_output_dir, savefig_atomic, write_csv_atomic  # noqa: E402
 from ..model.params import (GaitParams, RobotParams, check_range, gait_params_from,  # noqa: E402
-                     load_param_file, robot_params_from)
+                            load_param_file, robot_params_from)
 
 MEASURE_COLUMNS = ["mu_s", "mu_k", "omega_deg_s", "omega_rad_s", "celerity_m_s", "v1x_m_s",
                    "slip_percent", "com_speed_m_s"]
