@@ -23,6 +23,7 @@ import sys
 
 from .nodes.stop_signals import hold_stop_signals
 from .nodes.stop_signals import hold_tool_signals
+from .nodes.stop_signals import ignore_tool_signals
 from .nodes.stop_signals import raise_on_stop_signals
 from .nodes.stop_signals import Stopped
 from .nodes.stop_signals import stop_with_parent
@@ -76,7 +77,10 @@ def sweep():
     """``sweep`` / ``snake-sweep``: the friction x frequency sweep."""
     hold_tool_signals()
     from .tools.sweep import main
-    return main()
+    try:
+        return main()
+    finally:
+        ignore_tool_signals()
 
 
 __all__ = ['simulator', 'gait', 'adaptation', 'bringup', 'recorder', 'adapt', 'sweep']

@@ -211,6 +211,24 @@ def release_tool_signals() -> None:
     _TOOL.received = None
 
 
+def ignore_tool_signals() -> None:
+    """Ignore SIGINT and SIGTERM for the rest of the process, once its work is written.
+
+    Python's shutdown puts the default action back for every signal it handles (an ignored
+    one stays ignored); a stop signal then would end the process by the signal instead of
+    with its exit code. Main thread only (does nothing elsewhere).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for signum in TOOL_STOP_SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
+
+
+def tool_signals_held() -> bool:
+    """True while :func:`hold_tool_signals` is in force (for example, the entry point's)."""
+    return _TOOL.installed
+
+
 def tool_signal_received():
     """The first stop signal noted since :func:`hold_tool_signals` (its number), or None."""
     return _TOOL.received
@@ -268,5 +286,6 @@ def worker_ignores_stop_signals() -> None:
 
 __all__ = ['STOP_SIGNALS', 'PARENT_PID_ENV', 'Stopped', 'hold_stop_signals',
            'raise_on_stop_signals', 'stop_requested', 'stop_with_parent', 'child_environment',
-           'TOOL_STOP_SIGNALS', 'hold_tool_signals', 'release_tool_signals',
+           'TOOL_STOP_SIGNALS', 'hold_tool_signals', 'release_tool_signals', 'tool_signals_held',
+           'ignore_tool_signals',
            'tool_signal_received', 'raising', 'blocked', 'worker_ignores_stop_signals']

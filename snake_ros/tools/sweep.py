@@ -576,7 +576,9 @@ def _run_protocol(args, robot, gait, mu_s_values, omega_deg, protocol, out_dir,
 
 def main(argv=None) -> int:
     """Run the sweep CLI; returns the exit code (2 for bad input, 128 + signal when stopped)."""
-    held_here = stop_signals.hold_tool_signals()
+    # Handlers the entry point installed stay until the process exits: put back here, a stop
+    # signal during the interpreter's shutdown would end the process by the default action.
+    held_here = not stop_signals.tool_signals_held() and stop_signals.hold_tool_signals()
     try:
         return _main(argv)
     except stop_signals.Stopped as stop:
