@@ -1,11 +1,11 @@
-"""Atomic result files and the output-directory check (snake_ros.output)."""
+"""Atomic result files and the output-directory check (snake_ros.tools.output)."""
 
 import os
 
 import pytest
 
-from snake_ros.output import (OutputError, atomic_open, check_output_dir, format_float,
-                              write_csv_atomic)
+from snake_ros.tools.output import (OutputError, atomic_open, check_output_dir, format_float,
+                                    write_csv_atomic)
 
 
 def test_interrupted_write_keeps_old_file(tmp_path):
