@@ -23,6 +23,7 @@ import sys
 
 from .nodes.stop_signals import hold_stop_signals
 from .nodes.stop_signals import hold_tool_signals
+from .nodes.stop_signals import ignore_stop_signals
 from .nodes.stop_signals import ignore_tool_signals
 from .nodes.stop_signals import raise_on_stop_signals
 from .nodes.stop_signals import Stopped
@@ -70,7 +71,12 @@ def adapt():
         sys.stderr.write(f'snake-adapt: stopped by {stop.name} while starting; nothing was '
                          'run or written\n')
         return stop.exit_code
-    return main()
+    try:
+        return main()
+    finally:
+        # As for the sweep: a stop signal during Python's shutdown must not turn a
+        # finished (or cleanly stopped) run into one ended by the signal.
+        ignore_stop_signals()
 
 
 def sweep():

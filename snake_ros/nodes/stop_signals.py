@@ -211,6 +211,17 @@ def release_tool_signals() -> None:
     _TOOL.received = None
 
 
+def ignore_stop_signals() -> None:
+    """Ignore SIGINT, SIGTERM and SIGHUP for the rest of the process (snake-adapt's set).
+
+    See :func:`ignore_tool_signals`. Main thread only (does nothing elsewhere).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
+
+
 def ignore_tool_signals() -> None:
     """Ignore SIGINT and SIGTERM for the rest of the process, once its work is written.
 
