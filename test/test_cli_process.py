@@ -83,6 +83,25 @@ def catches(pid, signum):
 # ------------------------------------------------------------------ snake-adapt --engine ros
 
 
+def signal_once_handled(command, signum, timeout, **popen_options):
+    """Start ``command`` on a domain of its own, send ``signum`` as soon as it catches
+    SIGTERM (its own handlers are in), and return (exit code, combined output)."""
+    with reserved_domain() as domain:
+        process = subprocess.Popen(command, env=node_environment(domain),
+                                   stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                   stderr=subprocess.STDOUT, **popen_options)
+        try:
+            wait_until(lambda: catches(process.pid, signal.SIGTERM) or
+                       process.poll() is not None, 60.0, 'the handlers')
+            process.send_signal(signum)
+            out, _ = process.communicate(timeout=timeout)
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+    return process.returncode, out.decode(errors='replace')
+
+
 def _start_adapt_ros(tmp_path, domain):
     log = open(tmp_path / 'snake-adapt.log', 'wb')
     process = subprocess.Popen(
@@ -314,21 +333,8 @@ def test_bringup_applies_a_global_parameter_and_names_an_unknown_one():
 def test_a_stop_signal_during_the_imports_ends_the_node_cleanly(name, signum):
     """From the moment the entry point has installed its handlers (before rclpy and the
     node module are imported), a stop signal ends the node with 0 and no traceback."""
-    with reserved_domain() as domain:
-        process = subprocess.Popen([str(executable_path(name))], env=node_environment(domain),
-                                   stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                   stderr=subprocess.STDOUT)
-        try:
-            wait_until(lambda: catches(process.pid, signal.SIGTERM) or
-                       process.poll() is not None, 60.0, 'the handlers')
-            process.send_signal(signum)
-            out, _ = process.communicate(timeout=60.0)
-        finally:
-            if process.poll() is None:
-                process.kill()
-                process.wait()
-    text = out.decode(errors='replace')
-    assert process.returncode == 0, text
+    returncode, text = signal_once_handled([str(executable_path(name))], signum, 60.0)
+    assert returncode == 0, text
     assert 'Traceback' not in text and 'KeyboardInterrupt' not in text, text
 
 
@@ -386,22 +392,9 @@ def test_watch_it_move_records_a_running_bringup_on_its_domain(tmp_path):
 
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
 def test_watch_it_move_stop_signal_during_start_up_is_clean(tmp_path, signum):
-    with reserved_domain() as domain:
-        process = subprocess.Popen([sys.executable, WATCH, '--start-bringup'],
-                                   env=node_environment(domain), cwd=tmp_path,
-                                   stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                   stderr=subprocess.STDOUT)
-        try:
-            wait_until(lambda: catches(process.pid, signal.SIGTERM) or
-                       process.poll() is not None, 60.0, 'the handlers')
-            process.send_signal(signum)
-            out, _ = process.communicate(timeout=90.0)
-        finally:
-            if process.poll() is None:
-                process.kill()
-                process.wait()
-    text = out.decode(errors='replace')
-    assert process.returncode == 0, text
+    returncode, text = signal_once_handled([sys.executable, WATCH, '--start-bringup'], signum,
+                                           90.0, cwd=tmp_path)
+    assert returncode == 0, text
     assert 'Traceback' not in text, text
     lines = text.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(
