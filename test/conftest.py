@@ -142,3 +142,26 @@ def context(monkeypatch):
             yield ctx
         finally:
             rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture
+def make_node(context):
+    """make(cls=SimulatorNode, stop_timer=True, **overrides): a node in ``context`` with
+    those parameter overrides (its tick timer cancelled unless ``stop_timer`` is false),
+    destroyed after the test."""
+    from rclpy.parameter import Parameter
+
+    from snake_ros.nodes.simulator_node import SimulatorNode
+    nodes = []
+
+    def make(cls=SimulatorNode, stop_timer=True, **overrides):
+        params = [Parameter(name, value=value) for name, value in overrides.items()]
+        node = cls(context=context, parameter_overrides=params)
+        if stop_timer:
+            node._timer.cancel()
+        nodes.append(node)
+        return node
+
+    yield make
+    for node in nodes:
+        node.destroy_node()

@@ -23,7 +23,6 @@ from snake_ros.model.gait import OmegaSchedule
 from snake_ros.nodes.gait_node import GaitNode
 from snake_ros.model.params import FrictionZones, RobotParams, load_param_file, zones_from
 from snake_ros.nodes.ros_common import duration_msg
-from snake_ros.nodes.simulator_node import SimulatorNode
 from snake_ros.model.trajectory import Trajectory, TrajectoryPoints, validate_trajectory
 
 ROBOT = RobotParams()
@@ -38,22 +37,6 @@ class Point:
         self.velocities = [] if v is None else list(v)
         self.accelerations = [] if a is None else list(a)
         self.effort = []
-
-
-@pytest.fixture
-def make_node(context):
-    nodes = []
-
-    def make(cls=SimulatorNode, **overrides):
-        params = [Parameter(name, value=value) for name, value in overrides.items()]
-        node = cls(context=context, parameter_overrides=params)
-        node._timer.cancel()
-        nodes.append(node)
-        return node
-
-    yield make
-    for node in nodes:
-        node.destroy_node()
 
 
 def message(points):

@@ -28,23 +28,6 @@ ROBOT = RobotParams()
 NAMES = ROBOT.joint_names
 
 
-@pytest.fixture
-def make_node(context):
-    nodes = []
-
-    def make(stop_timer=True, **overrides):
-        params = [Parameter(name, value=value) for name, value in overrides.items()]
-        node = SimulatorNode(context=context, parameter_overrides=params)
-        if stop_timer:
-            node._timer.cancel()
-        nodes.append(node)
-        return node
-
-    yield make
-    for node in nodes:
-        node.destroy_node()
-
-
 def set_one(node, name, value):
     return node.set_parameters([Parameter(name, value=value)])[0]
 
