@@ -21,7 +21,7 @@ machine, lightly loaded: real-time factor at real_time_factor 0, and CPU at 1):
   serves them all, and it is by far the fastest here.
 - ``multi``: the three nodes on one MultiThreadedExecutor (a pool of 2 worker
   threads, one mutually exclusive callback group per node), 75-85x at 0; 23-31 % at 1.
-  It is this module's MultiThreadedExecutor: rclpy's own spins on a task it has
+  It is rclpy_compat.MultiThreadedExecutor: rclpy's own spins on a task it has
   submitted but not started (0.2x at 1 and 0.7x at 0 here, each at a full core).
   Even without that, the GIL lets one thread run Python at a time, and handing it
   between the tick, the other nodes' callbacks and the thread that waits for work
@@ -40,22 +40,18 @@ start-up parameters ends it with one line naming the parameter, the value and th
 allowed range, and exit code 1.
 """
 
-from concurrent import futures
-import os
 import sys
 import threading
 
-from rclpy.executors import ConditionReachedException
-from rclpy.executors import Executor
 from rclpy.executors import ExternalShutdownException
-from rclpy.executors import ShutdownException
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.executors import TimeoutException
 from rclpy.parameter import Parameter
 
 from snake_ros.nodes import ros_common
 
 from . import startup
+from .rclpy_compat import MultiThreadedExecutor
+from .ros_process import declared_parameters
 from ..model.params import default_config_path
 
 EXECUTORS = ('single', 'threads', 'multi')
@@ -131,58 +127,6 @@ def _wait_for_recorder(nodes, context):
 NODE_NAMES = ('snake_simulator', 'snake_gait', 'snake_adaptation')
 
 
-class MultiThreadedExecutor(Executor):
-    """rclpy's MultiThreadedExecutor (a pool of worker threads) without its busy loop.
-
-    rclpy's (Jazzy) hands a task that it has submitted to the pool, but that has not
-    started yet, back to its spin loop again and again, which submits it again,
-    keeps a list of every submission and scans that list on each turn: while a
-    worker is busy (or waits for the GIL) the spinning thread takes a whole core,
-    the list grows, and the callbacks starve (measured here: 0.2x at
-    real_time_factor 1, 0.7x at 0, 100 % CPU). This one submits a task once; when
-    rclpy hands back a task that is still queued, it waits for a worker to finish
-    one instead.
-    """
-
-    def __init__(self, num_threads=None, *, context=None):
-        super().__init__(context=context)
-        if num_threads is None:
-            num_threads = len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') \
-                else (os.cpu_count() or 2)
-        self._pool = futures.ThreadPoolExecutor(max(1, int(num_threads)))
-        self._queued = {}       # rclpy Task -> concurrent.futures.Future of its submission
-
-    def _spin_once_impl(self, timeout_sec=None, wait_condition=lambda: False):
-        try:
-            handler, _, _ = self.wait_for_ready_callbacks(timeout_sec, None, wait_condition)
-        except (ShutdownException, TimeoutException, ConditionReachedException):
-            return
-        if handler in self._queued:
-            # Still waiting for a worker: wait for one to become free, do not spin.
-            futures.wait(list(self._queued.values()), timeout=0.1,
-                         return_when=futures.FIRST_COMPLETED)
-        else:
-            self._queued[handler] = self._pool.submit(handler)
-        for task, submission in list(self._queued.items()):
-            if submission.done():
-                del self._queued[task]
-                submission.result()
-                if task.done():
-                    task.result()           # raises the callback's exception, if any
-
-    def spin_once(self, timeout_sec=None):
-        self._spin_once_impl(timeout_sec)
-
-    def spin_once_until_future_complete(self, future, timeout_sec=None):
-        future.add_done_callback(lambda _: self.wake())
-        self._spin_once_impl(timeout_sec, future.done)
-
-    def shutdown(self, timeout_sec=None):
-        done = super().shutdown(timeout_sec)
-        self._pool.shutdown(wait=True)
-        return done
-
-
 def _spin_thread(executor, context, errors):
     """Spin on a worker thread; an error ends the whole process, not just this thread."""
     try:
@@ -256,7 +200,7 @@ def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None)
 
 def _report_start_up(nodes, assignments, namespace='/'):
     """Warn about parameters no node takes (once each); log each node's settings in force."""
-    declared = {node.get_name(): set(node._parameters) for node in nodes}
+    declared = {node.get_name(): set(declared_parameters(node)) for node in nodes}
     every = set().union(*declared.values())
     own = [item for item in assignments if not item.is_global]
     for node in nodes:

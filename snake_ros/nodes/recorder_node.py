@@ -42,6 +42,7 @@ from snake_ros.nodes.bag import header_stamp_ns
 from snake_ros.nodes.bag import OfferedQos
 from snake_ros.nodes.bag import PACKAGE_TOPICS
 from snake_ros.nodes.qos import STATE_HISTORY_DEPTH
+from snake_ros.nodes.rclpy_compat import take_messages
 
 NODE_NAME = 'snake_recorder'
 # Queue of each subscription: at real_time_factor 0 the simulator publishes bursts of
@@ -133,17 +134,12 @@ class RecorderNode(Node):
 
         def on_message(data):
             self._store(topic, msgtype, data)
-            handle = subscription.handle
-            with handle:              # take what is already queued: one wake per burst
-                while True:
-                    taken = handle.take_message(cls, True)
-                    if taken is None:
-                        return
-                    self._store(topic, msgtype, taken[0])
+            # Take what is already queued: one wake of the executor per burst.
+            for queued in take_messages(subscription, raw=True):
+                self._store(topic, msgtype, queued)
 
         subscription = self.create_subscription(cls, topic, on_message, qos, raw=True)
-        subscription.record_type = (msgtype, cls)
-        self._subscriptions_by_topic[topic] = subscription
+        self._subscriptions_by_topic[topic] = (subscription, msgtype)
 
     def _discover(self):
         for topic, types in self.get_topic_names_and_types():
@@ -203,16 +199,11 @@ class RecorderNode(Node):
         context is shut down, until the node is destroyed).
         """
         count = 0
-        for topic, subscription in list(self._subscriptions_by_topic.items()):
-            msgtype, cls = subscription.record_type
+        for topic, (subscription, msgtype) in list(self._subscriptions_by_topic.items()):
             try:
-                with subscription.handle:
-                    while True:
-                        taken = subscription.handle.take_message(cls, True)
-                        if taken is None:
-                            break
-                        self._store(topic, msgtype, taken[0])
-                        count += 1
+                for queued in take_messages(subscription, raw=True):
+                    self._store(topic, msgtype, queued)
+                    count += 1
             except Exception as error:      # noqa: B902 (rclpy raises several kinds here)
                 self.get_logger().warning(f'{topic}: queued messages not taken at close '
                                           f'({type(error).__name__}: {error})')
