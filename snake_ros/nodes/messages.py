@@ -1,4 +1,4 @@
-"""Message helpers of the snake_ros nodes: builtin_interfaces time and message copies."""
+"""Message helpers of the snake_ros nodes: builtin_interfaces time, copies, field paths."""
 
 from builtin_interfaces.msg import Duration as DurationMsg
 from builtin_interfaces.msg import Time as TimeMsg
@@ -29,4 +29,25 @@ def copy_message(msg):
     return deserialize_message(serialize_message(msg), type(msg))
 
 
-__all__ = ['time_msg', 'duration_msg', 'to_seconds', 'copy_message']
+def set_field(msg, path: str, value) -> None:
+    """Set the field of ``msg`` at ``path`` (``'header.stamp.sec'``, ``'poses[3].position.x'``)."""
+    target = msg
+    parts = path.split('.')
+    for part in parts[:-1]:
+        target = _get_part(target, part)
+    last = parts[-1]
+    if '[' in last:
+        name, index = last[:-1].split('[')
+        getattr(target, name)[int(index)] = value
+    else:
+        setattr(target, last, value)
+
+
+def _get_part(target, part):
+    if '[' in part:
+        name, index = part[:-1].split('[')
+        return getattr(target, name)[int(index)]
+    return getattr(target, part)
+
+
+__all__ = ['time_msg', 'duration_msg', 'to_seconds', 'copy_message', 'set_field']

@@ -42,6 +42,7 @@ from rclpy.executors import ShutdownException
 from rclpy.executors import TimeoutException
 
 from .messages import copy_message
+from .messages import set_field
 
 RCLPY_CHECKED = '7.1.6'        # ros-jazzy-rclpy of requirements.txt
 
@@ -121,8 +122,8 @@ def take_messages(subscription, *, raw: bool, limit: Optional[int] = None) -> li
     executor itself calls. Measured (bench_compat.py, "take_messages"): taking 2000
     queued Odometry messages in one batch is about 3x faster than handing them to a
     callback through SingleThreadedExecutor.spin_once (the executor builds a wait set
-    and a task per message). When rclpy offers a public take (rclpy on Rolling has
-    ``Subscription.take``? check), call that here.
+    and a task per message). When rclpy offers a public take (as rclcpp's
+    ``Subscription::take``), call that here.
     """
     taken = []
     handle = subscription.handle
@@ -269,7 +270,7 @@ class SerializedTemplate:
         for name, (dtype, paths) in fields.items():
             values = [_random_value(rng, dtype) for _ in paths]
             for path, value in zip(paths, values):
-                _set_path(probe, path, value)
+                set_field(probe, path, value)
             patterns[name] = (dtype, values)
         data = serialize_message(probe)
         template = serialize_message(msg)
@@ -291,7 +292,7 @@ class SerializedTemplate:
                     for k in range(len(paths))]
             views[name][:] = test
             for path, value in zip(paths, test):
-                _set_path(expected, path, float(value) if dtype == '<f8' else int(value))
+                set_field(expected, path, float(value) if dtype == '<f8' else int(value))
         if deserialize_message(bytes(buffer), self.msg_type) != expected:
             raise ValueError('self-check failed: the message read back differs')
         buffer[:] = template
@@ -313,7 +314,7 @@ class SerializedTemplate:
         for name, (dtype, paths) in self._fields.items():
             cast = float if dtype == '<f8' else int
             for path, value in zip(paths, self._views[name].tolist()):
-                _set_path(self._msg, path, cast(value))
+                set_field(self._msg, path, cast(value))
         return self._msg
 
 
@@ -328,27 +329,6 @@ def _random_value(rng, dtype):
         else:
             raw = bytes(rng.randrange(1, 256) for _ in range(3)) + bytes([rng.randrange(1, 128)])
             return struct.unpack('<i', raw)[0]
-
-
-def _set_path(msg, path, value):
-    target = msg
-    parts = path.split('.')
-    for part in parts[:-1]:
-        target = _get_part(target, part)
-    last = parts[-1]
-    if '[' in last:
-        name, index = last[:-1].split('[')
-        sequence = getattr(target, name)
-        sequence[int(index)] = value
-    else:
-        setattr(target, last, value)
-
-
-def _get_part(target, part):
-    if '[' in part:
-        name, index = part[:-1].split('[')
-        return getattr(target, name)[int(index)]
-    return getattr(target, part)
 
 
 # ---------------------------------------------------------------- parameter overrides
