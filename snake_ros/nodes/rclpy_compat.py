@@ -119,10 +119,11 @@ def take_messages(subscription, *, raw: bool, limit: Optional[int] = None) -> li
     Public API: rclpy (Jazzy) delivers a message only through the executor, one callback
     per message (``Subscription`` has no take method); this uses the take of rclpy's C
     extension (``subscription.handle.take_message(msg_type, raw)``), which the
-    executor itself calls. Measured (bench_compat.py, "take_messages"): taking 2000
-    queued Odometry messages in one batch is about 3x faster than handing them to a
-    callback through SingleThreadedExecutor.spin_once (the executor builds a wait set
-    and a task per message). When rclpy offers a public take (as rclcpp's
+    executor itself calls. Measured (bench_compat.py, "take_messages", 3 runs on the
+    2-core development machine shared with other jobs): taking 2000 queued raw Odometry
+    in one batch costs 9-25 us a message, handing them one by one to a callback through
+    SingleThreadedExecutor.spin_once 216-1666 us (a wait set and a task per message):
+    21-67x. When rclpy offers a public take (as rclcpp's
     ``Subscription::take``), call that here.
     """
     taken = []
@@ -178,8 +179,9 @@ def odometry_time_and_forward_speed(data: bytes):
     that the rmw in use serializes as this expects.
 
     Public API: ``rclpy.serialization.deserialize_message`` builds every field. Measured
-    (bench_compat.py, "Odometry decode"): about 13x faster than deserialize_message plus
-    the two reads. When rclpy can deserialize only some fields, use that instead.
+    (bench_compat.py, "Odometry decode", 3 runs): 0.9-3.6 us against 69-413 us for
+    deserialize_message plus the two reads, 56-116x. When rclpy can deserialize only some
+    fields, use that instead.
     """
     if data[0:2] != b'\x00\x01':                        # CDR_LE
         return None
@@ -237,9 +239,10 @@ class SerializedTemplate:
 
     Public API: publishing bytes is public (``Publisher.publish(bytes)``), but where a
     field lies in them is the rmw's CDR layout, not an rclpy promise; the self-check
-    above guards it. Measured (bench_compat.py, "SerializedTemplate"): filling and
-    publishing a JointState (9 joints) is about 3x, an Odometry about 4x faster than
-    setting the fields of the message and ``publish(msg)``. When rclpy converts messages
+    above guards it. Measured (bench_compat.py, "SerializedTemplate", 3 runs, one
+    subscriber): filling and publishing a JointState (9 joints) is 1.8-3.2x, an Odometry
+    2.0-3.0x faster than setting the fields of the message and ``publish(msg)``
+    (JointState 11-59 us against 21-106 us). When rclpy converts messages
     faster (or can publish a loaned, pre-serialized message), compare again with
     bench_compat.py and drop this if it no longer pays.
     """
@@ -386,11 +389,13 @@ class MultiThreadedExecutor(Executor):
     ``spin_once_until_future_complete`` with ``wait_for_ready_callbacks``, as rclpy's own
     executors do, but the condition of ``spin_until_future_complete`` can only be passed
     positionally through to the private ``Executor._wait_for_ready_callbacks(timeout_sec,
-    nodes, condition)`` (checked at import). Measured (bench_compat.py, "executor"): with
-    3 nodes on 2 worker threads, one of them busy 2 ms per callback, this serves about
-    2x the callbacks per CPU second of rclpy's MultiThreadedExecutor, which keeps a core
-    busy. When rclpy's own stops resubmitting queued tasks, use it (bringup --executor
-    multi) and delete this class.
+    nodes, condition)`` (checked at import). Measured (bench_compat.py, "executor", 3 nodes
+    on 2 worker threads, a 1 ms tick every 5 ms that publishes 5 messages to 2
+    subscribers, 3 runs): 1.2-1.7x the callbacks per CPU second of rclpy's
+    MultiThreadedExecutor, and more of the messages delivered in the window (83 against
+    52 %, 53 against 33 %); in bringup --executor multi, rclpy's reached 0.2x of real
+    time at real_time_factor 1 (see bringup.py). When rclpy's own stops resubmitting queued
+    tasks, use it (bringup --executor multi) and delete this class.
     """
 
     def __init__(self, num_threads=None, *, context=None):
