@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from snake_ros.model.gait import PhaseIntegrator, SerpenoidGait
+from snake_ros.model.gait import SerpenoidGait
 from snake_ros.model.params import GaitParams, RobotParams
 
 
@@ -44,34 +44,31 @@ def test_derivatives_are_consistent_with_the_phase_including_omega_dot():
 
 
 def test_phase_is_integrated_so_a_change_of_omega_keeps_q_continuous():
+    from snake_ros.model.gait import OmegaSchedule
     gait = SerpenoidGait(RobotParams(), GaitParams())
-    integrator = PhaseIntegrator(1.0)
-    integrator.advance(1.0)
-    q_before, _, _ = gait.joint_motion(integrator.phase, integrator.omega)
-    integrator.advance(1e-6, 5.0)          # ω jumps from 1 to 5 rad/s
-    q_after, _, _ = gait.joint_motion(integrator.phase, integrator.omega)
+    schedule = OmegaSchedule(1.0)
+    schedule.command(now=1.0, omega=5.0, ramp_time=0.0)     # ω jumps from 1 to 5 rad/s
+    phase, omega, _ = schedule.sample(1.0)
+    q_before, _, _ = gait.joint_motion(phase, omega)
+    phase, omega, _ = schedule.sample(1.0 + 1e-6)
+    assert omega == 5.0
+    # independent of the closed form: φ = 1 rad/s · 1 s + 5 rad/s · 1e-6 s
+    assert phase == pytest.approx(1.0 + 5e-6, abs=1e-12)
+    q_after, _, _ = gait.joint_motion(phase, omega)
     assert np.max(np.abs(q_after - q_before)) < 1e-5
     # recomputing as ω t would jump by A |sin(5 t) - sin(t)|
     q_wrong, _, _ = gait.joint_motion(5.0 * (1.0 + 1e-6), 5.0)
     assert np.max(np.abs(q_wrong - q_before)) > 0.1
 
 
-def test_phase_samples_ramp_omega_linearly():
-    integrator = PhaseIntegrator(1.0, phase=2.0)
-    phase, omega, omega_dot = integrator.samples(0.1, 10, omega_end=2.0)
-    np.testing.assert_allclose(omega, 1.0 + 0.1 * np.arange(1, 11))
-    np.testing.assert_allclose(omega_dot, 1.0)
-    assert phase[-1] == pytest.approx(2.0 + 1.0 * 1.0 + 0.5 * 1.0 * 1.0)
-    assert integrator.phase == pytest.approx(phase[-1]) and integrator.omega == 2.0
-
-
-def test_phase_integrator_rejects_bad_omega():
+def test_omega_schedule_rejects_bad_omega():
+    from snake_ros.model.gait import OmegaSchedule
     with pytest.raises(ValueError, match="omega"):
-        PhaseIntegrator(0.0)
-    integrator = PhaseIntegrator(1.0)
+        OmegaSchedule(0.0)
+    schedule = OmegaSchedule(1.0)
     with pytest.raises(ValueError, match="omega = nan"):
-        integrator.advance(0.1, float("nan"))
-    assert integrator.omega == 1.0 and integrator.phase == 0.0
+        schedule.command(0.1, float("nan"), 0.1)
+    assert schedule.target == 1.0 and schedule.sample(1.0)[0] == pytest.approx(1.0)
 
 
 def _numeric_phase(schedule, times):

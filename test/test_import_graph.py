@@ -14,8 +14,9 @@ PACKAGE_DIR = pathlib.Path(__file__).resolve().parent.parent / 'snake_ros'
 LAYERS = ('model', 'control', 'nodes', 'tools')  # bottom to top
 # Third-party packages a layer must not load.
 FORBIDDEN_PACKAGES = {'model': ('rclpy',), 'control': ('rclpy', 'numba')}
-# Model modules the control layer may use: neither loads the dynamics.
-CONTROL_MAY_USE = ('snake_ros.model.params', 'snake_ros.model.separation')
+# Model modules the control layer may use: none of them loads the dynamics.
+CONTROL_MAY_USE = ('snake_ros.model.params', 'snake_ros.model.separation',
+                   'snake_ros.model.validation')
 
 
 def _module_name(path):

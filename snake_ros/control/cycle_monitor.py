@@ -13,6 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..model.validation import check_finite, check_positive, check_range
+
 TWO_PI = 2.0 * math.pi
 
 
@@ -35,13 +37,6 @@ class CycleStats:
         return TWO_PI / self.duration
 
 
-def _check_finite(name: str, value: float, units: str) -> float:
-    number = float(value)
-    if not math.isfinite(number):
-        raise ValueError(f"{name} = {value!r} is not allowed: must be a finite number ({units})")
-    return number
-
-
 class CycleMonitor:
     """Accumulates φ = ∫ω dt and ∫v dt from samples; emits CycleStats per 2π of phase.
 
@@ -52,10 +47,7 @@ class CycleMonitor:
     """
 
     def __init__(self, max_gap: float = 0.5):
-        max_gap = _check_finite("max_gap", max_gap, "s")
-        if max_gap <= 0.0:
-            raise ValueError(f"max_gap = {max_gap!r} is not allowed: must be in (0, inf) (s)")
-        self.max_gap = max_gap
+        self.max_gap = check_positive("max_gap", max_gap, "s")
         self.restarts = 0
         self.reset()
 
@@ -78,11 +70,9 @@ class CycleMonitor:
 
     def add_sample(self, t: float, v_forward: float, omega: float) -> list[CycleStats]:
         """Add one sample; return the cycles it completed (usually none or one)."""
-        t = _check_finite("t", t, "s")
-        v_forward = _check_finite("v_forward", v_forward, "m/s")
-        omega = _check_finite("omega", omega, "rad/s")
-        if omega < 0.0:
-            raise ValueError(f"omega = {omega!r} is not allowed: must be in [0, inf) (rad/s)")
+        t = check_finite("t", t, "s")
+        v_forward = check_finite("v_forward", v_forward, "m/s")
+        omega = check_range("omega", omega, 0.0, units="rad/s")
         if self._last is None:
             self._start(t, v_forward, omega)
             return []

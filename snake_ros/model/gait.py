@@ -1,7 +1,7 @@
 """Serpenoid joint motion of Eqs. 14-18 with the two corrections to the paper (docs/model.md §4).
 
-The phase φ = ∫ω dt is integrated (``PhaseIntegrator``), never recomputed as ω t,
-so a change of ω keeps q continuous.  Angles in rad, ω in rad/s.
+The phase φ = ∫ω dt is integrated (``OmegaSchedule``, in closed form), never
+recomputed as ω t, so a change of ω keeps q continuous.  Angles in rad, ω in rad/s.
 """
 
 from __future__ import annotations
@@ -10,7 +10,8 @@ import math
 
 import numpy as np
 
-from .params import GaitParams, RobotParams, check_finite, check_range
+from .params import GaitParams, RobotParams
+from .validation import check_range
 
 
 class SerpenoidGait:
@@ -30,10 +31,6 @@ class SerpenoidGait:
     def celerity(self, omega: float) -> float:
         """Wave speed c = ω / k (m/s), Eq. 13."""
         return omega / self.spatial_wavenumber
-
-    def omega_for_celerity(self, celerity: float) -> float:
-        """ω = c k (rad/s)."""
-        return celerity * self.spatial_wavenumber
 
     def period(self, omega: float) -> float:
         """T = 2π/ω (s)."""
@@ -58,39 +55,6 @@ class SerpenoidGait:
         qd = a * omega * cosine                                         # Eq. 17
         qdd = -a * omega ** 2 * sine + a * omega_dot * cosine           # Eq. 18
         return q, qd, qdd
-
-
-class PhaseIntegrator:
-    """φ(t) = ∫ω dt, integrated with the trapezoidal rule (rad)."""
-
-    def __init__(self, omega: float, phase: float = 0.0):
-        self.omega = check_range("omega", omega, 0.0, low_open=True, units="rad/s")
-        self.phase = check_finite("phase", phase, "rad")
-
-    def advance(self, dt: float, omega_new: float | None = None) -> float:
-        """Advance by dt (s) while ω goes linearly to ``omega_new``; returns the new phase."""
-        dt = check_range("dt", dt, 0.0, units="s")
-        omega_new = self.omega if omega_new is None else check_range(
-            "omega", omega_new, 0.0, low_open=True, units="rad/s")
-        self.phase += 0.5 * (self.omega + omega_new) * dt
-        self.omega = omega_new
-        return self.phase
-
-    def samples(self, dt: float, count: int, omega_end: float | None = None):
-        """Phase, ω and ω̇ at t+dt..t+count·dt while ω ramps linearly to ``omega_end``.
-
-        Advances the integrator to the end of the span.  Returns three (count,) arrays.
-        """
-        omega_end = self.omega if omega_end is None else float(omega_end)
-        steps = np.arange(1, count + 1, dtype=float)
-        span = count * dt
-        omega_dot = (omega_end - self.omega) / span if span > 0 else 0.0
-        times = steps * dt
-        omegas = self.omega + omega_dot * times
-        phases = self.phase + self.omega * times + 0.5 * omega_dot * times ** 2
-        self.phase = float(phases[-1]) if count else self.phase
-        self.omega = omega_end
-        return phases, omegas, np.full(count, omega_dot)
 
 
 def _ramp_integral(tau, duration, omega_from, omega_to, rate=0.0):

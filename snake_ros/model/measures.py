@@ -9,7 +9,8 @@ import numpy as np
 
 from .dynamics import SnakeSimulation, default_dt
 from .gait import SerpenoidGait
-from .params import FrictionZones, GaitParams, RobotParams, check_range
+from .params import FrictionZones, GaitParams, RobotParams
+from .validation import check_count, check_range
 # The slip factor and the separation rule live where the controller can load them without
 # the physics; they stay importable from here.
 from .separation import NO_PLATEAU_SLIP, SEPARATION_THRESHOLD_PP, find_separation, slip_factor
@@ -31,9 +32,7 @@ def run_gait(robot: RobotParams, gait: GaitParams, omega: float, settle_cycles: 
     """Simulate from rest (η_1 = 0, joints on the gait from t = 0) for ``settle_cycles``
     cycles, then measure one full cycle T = 2π/ω (docs/model.md §6–7)."""
     check_range("omega", omega, 0.0, low_open=True, units="rad/s")
-    if isinstance(settle_cycles, bool) or not isinstance(settle_cycles, int) or settle_cycles < 0:
-        raise ValueError(f"settle_cycles = {settle_cycles!r} is not allowed: must be an "
-                         "integer >= 0")
+    check_count("settle_cycles", settle_cycles, 0)
     serpenoid = SerpenoidGait(robot, gait)
     period = serpenoid.period(omega)
     dt = default_dt(omega) if dt is None else dt

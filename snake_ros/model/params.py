@@ -14,6 +14,9 @@ from typing import Mapping
 
 import yaml
 
+# The range checks live in .validation; they stay importable from here (tools, dynamics).
+from .validation import check_count, check_finite, check_range, choice_reason  # noqa: F401
+
 # Node names whose parameter sections the sweep and the adapt tool merge, in order.
 NODE_SECTIONS = ("snake_simulator", "snake_gait", "snake_adaptation")
 
@@ -28,39 +31,13 @@ FRICTION_EPS_MIN = 1.0e-6        # m/s
 FRICTION_EPS_MAX = 1.0           # m/s
 
 
-def check_finite(name: str, value: float, units: str = "") -> float:
-    """Return ``value`` as a float, or raise ValueError if it is not a finite number."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} = {value!r} is not a number{_units(units)}") from None
-    if not math.isfinite(number):
-        raise ValueError(f"{name} = {value!r} is not allowed: must be a finite number{_units(units)}")
-    return number
+def default_module_inertia(mass: float, length: float) -> float:
+    """I_z = m L^2 / 3 of a uniform module about its frame origin (Eq. 25), kg m^2.
 
-
-def check_range(name: str, value: float, low: float | None = None, high: float | None = None, *,
-                low_open: bool = False, high_open: bool = False, units: str = "") -> float:
-    """Check ``low <(=) value <(=) high``; raise ValueError naming the parameter and the range."""
-    number = check_finite(name, value, units)
-    too_low = low is not None and (number <= low if low_open else number < low)
-    too_high = high is not None and (number >= high if high_open else number > high)
-    if too_low or too_high:
-        raise ValueError(f"{name} = {value!r} is not allowed: must be in "
-                         f"{_interval(low, high, low_open, high_open)}{_units(units)}")
-    return number
-
-
-def _units(units: str) -> str:
-    return f" ({units})" if units else ""
-
-
-def _interval(low, high, low_open, high_open) -> str:
-    left = "(" if low is None or low_open else "["
-    right = ")" if high is None or high_open else "]"
-    low_text = "-inf" if low is None else f"{low:g}"
-    high_text = "inf" if high is None else f"{high:g}"
-    return f"{left}{low_text}, {high_text}{right}"
+    The default of ``RobotParams.module_inertia`` and of the simulator's
+    ``module_inertia`` parameter when only the mass or the length is given.
+    """
+    return mass * length ** 2 / 3.0
 
 
 @dataclass(frozen=True)
@@ -71,17 +48,14 @@ class RobotParams:
     module_mass: float = 0.5                   # m, kg
     module_length: float = 0.1                 # L, m
     contact_offset: float = 0.05               # L_c, m (CoM and wheel contact along x_j)
-    module_inertia: float = 0.5 * 0.1 ** 2 / 3  # I_z about the frame origin (Eq. 25), kg m^2
+    module_inertia: float = default_module_inertia(0.5, 0.1)  # I_z (Eq. 25), kg m^2
     gravity: float = 9.81                      # g, m/s^2
     mu_s: float = 0.6                          # static lateral friction coefficient
     mu_k: float = 0.48                         # kinetic lateral friction coefficient
     friction_velocity_eps: float = 1.0e-3      # ε of Eq. 1, m/s
 
     def __post_init__(self):
-        if isinstance(self.num_modules, bool) or not isinstance(self.num_modules, int) \
-                or self.num_modules < 2:
-            raise ValueError(f"num_modules = {self.num_modules!r} is not allowed: "
-                             "must be an integer >= 2")
+        check_count("num_modules", self.num_modules, 2)
         check_range("module_mass", self.module_mass, 0.0, low_open=True, units="kg")
         check_range("module_length", self.module_length, 0.0, low_open=True, units="m")
         check_range("contact_offset", self.contact_offset, 0.0, self.module_length,
@@ -133,6 +107,98 @@ class GaitParams:
                              "(head-first) or -1 (literal Eq. 16)")
 
     def replace(self, **changes) -> "GaitParams":
+        return replace(self, **changes)
+
+
+# Where the paper's sweep (and the adaptation) starts, and its top (rad/s).
+OMEGA_START = math.radians(20.0)
+OMEGA_MAX = math.radians(3000.0)
+# Ranges of the node parameters (rad/s, s, 1, rad, m): the nodes' descriptors and
+# on-set checks and the dataclasses below all use these.
+OMEGA_LIMIT = 1000.0             # largest omega_max a node accepts
+RAMP_TIME_MAX = 10.0             # omega_ramp_time and omega_lead_time
+HORIZON_MAX = 60.0               # a joint_trajectory message covers at most this
+NUM_POINTS_MAX = 1000            # num_points (the least points per message)
+# Smallest max_phase_step (rad): below it the gait's cap on points per message caps
+# any horizon anyway (60 s at omega_max = 1000 rad/s needs 12 rad per point), and
+# 5e-324 made the point count overflow.
+MIN_PHASE_STEP = 1e-3
+PUBLISH_PERIOD_MAX = 10.0
+WAVE_NUMBER_MAX = 100.0          # the gait node's wave_number
+MODULE_LENGTH_MAX = 100.0        # the gait node's module_length, m
+GAIT_NUM_MODULES_MAX = 1000      # the gait node's num_modules
+GAIT_TIMEOUT_MAX = 60.0          # the adaptation node's gait_timeout
+
+
+@dataclass(frozen=True)
+class GaitNodeParams:
+    """The gait node's own settings (node ``snake_gait``): ω bounds, ramps, messages.
+
+    The serpenoid itself is ``GaitParams``, the geometry ``RobotParams``.  Times in s of
+    the node clock.
+    """
+
+    # Smallest ω: a cycle of 2π/0.01 s ≈ 10.5 min; below it the robot is as good as
+    # stopped, and a cycle (what the adaptation measures) would never end.
+    omega_min: float = 0.01                     # rad/s
+    omega_max: float = OMEGA_MAX                # rad/s
+    omega_ramp_time: float = 0.1                # smoothstep ramp to a new ω
+    omega_lead_time: float = 0.2                # from an ω command to its ramp
+    horizon: float = 3.0                        # time covered by each message
+    num_points: int = 11                        # least points per message
+    max_phase_step: float = 0.5                 # rad between two points
+    time_grid: bool = False
+    publish_period: float = 0.1
+
+    def __post_init__(self):
+        check_range("omega_max", self.omega_max, 0.0, OMEGA_LIMIT, low_open=True,
+                    units="rad/s")
+        check_range("omega_min", self.omega_min, 0.0, self.omega_max, low_open=True,
+                    units="rad/s, at most omega_max")
+        check_range("omega_ramp_time", self.omega_ramp_time, 0.0, RAMP_TIME_MAX, units="s")
+        check_range("omega_lead_time", self.omega_lead_time, 0.0, RAMP_TIME_MAX, units="s")
+        check_range("publish_period", self.publish_period, 0.0, PUBLISH_PERIOD_MAX,
+                    low_open=True, units="s")
+        check_range("horizon", self.horizon, self.publish_period, HORIZON_MAX, low_open=True,
+                    units="s, above publish_period")
+        check_count("num_points", self.num_points, 2, NUM_POINTS_MAX)
+        check_range("max_phase_step", self.max_phase_step, MIN_PHASE_STEP, math.pi,
+                    units="rad")
+
+    def check_omega(self, omega: float) -> float:
+        """Return ``omega`` (the parameter or a command) if in [omega_min, omega_max]."""
+        return check_range("omega", omega, self.omega_min, self.omega_max, units="rad/s")
+
+    def replace(self, **changes) -> "GaitNodeParams":
+        return replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class AdaptationParams:
+    """The adaptation node's settings (node ``snake_adaptation``), ω in rad/s.
+
+    ``strategy`` names one of ``snake_ros.control.strategy.STRATEGIES`` (checked
+    there); config/snake.yaml selects 'ground_adaptive'.
+    """
+
+    enabled: bool = False
+    strategy: str = "ramp_and_hold"
+    omega_start: float = OMEGA_START
+    omega_min: float = OMEGA_START
+    omega_max: float = OMEGA_MAX
+    gait_timeout: float = 5.0    # s of the node clock without gait/omega: the gait is gone
+
+    def __post_init__(self):
+        check_range("omega_max", self.omega_max, 0.0, OMEGA_LIMIT, low_open=True,
+                    units="rad/s")
+        check_range("omega_min", self.omega_min, 0.0, self.omega_max, low_open=True,
+                    units="rad/s, at most omega_max")
+        check_range("omega_start", self.omega_start, self.omega_min, self.omega_max,
+                    units="rad/s, from omega_min to omega_max")
+        check_range("gait_timeout", self.gait_timeout, 0.0, GAIT_TIMEOUT_MAX, low_open=True,
+                    units="s")
+
+    def replace(self, **changes) -> "AdaptationParams":
         return replace(self, **changes)
 
 
@@ -229,7 +295,7 @@ def robot_params_from(values: Mapping) -> RobotParams:
     if "module_inertia" not in values and ("module_mass" in values or "module_length" in values):
         mass = float(values.get("module_mass", RobotParams.module_mass))
         length = float(values.get("module_length", RobotParams.module_length))
-        values["module_inertia"] = mass * length ** 2 / 3.0
+        values["module_inertia"] = default_module_inertia(mass, length)
     return _from_dict(RobotParams, values)
 
 

@@ -1,7 +1,7 @@
 """Slip factor (Eq. 21) and the point-of-separation rule, without the physics.
 
 What the controller needs to judge a measured cycle: ε from the celerity and the cycle-mean
-forward speed, and the thresholds that mark separation.  Imports numpy and the parameter
+forward speed, and the thresholds that mark separation.  Imports numpy and the range
 checks only (no dynamics, no numba, no rclpy), so the adaptation node can use it without
 loading the simulator.  ``snake_ros.model.measures`` re-exports every name here.
 """
@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .params import check_range
+from .validation import check_range
 
 SEPARATION_THRESHOLD_PP = 1.0   # slip above plateau + this (percentage points) marks separation
 NO_PLATEAU_SLIP = 50.0          # a lowest-ω slip above this (%) means no grip at all
