@@ -1,6 +1,8 @@
 # snake_ros defaults (docs/model.md §5), in ROS 2 parameter-file form.
 # The nodes load this file (bringup, launch/snake.launch.py) and the sweep and adapt
 # tools read the same numbers.  SI units: kg, m, s, rad.
+# Every value here is the default of a dataclass in snake_ros/model/params.py (the one
+# source) unless marked "not the default"; test/test_config_defaults.py checks it.
 /**:
   ros__parameters:
     # Geometry, shared by the simulator (dynamics) and the gait (k = 2 pi K_n / (p L)).
@@ -11,7 +13,7 @@ snake_simulator:
   ros__parameters:
     module_mass: 0.5             # m, kg
     contact_offset: 0.05         # L_c, m
-    module_inertia: 0.0016666666666666668   # I_z = m L^2 / 3 about the frame origin, kg m^2
+    module_inertia: 0.001666666666666667    # I_z = m L^2 / 3 about the frame origin, kg m^2
     gravity: 9.81                # g, m/s^2
     mu_s: 0.6                    # static lateral friction
     mu_k: 0.48                   # kinetic lateral friction (0.8 mu_s, as the paper)
@@ -37,5 +39,5 @@ snake_adaptation:
   ros__parameters:
     use_sim_time: true           # cycles are measured on the odom stamps (sim time)
     enabled: false               # true: retune omega (ros2 param set /snake_adaptation enabled true)
-    strategy: ground_adaptive    # or ramp_and_hold (the paper's ramp), fixed
+    strategy: ground_adaptive    # not the default (ramp_and_hold, the paper's ramp); or fixed
     omega_start: 0.3490658503988659     # 20 deg/s, rad/s

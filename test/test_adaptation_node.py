@@ -187,7 +187,7 @@ def test_slip_after_a_drop_of_omega_uses_the_odom_timeline(harness):
         lambda: abs(harness.node.get_clock().now().nanoseconds * 1e-9 - t_change) < 1e-9)
     harness.omega_pub.publish(Float64(data=harness.omega))
     harness.celerity_pub.publish(Float64(data=harness.celerity))
-    assert harness.run_until(lambda: harness.node._omega == harness.omega)
+    assert harness.run_until(lambda: harness.node.gait_omega == harness.omega)
     # Now the late odom of (start, t_change], at the old ω and speed.
     t = start
     while t < t_change - 1e-9:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from ..model.validation import check_finite, check_positive, check_range
 
 TWO_PI = 2.0 * math.pi
+MAX_GAP = 0.5    # s between two samples; a longer gap restarts the cycle (lost odometry)
 
 
 @dataclass(frozen=True)
@@ -46,7 +47,7 @@ class CycleMonitor:
     restart) does the same; a sample at the same time is ignored.
     """
 
-    def __init__(self, max_gap: float = 0.5):
+    def __init__(self, max_gap: float = MAX_GAP):
         self.max_gap = check_positive("max_gap", max_gap, "s")
         self.restarts = 0
         self.reset()

@@ -30,35 +30,32 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
 from ..control.cycle_monitor import CycleMonitor
+from ..model.params import AdaptationParams
+from ..model.params import GAIT_TIMEOUT_MAX
+from ..model.params import OMEGA_LIMIT
 from ..model.separation import slip_factor
 from .qos import COMMAND_QOS
 from .qos import STATE_QOS
 from .ros_common import accept
 from .ros_common import bool_descriptor
 from .ros_common import float_descriptor
-from .ros_common import range_reason
 from .ros_common import reject
 from .ros_common import spin_node
 from .ros_common import string_descriptor
 from ..control.strategy import CycleMeasurement
 from ..control.strategy import make_strategy
 
-OMEGA_MAX_DEFAULT = math.radians(3000.0)   # rad/s
-MAX_ODOM_GAP = 0.5                         # s of sim time; a longer gap restarts the cycle
-# s of the node clock. At real_time_factor 0 one simulator tick covers up to 1 s of
-# sim time and the gait answers each tick's /clock, so two gait/omega can be more
-# than 1 s of sim time apart; 0.5 s dropped ~70 % of the cycles in some runs. The
-# simulator cannot run more than the gait's horizon (3 s) past its last trajectory
-# without waiting, so 5 s of silence means the gait is gone.
-GAIT_TIMEOUT_DEFAULT = 5.0
+# Every default and range of the parameters comes from the model's dataclass and limits.
+DEFAULTS = AdaptationParams()
 
 # odom as STATE_QOS, with as deep a queue as the publisher's history (100 s of
 # 100 Hz samples): the cycle mean needs every sample, and at real_time_factor 0 the
 # simulator publishes up to 1 s of sim time in one go (simulator_node.MAX_TICK_SIM_S).
 ODOM_MEASURE_QOS = copy.copy(STATE_QOS)
 STRATEGY_PARAMETERS = ('strategy', 'omega_start', 'omega_min', 'omega_max')
+CHECKED_PARAMETERS = STRATEGY_PARAMETERS + ('gait_timeout',)
 # odom is taken from its queue every ODOM_POLL_S of wall time, at most ODOM_BATCH
-# samples a time (see _take_odom).
+# samples a time (see take_serialized).
 ODOM_POLL_S = 0.01
 ODOM_BATCH = 1000
 
@@ -104,6 +101,24 @@ class _PolledGroup(CallbackGroup):
         pass
 
 
+def take_serialized(subscription, msg_type, limit: int) -> list:
+    """Up to ``limit`` serialized messages waiting in ``subscription`` (raw=True), in order.
+
+    Private rclpy API (``handle.take_message``): the executor's per-message overhead
+    (~50-100 us in rclpy) was most of this node's cost at real_time_factor 0, when the
+    simulator publishes thousands of odom messages per second of wall time.
+    """
+    taken_all = []
+    handle = subscription.handle
+    with handle:
+        while len(taken_all) < limit:
+            taken = handle.take_message(msg_type, True)
+            if taken is None:
+                break
+            taken_all.append(taken[0])
+    return taken_all
+
+
 def _odometry_reader_works() -> bool:
     """True if odometry_time_and_forward_speed reads this rmw's serialization right."""
     for frame, child, sec, nanosec, v in (('odom', 'head_link', 12, 345678901, -0.125),
@@ -128,15 +143,15 @@ class AdaptationNode(ros_common.SnakeNode):
     def __init__(self, **kwargs):
         super().__init__('snake_adaptation', **kwargs)
         self._declare_parameters()
-        values = {name: self.get_parameter(name).value for name in STRATEGY_PARAMETERS}
-        reason = self._strategy_reason(values)
+        values = {name: self.get_parameter(name).value for name in CHECKED_PARAMETERS}
+        reason = self._settings_reason(values)
         if reason:
             raise ValueError(reason)
         self._strategy = self._make_strategy(values)
         self._enabled = self.get_parameter('enabled').value
-        self._gait_timeout = self.get_parameter('gait_timeout').value
+        self._gait_timeout = values['gait_timeout']
 
-        self._monitor = CycleMonitor(max_gap=MAX_ODOM_GAP)
+        self._monitor = CycleMonitor()      # a gap of over max_gap (s) restarts the cycle
         self._omega = None          # ω in use, from gait/omega
         self._measure_omega = None  # ω of the cycle being measured (odom timeline)
         self._pending = []          # (node clock s, ω): announced, not yet reached by odom
@@ -154,8 +169,9 @@ class AdaptationNode(ros_common.SnakeNode):
         # and in batches, by a wall timer (_PolledGroup).
         self._read_odom = (odometry_time_and_forward_speed if _odometry_reader_works()
                            else self._read_odom_message)
+        # The callback never runs (_PolledGroup): _poll_odom takes the samples.
         self._odom_sub = self.create_subscription(
-            Odometry, 'odom', self._on_odom, ODOM_MEASURE_QOS, raw=True,
+            Odometry, 'odom', lambda data: None, ODOM_MEASURE_QOS, raw=True,
             callback_group=_PolledGroup())
         self._odom_timer = self.create_timer(
             ODOM_POLL_S, self._poll_odom, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -172,37 +188,34 @@ class AdaptationNode(ros_common.SnakeNode):
     # ------------------------------------------------------------ parameters
 
     def _declare_parameters(self):
-        self.declare_parameter('enabled', False, bool_descriptor(
+        self.declare_parameter('enabled', DEFAULTS.enabled, bool_descriptor(
             'Live. true: send the strategy\'s omega on gait/omega_cmd; false: only measure'))
-        self.declare_parameter('strategy', 'ramp_and_hold', string_descriptor(
+        self.declare_parameter('strategy', DEFAULTS.strategy, string_descriptor(
             'Live. Adaptation strategy (snake_ros.control.strategy.make_strategy); a change '
             'restarts it from omega_start', constraints='a name make_strategy knows'))
-        self.declare_parameter('omega_max', OMEGA_MAX_DEFAULT, float_descriptor(
+        self.declare_parameter('omega_max', DEFAULTS.omega_max, float_descriptor(
             'Live. Largest omega the strategy may command', 'rad/s',
-            from_value=0.0, to_value=1000.0, constraints='> 0, >= omega_start'))
-        self.declare_parameter('omega_start', math.radians(20.0), float_descriptor(
+            from_value=0.0, to_value=OMEGA_LIMIT, constraints='> 0, >= omega_start'))
+        self.declare_parameter('omega_start', DEFAULTS.omega_start, float_descriptor(
             'Live. omega the strategy starts from when enabled', 'rad/s',
-            from_value=0.0, to_value=1000.0,
+            from_value=0.0, to_value=OMEGA_LIMIT,
             constraints='omega_min <= omega_start <= omega_max'))
-        self.declare_parameter('omega_min', math.radians(20.0), float_descriptor(
+        self.declare_parameter('omega_min', DEFAULTS.omega_min, float_descriptor(
             'Live. Smallest omega the strategy may command', 'rad/s',
-            from_value=0.0, to_value=1000.0, constraints='> 0, <= omega_start'))
-        self.declare_parameter('gait_timeout', GAIT_TIMEOUT_DEFAULT, float_descriptor(
+            from_value=0.0, to_value=OMEGA_LIMIT, constraints='> 0, <= omega_start'))
+        self.declare_parameter('gait_timeout', DEFAULTS.gait_timeout, float_descriptor(
             'Live. Without gait/omega for this long (node clock), the cycle in progress is '
             'dropped and measuring pauses; keep it above the sim time between two '
             'gait/omega: the gait\'s publish_period, and at real_time_factor 0 one '
             'simulator tick (up to 1 s) plus the gait\'s reaction', 's',
-            from_value=0.0, to_value=60.0, constraints='> 0'))
+            from_value=0.0, to_value=GAIT_TIMEOUT_MAX, constraints='> 0'))
 
-    def _strategy_reason(self, values):
-        omega_max = values['omega_max']
-        for name, low, high in (('omega_max', 0.0, 1000.0),
-                                ('omega_min', 0.0, omega_max),
-                                ('omega_start', values['omega_min'], omega_max)):
-            low_inclusive = name == 'omega_start'
-            reason = range_reason(name, values[name], low, high, low_inclusive=low_inclusive)
-            if reason:
-                return reason + ' rad/s'
+    def _settings_reason(self, values):
+        """Why ``values`` (CHECKED_PARAMETERS) cannot be used, or None."""
+        try:
+            DEFAULTS.replace(**values)
+        except ValueError as error:
+            return str(error)
         try:
             self._make_strategy(values)
         except ValueError as error:
@@ -221,17 +234,12 @@ class AdaptationNode(ros_common.SnakeNode):
 
     def _validate_parameters(self, parameters) -> SetParametersResult:
         changed = {p.name: p.value for p in parameters}
-        if any(name in changed for name in STRATEGY_PARAMETERS):
+        if any(name in changed for name in CHECKED_PARAMETERS):
             values = {name: changed.get(name, self.get_parameter(name).value)
-                      for name in STRATEGY_PARAMETERS}
-            reason = self._strategy_reason(values)
+                      for name in CHECKED_PARAMETERS}
+            reason = self._settings_reason(values)
             if reason:
                 return reject(reason)
-        if 'gait_timeout' in changed:
-            reason = range_reason('gait_timeout', changed['gait_timeout'], 0.0, 60.0,
-                                  low_inclusive=False)
-            if reason:
-                return reject(reason + ' s')
         return accept()
 
     def _apply_parameters(self, parameters) -> None:
@@ -265,6 +273,11 @@ class AdaptationNode(ros_common.SnakeNode):
 
     def _now(self):
         return self.get_clock().now().nanoseconds * 1e-9
+
+    @property
+    def gait_omega(self):
+        """The ω in use (rad/s), from the last valid gait/omega; None before the first."""
+        return self._omega
 
     def _on_omega(self, msg: Float64) -> None:
         omega = msg.data
@@ -308,25 +321,11 @@ class AdaptationNode(ros_common.SnakeNode):
         msg = deserialize_message(data, Odometry)
         return ros_common.to_seconds(msg.header.stamp), msg.twist.twist.linear.x
 
-    def _take_odom(self, data: bytes = None) -> list:
-        """``data`` (if given) and every odom sample waiting, as (t, v_forward) in order.
-
-        At real_time_factor 0 the simulator publishes thousands of odom messages per
-        second of wall time; taking them in batches saves the executor's
-        per-message overhead (~50-100 us in rclpy), which was most of the cost of
-        this node.
-        """
-        samples = [] if data is None else [data]
-        handle = self._odom_sub.handle
-        with handle:
-            while len(samples) < ODOM_BATCH:
-                taken = handle.take_message(Odometry, True)
-                if taken is None:
-                    break
-                samples.append(taken[0])
+    def _take_odom(self) -> list:
+        """Every odom sample waiting (at most ODOM_BATCH), as (t, v_forward) in order."""
         read = self._read_odom
         result = []
-        for raw in samples:
+        for raw in take_serialized(self._odom_sub, Odometry, ODOM_BATCH):
             try:
                 sample = read(raw)
             except struct.error:
@@ -341,10 +340,6 @@ class AdaptationNode(ros_common.SnakeNode):
         samples = self._take_odom()
         if samples:
             self._on_odom_samples(samples)
-
-    def _on_odom(self, data: bytes) -> None:
-        # Not called by the executor (_PolledGroup); kept as the subscription callback.
-        self._on_odom_samples(self._take_odom(data))
 
     def _on_odom_samples(self, samples) -> None:
         if not self._gait_alive():

@@ -44,8 +44,19 @@ import numpy as np
 
 from ..model.gait import OmegaSchedule
 from ..model.gait import SerpenoidGait
+from ..model.params import GAIT_NUM_MODULES_MAX
+from ..model.params import GaitNodeParams
 from ..model.params import GaitParams
+from ..model.params import HORIZON_MAX
+from ..model.params import MIN_PHASE_STEP
+from ..model.params import MODULE_LENGTH_MAX
+from ..model.params import NUM_POINTS_MAX
+from ..model.params import OMEGA_LIMIT
+from ..model.params import PUBLISH_PERIOD_MAX
+from ..model.params import RAMP_TIME_MAX
 from ..model.params import robot_params_from
+from ..model.params import RobotParams
+from ..model.params import WAVE_NUMBER_MAX
 from .qos import COMMAND_QOS
 from .qos import TRAJECTORY_QOS
 from .ros_common import accept
@@ -53,20 +64,16 @@ from .ros_common import bool_descriptor
 from .ros_common import duration_msg
 from .ros_common import float_descriptor
 from .ros_common import int_descriptor
-from .ros_common import range_reason
 from .ros_common import reject
 from .ros_common import SnakeNode
 from .ros_common import spin_node
 
-# Smallest ω by default: a cycle of 2π/0.01 s ≈ 10.5 min; below it the robot is as good as
-# stopped, and a cycle (what the adaptation measures) would never end.
-OMEGA_MIN_DEFAULT = 0.01                   # rad/s
-OMEGA_MAX_DEFAULT = math.radians(3000.0)   # rad/s, the top of the paper's sweep
 MAX_POINTS = 5000                          # hard cap on points per message
-# Smallest max_phase_step (rad): below it MAX_POINTS caps the points of any horizon
-# anyway (60 s at omega_max = 1000 rad/s needs 12 rad per point), and 5e-324 made
-# the point count overflow.
-MIN_PHASE_STEP = 1e-3
+# Every default and range of the parameters comes from the model's dataclasses and limits.
+SETTINGS = GaitNodeParams()
+SETTING_NAMES = frozenset(SETTINGS.__dataclass_fields__)
+GAIT = GaitParams()
+ROBOT = RobotParams()
 
 # time_grid: the phase origin is the last multiple of this many seconds of the clock
 # before its first reading (0 in sim time; bounded phases on a wall clock).
@@ -79,8 +86,10 @@ class GaitNode(SnakeNode):
     def __init__(self, **kwargs):
         super().__init__('snake_gait', **kwargs)
         self._declare_parameters()
-        self._check_initial()
         value = self._value
+        # Ranges a descriptor cannot express (open bounds, cross-checks): ValueError.
+        self._settings = GaitNodeParams(**{name: value(name) for name in SETTING_NAMES})
+        self._settings.check_omega(value('omega'))
         robot = robot_params_from({
             'num_modules': value('num_modules'),
             'module_length': value('module_length'),
@@ -92,12 +101,6 @@ class GaitNode(SnakeNode):
             wave_number=value('wave_number'), direction=value('direction'))
         self._serpenoid = SerpenoidGait(robot, gait)
         self._joint_names = robot.joint_names
-        self._horizon = value('horizon')
-        self._num_points = value('num_points')
-        self._max_phase_step = value('max_phase_step')
-        self._ramp_time = value('omega_ramp_time')
-        self._lead_time = value('omega_lead_time')
-        self._time_grid = value('time_grid')
 
         # φ(t), ω(t) on the node clock; created at the first clock reading.
         self._initial_omega = gait.omega
@@ -121,134 +124,93 @@ class GaitNode(SnakeNode):
         self.rejected_commands = 0
         self.get_logger().info(
             f'serpenoid gait: omega={gait.omega:.4g} rad/s, A={self._serpenoid.amplitude:.4g} '
-            f'rad, k={self._serpenoid.spatial_wavenumber:.4g} 1/m, horizon={self._horizon:g} s '
+            f'rad, k={self._serpenoid.spatial_wavenumber:.4g} 1/m, horizon={self._settings.horizon:g} s '
             f'every {value("publish_period"):g} s')
 
     # ------------------------------------------------------------ parameters
 
     def _declare_parameters(self):
-        omega_max = self.declare_parameter('omega_max', OMEGA_MAX_DEFAULT, float_descriptor(
+        omega_max = self.declare_parameter('omega_max', SETTINGS.omega_max, float_descriptor(
             'Largest omega accepted by parameter or gait/omega_cmd', 'rad/s',
-            from_value=0.0, to_value=1000.0, read_only=True, constraints='> 0')).value
-        omega_min = self.declare_parameter('omega_min', OMEGA_MIN_DEFAULT, float_descriptor(
+            from_value=0.0, to_value=OMEGA_LIMIT, read_only=True, constraints='> 0')).value
+        omega_min = self.declare_parameter('omega_min', SETTINGS.omega_min, float_descriptor(
             'Smallest omega accepted by parameter or gait/omega_cmd (one cycle then takes '
             '2 pi / omega_min of time)', 'rad/s', from_value=0.0, to_value=omega_max,
             read_only=True, constraints='> 0')).value
-        self.declare_parameter('omega', math.radians(100.0), float_descriptor(
+        self.declare_parameter('omega', GAIT.omega, float_descriptor(
             'Temporal frequency of the serpenoid wave, live; read back: the omega the gait '
             'is at or ramping to', 'rad/s', from_value=min(omega_min, omega_max),
             to_value=omega_max))
-        self.declare_parameter('omega_ramp_time', 0.1, float_descriptor(
+        self.declare_parameter('omega_ramp_time', SETTINGS.omega_ramp_time, float_descriptor(
             'Time of the smoothstep ramp to a new omega, live; 0 steps omega', 's',
-            from_value=0.0, to_value=10.0))
-        self.declare_parameter('omega_lead_time', 0.2, float_descriptor(
+            from_value=0.0, to_value=RAMP_TIME_MAX))
+        self.declare_parameter('omega_lead_time', SETTINGS.omega_lead_time, float_descriptor(
             'Delay from an omega command to the start of its ramp, live: the trajectory '
-            'already published stays valid until then', 's', from_value=0.0, to_value=10.0))
-        self.declare_parameter('winding_angle', math.radians(30.0), float_descriptor(
+            'already published stays valid until then', 's', from_value=0.0,
+            to_value=RAMP_TIME_MAX))
+        self.declare_parameter('winding_angle', GAIT.winding_angle, float_descriptor(
             'Winding angle alpha_o of the serpenoid', 'rad',
             from_value=0.0, to_value=math.pi / 2, read_only=True, constraints='> 0'))
-        self.declare_parameter('wave_number', 1.0, float_descriptor(
+        self.declare_parameter('wave_number', GAIT.wave_number, float_descriptor(
             'Number of waves K_n along the body', '1',
-            from_value=0.0, to_value=100.0, read_only=True, constraints='> 0'))
-        self.declare_parameter('direction', 1, int_descriptor(
+            from_value=0.0, to_value=WAVE_NUMBER_MAX, read_only=True, constraints='> 0'))
+        self.declare_parameter('direction', GAIT.direction, int_descriptor(
             '+1: wave head to tail, robot head-first; -1: literal Eq. 16', '1',
             from_value=-1, to_value=1, step=2, read_only=True))
-        self.declare_parameter('num_modules', 10, int_descriptor(
+        self.declare_parameter('num_modules', ROBOT.num_modules, int_descriptor(
             'Number of modules p (joints joint_2..joint_p)', '1',
-            from_value=2, to_value=1000, read_only=True))
-        self.declare_parameter('module_length', 0.1, float_descriptor(
+            from_value=2, to_value=GAIT_NUM_MODULES_MAX, read_only=True))
+        self.declare_parameter('module_length', ROBOT.module_length, float_descriptor(
             'Module length L (k = 2 pi K_n / (p L))', 'm',
-            from_value=0.0, to_value=100.0, read_only=True, constraints='> 0'))
-        self.declare_parameter('horizon', 3.0, float_descriptor(
+            from_value=0.0, to_value=MODULE_LENGTH_MAX, read_only=True, constraints='> 0'))
+        self.declare_parameter('horizon', SETTINGS.horizon, float_descriptor(
             'Time span covered by each joint_trajectory message, live', 's',
-            from_value=0.0, to_value=60.0, constraints='> publish_period'))
-        self.declare_parameter('num_points', 11, int_descriptor(
+            from_value=0.0, to_value=HORIZON_MAX, constraints='> publish_period'))
+        self.declare_parameter('num_points', SETTINGS.num_points, int_descriptor(
             'Least number of points per joint_trajectory message, live', '1',
-            from_value=2, to_value=1000))
-        self.declare_parameter('max_phase_step', 0.5, float_descriptor(
+            from_value=2, to_value=NUM_POINTS_MAX))
+        self.declare_parameter('max_phase_step', SETTINGS.max_phase_step, float_descriptor(
             'Largest phase advance between two trajectory points, live', 'rad',
             from_value=MIN_PHASE_STEP, to_value=math.pi))
-        self.declare_parameter('time_grid', False, bool_descriptor(
+        self.declare_parameter('time_grid', SETTINGS.time_grid, bool_descriptor(
             'points on a fixed grid of clock times and the phase origin at clock time 0, so '
             'that every trajectory agrees with every other where they overlap (the '
             'simulated motion does not depend on when a trajectory arrives)', read_only=True))
-        self.declare_parameter('publish_period', 0.1, float_descriptor(
+        self.declare_parameter('publish_period', SETTINGS.publish_period, float_descriptor(
             'Period of joint_trajectory, gait/omega and gait/celerity, in the node clock',
-            's', from_value=0.0, to_value=10.0, read_only=True, constraints='> 0'))
+            's', from_value=0.0, to_value=PUBLISH_PERIOD_MAX, read_only=True,
+            constraints='> 0'))
 
     def _value(self, name):
         return self.get_parameter(name).value
 
-    def _check_initial(self):
-        """Open bounds and cross-checks that a descriptor range cannot express."""
-        for name in ('omega_max', 'omega_min', 'omega', 'module_length', 'max_phase_step',
-                     'publish_period', 'wave_number', 'winding_angle'):
-            reason = self._open_bound_reason(name, self._value(name))
-            if reason:
-                raise ValueError(reason)
-        reason = self._horizon_reason(self._value('horizon'), self._value('publish_period'))
-        if reason:
-            raise ValueError(reason)
-
-    def _open_bound_reason(self, name, value):
-        if name == 'omega':      # the parameter and gait/omega_cmd alike
-            return range_reason('omega', value, self._value('omega_min'),
-                                self._value('omega_max'))
-        if name == 'omega_min':
-            return range_reason('omega_min', value, 0.0, self._value('omega_max'),
-                                low_inclusive=False)
-        if name == 'omega_max':
-            return range_reason('omega_max', value, 0.0, 1000.0, low_inclusive=False)
-        if name == 'max_phase_step':
-            return range_reason(name, value, MIN_PHASE_STEP, math.pi)
-        if name in ('module_length', 'wave_number', 'publish_period', 'winding_angle'):
-            return range_reason(name, value, 0.0, low_inclusive=False)
-        return None
-
-    @staticmethod
-    def _horizon_reason(horizon, publish_period):
-        if not horizon > publish_period:
-            return (f'horizon={horizon!r} is out of range; allowed range '
-                    f'(publish_period={publish_period:g}, 60] s')
-        return None
-
     def _validate_parameters(self, parameters) -> SetParametersResult:
-        for parameter in parameters:
-            if parameter.name == 'omega':
-                reason = self._open_bound_reason('omega', parameter.value)
-            elif parameter.name == 'max_phase_step':
-                reason = self._open_bound_reason('max_phase_step', parameter.value)
-            elif parameter.name == 'horizon':
-                reason = self._horizon_reason(parameter.value, self._value('publish_period'))
-            else:
-                reason = None
-            if reason:
-                return reject(reason)
+        changed = {p.name: p.value for p in parameters}
+        try:
+            self._settings.replace(**{name: value for name, value in changed.items()
+                                      if name in SETTING_NAMES})
+            if 'omega' in changed:
+                self._settings.check_omega(changed['omega'])
+        except ValueError as error:
+            return reject(str(error))
         return accept()
 
     def _apply_parameters(self, parameters) -> None:
-        for parameter in parameters:
-            if parameter.name == 'omega':
+        for parameter in parameters:        # in order: an omega ramps by the settings so far
+            if parameter.name in SETTING_NAMES:
+                self._settings = self._settings.replace(**{parameter.name: parameter.value})
+            elif parameter.name == 'omega':
                 self._command_omega(float(parameter.value))
-            elif parameter.name == 'omega_ramp_time':
-                self._ramp_time = float(parameter.value)
-            elif parameter.name == 'omega_lead_time':
-                self._lead_time = float(parameter.value)
-            elif parameter.name == 'horizon':
-                self._horizon = float(parameter.value)
-            elif parameter.name == 'num_points':
-                self._num_points = int(parameter.value)
-            elif parameter.name == 'max_phase_step':
-                self._max_phase_step = float(parameter.value)
 
     # ------------------------------------------------------------ ω commands
 
     def _on_omega_cmd(self, msg: Float64) -> None:
-        reason = self._open_bound_reason('omega', msg.data)
-        if reason:
+        try:
+            self._settings.check_omega(msg.data)
+        except ValueError as error:
             self.rejected_commands += 1
             self.get_logger().warning(
-                f'gait/omega_cmd ignored: {reason} rad/s ({self.rejected_commands} ignored)',
+                f'gait/omega_cmd ignored: {error} ({self.rejected_commands} ignored)',
                 throttle_duration_sec=2.0)
             return
         if msg.data == self._value('omega'):
@@ -268,7 +230,8 @@ class GaitNode(SnakeNode):
             return
         if omega == self._schedule.target:
             return
-        self._schedule.command(now, omega, self._ramp_time, self._lead_time)
+        settings = self._settings
+        self._schedule.command(now, omega, settings.omega_ramp_time, settings.omega_lead_time)
         self._publish()
 
     # ------------------------------------------------------------ schedule
@@ -284,19 +247,20 @@ class GaitNode(SnakeNode):
         """Create the schedule at the first reading; follow the clock back on a restart."""
         if self._schedule is None:
             origin = now
-            if self._time_grid:
+            if self._settings.time_grid:
                 origin = math.floor(now / TIME_GRID_ANCHOR_S) * TIME_GRID_ANCHOR_S
             self._schedule = OmegaSchedule(self._initial_omega, origin)
         elif now < self._t_last:
             # The clock went back (simulator restarted): keep φ and ω, re-anchor.
-            self._schedule.rebase(self._t_last, now, self._ramp_time)
+            self._schedule.rebase(self._t_last, now, self._settings.omega_ramp_time)
         self._t_last = now
 
     def _spacing(self, omega_now: float) -> float:
         """Largest spacing (s) of the points allowed by num_points and max_phase_step."""
         # Pending ramps may go faster than where the schedule ends (a command stream).
         fastest = max(omega_now, self._schedule.fastest)
-        return min(self._horizon / (self._num_points - 1), self._max_phase_step / fastest)
+        return min(self._settings.horizon / (self._settings.num_points - 1),
+                   self._settings.max_phase_step / fastest)
 
     def _on_time_jump(self, jump) -> None:
         """The clock went back by -jump.delta: keep φ and ω of the time before it, publish."""
@@ -304,7 +268,7 @@ class GaitNode(SnakeNode):
             return
         now = self.get_clock().now().nanoseconds * 1e-9     # 0 after a reset to time 0
         before = now - jump.delta.nanoseconds * 1e-9
-        self._schedule.rebase(before, now, self._ramp_time)
+        self._schedule.rebase(before, now, self._settings.omega_ramp_time)
         self._t_last = now
         self._publish()
 
@@ -312,7 +276,7 @@ class GaitNode(SnakeNode):
         """Offsets from now (s) of the trajectory points over the horizon: a regular
         grid, plus the start and end of every ramp in it (so the points resolve the
         ramps however densely a command stream packs them)."""
-        horizon = self._horizon
+        horizon = self._settings.horizon
         spacing = self._spacing(omega_now)
         wanted = horizon / spacing - 1e-9
         count = MAX_POINTS - 1 if not wanted < MAX_POINTS - 1 else max(1, math.ceil(wanted))
@@ -340,7 +304,7 @@ class GaitNode(SnakeNode):
         """
         spacing_ns = max(1000, int(self._spacing(omega_now) * 1e6) * 1000)
         first = now_ns // spacing_ns
-        count = min(MAX_POINTS - 1, -(-(now_ns + int(round(self._horizon * 1e9))
+        count = min(MAX_POINTS - 1, -(-(now_ns + int(round(self._settings.horizon * 1e9))
                                          - first * spacing_ns) // spacing_ns))
         indices = np.arange(first, first + count + 1, dtype=np.int64)
         offsets = (indices - first) * spacing_ns
@@ -357,7 +321,7 @@ class GaitNode(SnakeNode):
         self._schedule.forget_before(now)
         _, omega, _ = self._schedule.sample(now)
         msg = JointTrajectory()
-        if self._time_grid:
+        if self._settings.time_grid:
             stamp_ns, offsets_ns, absolute = self._grid_times(now_time.nanoseconds, float(omega))
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
             durations = [divmod(int(offset), 1_000_000_000) for offset in offsets_ns]

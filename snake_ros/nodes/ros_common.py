@@ -157,35 +157,6 @@ def reject(reason: str) -> SetParametersResult:
     return SetParametersResult(successful=False, reason=reason)
 
 
-def range_reason(
-    name: str,
-    value: float,
-    low: float = -math.inf,
-    high: float = math.inf,
-    *,
-    low_inclusive: bool = True,
-    high_inclusive: bool = True,
-) -> Optional[str]:
-    """Why ``value`` of parameter ``name`` is outside the range, or None if it is inside.
-
-    NaN and infinities are always refused.
-    """
-    low_bracket = '[' if low_inclusive else '('
-    high_bracket = ']' if high_inclusive else ')'
-    allowed = f'{low_bracket}{low:g}, {high:g}{high_bracket}'
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        return f'{name}={value!r} is not a number; allowed range {allowed}'
-    if not math.isfinite(number):
-        return f'{name}={value!r} is not finite; allowed range {allowed}'
-    below = number < low if low_inclusive else number <= low
-    above = number > high if high_inclusive else number >= high
-    if below or above:
-        return f'{name}={value!r} is out of range; allowed range {allowed}'
-    return None
-
-
 # ---------------------------------------------------------------- time
 
 
@@ -206,16 +177,6 @@ def duration_msg(seconds: float) -> DurationMsg:
 def to_seconds(stamp) -> float:
     """Seconds of a builtin_interfaces Time or Duration message."""
     return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
-
-
-def now_seconds(node: Node) -> float:
-    """The node's clock (sim time when use_sim_time is true) in seconds."""
-    return node.get_clock().now().nanoseconds * 1e-9
-
-
-def stamp_now(node: Node) -> TimeMsg:
-    """header.stamp from the node's clock, so that sim time works."""
-    return node.get_clock().now().to_msg()
 
 
 # ---------------------------------------------------------------- serialized messages
@@ -684,8 +645,8 @@ def tear_down(step: Callable[[], object], context: Context) -> None:
 __all__ = [
     'float_descriptor', 'int_descriptor', 'bool_descriptor', 'string_descriptor',
     'double_array_descriptor', 'double_array_value',
-    'accept', 'reject', 'range_reason',
-    'time_msg', 'duration_msg', 'to_seconds', 'now_seconds', 'stamp_now',
+    'accept', 'reject',
+    'time_msg', 'duration_msg', 'to_seconds',
     'SerializedTemplate', 'copy_message',
     'STOP_SIGNALS', 'SHUTDOWN_RACE_ERRORS', 'hold_stop_signals', 'start_ros', 'stopping',
     'try_shutdown', 'tear_down', 'spin', 'spin_node', 'fail', 'effective_settings_line',
