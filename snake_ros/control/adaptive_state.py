@@ -3,7 +3,8 @@ The ground-adaptive controller's parts: its tunables, the slip plateau, the tria
 
 ``GroundAdaptiveSettings`` checks the tunables; ``Plateau`` learns P online as a
 median; ``Trial`` holds the cycles at the ω being tried and gives the verdict on it;
-``settle_bias`` says which way the first cycle after a change of ω is biased.  The
+``settle_bias`` says which way the first cycle after a change of ω is biased and
+``speed_match`` which ω gives the speed the robot makes.  The
 controller that uses them is ``ground_adaptive.GroundAdaptiveController``.
 """
 
@@ -141,3 +142,8 @@ def settle_bias(omega: float, omega_new: float, speeds, wavenumber: Optional[flo
         if abs(trend) > 0.002 * no_slip_speed:
             return 1 if trend > 0.0 else -1
     return 0
+
+
+def speed_match(omega: float, slip: float, plateau: float) -> float:
+    """Return the ω whose no-slip speed c (1 − P) is the speed made at ``omega`` (Eq. 20)."""
+    return omega * (100.0 - slip) / (100.0 - plateau)

@@ -42,7 +42,8 @@ from collections import deque
 from dataclasses import fields
 from typing import Optional
 
-from .adaptive_state import GroundAdaptiveSettings, OFF, ON, Plateau, settle_bias, Trial, WAIT
+from .adaptive_state import (GroundAdaptiveSettings, OFF, ON, Plateau, settle_bias,
+                             speed_match, Trial, WAIT)
 from .strategy_base import Strategy
 
 
@@ -67,8 +68,7 @@ class GroundAdaptiveController(Strategy):
         super().__init__(**kwargs)
 
     def _restart(self, omega):
-        self._mode = 'starting'
-        self._label = 'starting'
+        self._mode = self._label = 'starting'   # the phase, and the state it reports
         self._plateau = Plateau()
         self.lo = None                       # highest ω found on (rad/s)
         self.hi = None                       # lowest ω found off (rad/s)
@@ -113,10 +113,6 @@ class GroundAdaptiveController(Strategy):
     def _stay(self):
         return self._omega, self._label
 
-    def _speed_match(self, omega, slip):
-        """ω whose no-slip speed c (1 − P) equals the speed made at ``omega`` (Eq. 20)."""
-        return omega * (100.0 - slip) / (100.0 - self.plateau)
-
     def _bracketed(self, lo, hi):
         """The separation point is known within the tolerance."""
         return hi <= lo * (1.0 + self.tolerance) * (1.0 + 1e-9)
@@ -145,7 +141,7 @@ class GroundAdaptiveController(Strategy):
             candidate = max(candidate, hi / (1.0 + self.tolerance))
         if verdict == OFF and slip - self.plateau >= 3.0 * self.band_pp:
             # clearly slipping: the speed it makes points near separation (Eq. 20)
-            matched = self._speed_match(self._omega, slip)
+            matched = speed_match(self._omega, slip, self.plateau)
             if lo < matched < hi:
                 # keep at least a fifth of the bracket on either side
                 low, high = lo * math.exp(0.2 * ratio), lo * math.exp(0.8 * ratio)
@@ -158,7 +154,7 @@ class GroundAdaptiveController(Strategy):
         self.lo = None
         if self._omega <= self.omega_min * (1.0 + 1e-9):
             return self._go(self.omega_min, 'no_grip')
-        matched = self._speed_match(self._omega, slip)
+        matched = speed_match(self._omega, slip, self.plateau)
         # at least one tolerance down, at most one growth factor
         omega = min(max(matched, self._omega / self.growth), self._omega / (1.0 + self.tolerance))
         return self._go(omega, 'recovering')
