@@ -20,7 +20,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 from snake_ros.model.dynamics import NonFiniteStep
 from snake_ros.model.dynamics import SnakeSimulation
 from snake_ros.model.gait import OmegaSchedule
-from snake_ros.nodes.gait_node import GaitNode
+from snake_ros.nodes.gait_node import GaitNode, horizon_times
 from snake_ros.model.params import FrictionZones, RobotParams, load_param_file, zones_from
 from snake_ros.nodes.ros_common import duration_msg
 from snake_ros.model.trajectory import Trajectory, TrajectoryPoints, validate_trajectory
@@ -313,9 +313,8 @@ def test_max_phase_step_has_a_lower_bound(make_node, context):
     try:
         result = node.set_parameters([Parameter('max_phase_step', value=5e-324)])[0]
         assert not result.successful and 'max_phase_step' in result.reason
-        node._schedule = OmegaSchedule(1.0, 0.0)
-        node._max_phase_step = 5e-324            # even if it got through, no OverflowError
-        assert len(node._horizon_times(0.0, 1.0)) == 5000
+        # even if it got through (a spacing of 5e-324 s at 1 rad/s), no OverflowError
+        assert len(horizon_times(OmegaSchedule(1.0, 0.0), 0.0, 3.0, 5e-324)) == 5000
     finally:
         node.destroy_node()
 

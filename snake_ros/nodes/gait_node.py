@@ -80,6 +80,58 @@ ROBOT = RobotParams()
 TIME_GRID_ANCHOR_S = 1000.0
 
 
+def point_spacing(schedule: OmegaSchedule, omega_now: float, settings: GaitNodeParams) -> float:
+    """Largest spacing (s) of the points allowed by num_points and max_phase_step."""
+    # Pending ramps may go faster than where the schedule ends (a command stream).
+    fastest = max(omega_now, schedule.fastest)
+    return min(settings.horizon / (settings.num_points - 1), settings.max_phase_step / fastest)
+
+
+def horizon_times(schedule: OmegaSchedule, now: float, horizon: float,
+                  spacing: float) -> np.ndarray:
+    """
+    Return the offsets from ``now`` (s) of the trajectory points over the horizon.
+
+    A regular grid at most ``spacing`` apart (at most MAX_POINTS points), plus the start
+    and end of every ramp of ``schedule`` in it, so that the points resolve the ramps
+    however densely a command stream packs them.
+    """
+    wanted = horizon / spacing - 1e-9
+    count = MAX_POINTS - 1 if not wanted < MAX_POINTS - 1 else max(1, math.ceil(wanted))
+    grid = np.linspace(0.0, horizon, count + 1)
+    ramps = schedule.boundaries(now, now + horizon) - now
+    if ramps.size == 0:
+        return grid
+    times = np.union1d(grid, ramps)
+    # No two points closer than 1 us (time_from_start has ns resolution); the
+    # grid's own 0 and horizon stay.
+    keep = np.concatenate([[True], np.diff(times) > 1e-6])
+    times = times[keep]
+    if times[-1] != horizon:
+        times[-1] = horizon
+    if times.size > MAX_POINTS:
+        times = np.union1d(grid, ramps[:MAX_POINTS - grid.size])
+    return times
+
+
+def grid_times(now_ns: int, horizon: float, spacing: float):
+    """
+    Return time_grid's (stamp in ns, offsets from it in ns, absolute times in s) of the points.
+
+    The points are the grid times k * spacing (rounded to whole microseconds) from the
+    last one at or before now up to now + horizon; the absolute time of grid index k is
+    always computed as (k * spacing_ns) / 1e9, so the same instant gives the same float
+    in every message.
+    """
+    spacing_ns = max(1000, int(spacing * 1e6) * 1000)
+    first = now_ns // spacing_ns
+    count = min(MAX_POINTS - 1, -(-(now_ns + int(round(horizon * 1e9))
+                                     - first * spacing_ns) // spacing_ns))
+    indices = np.arange(first, first + count + 1, dtype=np.int64)
+    offsets = (indices - first) * spacing_ns
+    return int(first * spacing_ns), offsets, (indices * spacing_ns) / 1e9
+
+
 class GaitNode(SnakeNode):
     """Publishes joint_trajectory, gait/omega and gait/celerity; listens to gait/omega_cmd."""
 
@@ -256,11 +308,7 @@ class GaitNode(SnakeNode):
         self._t_last = now
 
     def _spacing(self, omega_now: float) -> float:
-        """Largest spacing (s) of the points allowed by num_points and max_phase_step."""
-        # Pending ramps may go faster than where the schedule ends (a command stream).
-        fastest = max(omega_now, self._schedule.fastest)
-        return min(self._settings.horizon / (self._settings.num_points - 1),
-                   self._settings.max_phase_step / fastest)
+        return point_spacing(self._schedule, omega_now, self._settings)
 
     def _on_time_jump(self, jump) -> None:
         """The clock went back by -jump.delta: keep φ and ω of the time before it, publish."""
@@ -271,44 +319,6 @@ class GaitNode(SnakeNode):
         self._schedule.rebase(before, now, self._settings.omega_ramp_time)
         self._t_last = now
         self._publish()
-
-    def _horizon_times(self, now: float, omega_now: float) -> np.ndarray:
-        """Offsets from now (s) of the trajectory points over the horizon: a regular
-        grid, plus the start and end of every ramp in it (so the points resolve the
-        ramps however densely a command stream packs them)."""
-        horizon = self._settings.horizon
-        spacing = self._spacing(omega_now)
-        wanted = horizon / spacing - 1e-9
-        count = MAX_POINTS - 1 if not wanted < MAX_POINTS - 1 else max(1, math.ceil(wanted))
-        grid = np.linspace(0.0, horizon, count + 1)
-        ramps = self._schedule.boundaries(now, now + horizon) - now
-        if ramps.size == 0:
-            return grid
-        times = np.union1d(grid, ramps)
-        # No two points closer than 1 us (time_from_start has ns resolution); the
-        # grid's own 0 and horizon stay.
-        keep = np.concatenate([[True], np.diff(times) > 1e-6])
-        times = times[keep]
-        if times[-1] != horizon:
-            times[-1] = horizon
-        if times.size > MAX_POINTS:
-            times = np.union1d(grid, ramps[:MAX_POINTS - grid.size])
-        return times
-
-    def _grid_times(self, now_ns: int, omega_now: float):
-        """time_grid: (stamp in ns, offsets from it in ns, absolute times in s) of the points.
-
-        The points are the grid times k * spacing from the last one at or before now up
-        to now + horizon; the absolute time of grid index k is always computed as
-        (k * spacing_ns) / 1e9, so the same instant gives the same float in every message.
-        """
-        spacing_ns = max(1000, int(self._spacing(omega_now) * 1e6) * 1000)
-        first = now_ns // spacing_ns
-        count = min(MAX_POINTS - 1, -(-(now_ns + int(round(self._settings.horizon * 1e9))
-                                         - first * spacing_ns) // spacing_ns))
-        indices = np.arange(first, first + count + 1, dtype=np.int64)
-        offsets = (indices - first) * spacing_ns
-        return int(first * spacing_ns), offsets, (indices * spacing_ns) / 1e9
 
     # ------------------------------------------------------------ publishing
 
@@ -322,11 +332,13 @@ class GaitNode(SnakeNode):
         _, omega, _ = self._schedule.sample(now)
         msg = JointTrajectory()
         if self._settings.time_grid:
-            stamp_ns, offsets_ns, absolute = self._grid_times(now_time.nanoseconds, float(omega))
+            stamp_ns, offsets_ns, absolute = grid_times(
+                now_time.nanoseconds, self._settings.horizon, self._spacing(float(omega)))
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
             durations = [divmod(int(offset), 1_000_000_000) for offset in offsets_ns]
         else:
-            times = self._horizon_times(now, float(omega))
+            times = horizon_times(self._schedule, now, self._settings.horizon,
+                                  self._spacing(float(omega)))
             absolute = now + times
             msg.header.stamp = now_time.to_msg()
             durations = None
