@@ -11,8 +11,13 @@ import pathlib
 import pytest
 from rclpy.parameter import Parameter
 
-from snake_ros.model.params import (AdaptationParams, default_module_inertia, FrictionZones, GaitNodeParams,
-                                    GaitParams, read_yaml, RobotParams)
+from snake_ros.model.params import AdaptationParams
+from snake_ros.model.params import default_module_inertia
+from snake_ros.model.params import FrictionZones
+from snake_ros.model.params import GaitNodeParams
+from snake_ros.model.params import GaitParams
+from snake_ros.model.params import read_yaml
+from snake_ros.model.params import RobotParams
 from snake_ros.nodes.adaptation_node import AdaptationNode
 from snake_ros.nodes.gait_node import GaitNode
 from snake_ros.nodes.ros_common import coerce_integer, descriptor_reason

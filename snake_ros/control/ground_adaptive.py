@@ -239,8 +239,9 @@ class GroundAdaptiveController(Strategy):
         return self._bracket_next(OFF, slip)
 
     def _on_descending(self, slip):
-        n = len(self._trial.readings)
-        settled = n >= 2 and abs(self._trial.readings[-1] - self._trial.readings[-2]) <= 0.5 * self.target_pp
+        readings = self._trial.readings
+        n = len(readings)
+        settled = n >= 2 and abs(readings[-1] - readings[-2]) <= 0.5 * self.target_pp
         if not (settled or n >= self.max_settle_cycles):
             return self._stay()
         if slip < self.plateau - self.target_pp:

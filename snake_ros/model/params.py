@@ -32,7 +32,8 @@ FRICTION_EPS_MAX = 1.0           # m/s
 
 
 def default_module_inertia(mass: float, length: float) -> float:
-    """I_z = m L^2 / 3 of a uniform module about its frame origin (Eq. 25), kg m^2.
+    """
+    Return I_z = m L^2 / 3 of a uniform module about its frame origin (Eq. 25), kg m^2.
 
     The default of ``RobotParams.module_inertia`` and of the simulator's
     ``module_inertia`` parameter when only the mass or the length is given.

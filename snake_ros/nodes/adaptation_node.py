@@ -102,7 +102,8 @@ class _PolledGroup(CallbackGroup):
 
 
 def take_serialized(subscription, msg_type, limit: int) -> list:
-    """Up to ``limit`` serialized messages waiting in ``subscription`` (raw=True), in order.
+    """
+    Take up to ``limit`` serialized messages waiting in ``subscription`` (raw=True).
 
     Private rclpy API (``handle.take_message``): the executor's per-message overhead
     (~50-100 us in rclpy) was most of this node's cost at real_time_factor 0, when the
@@ -211,7 +212,7 @@ class AdaptationNode(ros_common.SnakeNode):
             from_value=0.0, to_value=GAIT_TIMEOUT_MAX, constraints='> 0'))
 
     def _settings_reason(self, values):
-        """Why ``values`` (CHECKED_PARAMETERS) cannot be used, or None."""
+        """Say why ``values`` (CHECKED_PARAMETERS) cannot be used, or return None."""
         try:
             DEFAULTS.replace(**values)
         except ValueError as error:
@@ -322,7 +323,7 @@ class AdaptationNode(ros_common.SnakeNode):
         return ros_common.to_seconds(msg.header.stamp), msg.twist.twist.linear.x
 
     def _take_odom(self) -> list:
-        """Every odom sample waiting (at most ODOM_BATCH), as (t, v_forward) in order."""
+        """Take the odom samples waiting (at most ODOM_BATCH), as (t, v_forward) in order."""
         read = self._read_odom
         result = []
         for raw in take_serialized(self._odom_sub, Odometry, ODOM_BATCH):

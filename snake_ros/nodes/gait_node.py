@@ -81,7 +81,7 @@ TIME_GRID_ANCHOR_S = 1000.0
 
 
 def point_spacing(schedule: OmegaSchedule, omega_now: float, settings: GaitNodeParams) -> float:
-    """Largest spacing (s) of the points allowed by num_points and max_phase_step."""
+    """Return the largest spacing (s) of the points that num_points and max_phase_step allow."""
     # Pending ramps may go faster than where the schedule ends (a command stream).
     fastest = max(omega_now, schedule.fastest)
     return min(settings.horizon / (settings.num_points - 1), settings.max_phase_step / fastest)
@@ -176,7 +176,8 @@ class GaitNode(SnakeNode):
         self.rejected_commands = 0
         self.get_logger().info(
             f'serpenoid gait: omega={gait.omega:.4g} rad/s, A={self._serpenoid.amplitude:.4g} '
-            f'rad, k={self._serpenoid.spatial_wavenumber:.4g} 1/m, horizon={self._settings.horizon:g} s '
+            f'rad, k={self._serpenoid.spatial_wavenumber:.4g} 1/m, '
+            f'horizon={self._settings.horizon:g} s '
             f'every {value("publish_period"):g} s')
 
     # ------------------------------------------------------------ parameters
