@@ -15,7 +15,7 @@ from typing import Mapping
 import yaml
 
 # The range checks live in .validation; they stay importable from here (tools, dynamics).
-from .validation import check_count, check_finite, check_range, choice_reason  # noqa: F401
+from .validation import check_count, check_finite, check_range  # noqa: F401
 
 # Node names whose parameter sections the sweep and the adapt tool merge, in order.
 NODE_SECTIONS = ("snake_simulator", "snake_gait", "snake_adaptation")
@@ -185,9 +185,14 @@ class AdaptationParams:
     enabled: bool = False
     strategy: str = "ramp_and_hold"
     omega_start: float = OMEGA_START
-    omega_min: float = OMEGA_START
+    omega_min: float = OMEGA_START      # the ramp starts at the bottom of its range
     omega_max: float = OMEGA_MAX
-    gait_timeout: float = 5.0    # s of the node clock without gait/omega: the gait is gone
+    # s of the node clock without gait/omega: the gait is gone.  At real_time_factor 0
+    # one simulator tick covers up to 1 s of sim time and the gait answers each tick's
+    # /clock, so two gait/omega can be more than 1 s of sim time apart; 0.5 s dropped
+    # ~70 % of the cycles in some runs.  The simulator cannot run more than the gait's
+    # horizon (3 s) past its last trajectory without waiting.
+    gait_timeout: float = 5.0
 
     def __post_init__(self):
         check_range("omega_max", self.omega_max, 0.0, OMEGA_LIMIT, low_open=True,
