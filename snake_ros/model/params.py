@@ -131,6 +131,13 @@ GAIT_NUM_MODULES_MAX = 1000      # the gait node's num_modules
 GAIT_TIMEOUT_MAX = 60.0          # the adaptation node's gait_timeout
 
 
+def check_omega_bounds(omega_min: float, omega_max: float) -> None:
+    """Raise ValueError unless 0 < omega_min <= omega_max <= OMEGA_LIMIT (rad/s)."""
+    check_range("omega_max", omega_max, 0.0, OMEGA_LIMIT, low_open=True, units="rad/s")
+    check_range("omega_min", omega_min, 0.0, omega_max, low_open=True,
+                units="rad/s, at most omega_max")
+
+
 @dataclass(frozen=True)
 class GaitNodeParams:
     """The gait node's own settings (node ``snake_gait``): ω bounds, ramps, messages.
@@ -152,10 +159,7 @@ class GaitNodeParams:
     publish_period: float = 0.1
 
     def __post_init__(self):
-        check_range("omega_max", self.omega_max, 0.0, OMEGA_LIMIT, low_open=True,
-                    units="rad/s")
-        check_range("omega_min", self.omega_min, 0.0, self.omega_max, low_open=True,
-                    units="rad/s, at most omega_max")
+        check_omega_bounds(self.omega_min, self.omega_max)
         check_range("omega_ramp_time", self.omega_ramp_time, 0.0, RAMP_TIME_MAX, units="s")
         check_range("omega_lead_time", self.omega_lead_time, 0.0, RAMP_TIME_MAX, units="s")
         check_range("publish_period", self.publish_period, 0.0, PUBLISH_PERIOD_MAX,
@@ -195,10 +199,7 @@ class AdaptationParams:
     gait_timeout: float = 5.0
 
     def __post_init__(self):
-        check_range("omega_max", self.omega_max, 0.0, OMEGA_LIMIT, low_open=True,
-                    units="rad/s")
-        check_range("omega_min", self.omega_min, 0.0, self.omega_max, low_open=True,
-                    units="rad/s, at most omega_max")
+        check_omega_bounds(self.omega_min, self.omega_max)
         check_range("omega_start", self.omega_start, self.omega_min, self.omega_max,
                     units="rad/s, from omega_min to omega_max")
         check_range("gait_timeout", self.gait_timeout, 0.0, GAIT_TIMEOUT_MAX, low_open=True,
