@@ -157,35 +157,6 @@ def reject(reason: str) -> SetParametersResult:
     return SetParametersResult(successful=False, reason=reason)
 
 
-def range_reason(
-    name: str,
-    value: float,
-    low: float = -math.inf,
-    high: float = math.inf,
-    *,
-    low_inclusive: bool = True,
-    high_inclusive: bool = True,
-) -> Optional[str]:
-    """Why ``value`` of parameter ``name`` is outside the range, or None if it is inside.
-
-    NaN and infinities are always refused.
-    """
-    low_bracket = '[' if low_inclusive else '('
-    high_bracket = ']' if high_inclusive else ')'
-    allowed = f'{low_bracket}{low:g}, {high:g}{high_bracket}'
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        return f'{name}={value!r} is not a number; allowed range {allowed}'
-    if not math.isfinite(number):
-        return f'{name}={value!r} is not finite; allowed range {allowed}'
-    below = number < low if low_inclusive else number <= low
-    above = number > high if high_inclusive else number >= high
-    if below or above:
-        return f'{name}={value!r} is out of range; allowed range {allowed}'
-    return None
-
-
 # ---------------------------------------------------------------- node base
 
 
@@ -308,7 +279,7 @@ class SnakeNode(Node):
 __all__ = [
     'float_descriptor', 'int_descriptor', 'bool_descriptor', 'string_descriptor',
     'double_array_descriptor', 'double_array_value',
-    'accept', 'reject', 'range_reason',
+    'accept', 'reject',
     'SnakeNode', 'coerce_integer', 'descriptor_reason',
     # re-exported (see the module docstring)
     'time_msg', 'duration_msg', 'to_seconds', 'SerializedTemplate', 'copy_message',
