@@ -21,7 +21,8 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 
-from snake_ros.nodes.adaptation_node import odometry_time_and_forward_speed  # noqa: E402
+from snake_ros.nodes.rclpy_compat import odometry_time_and_forward_speed  # noqa: E402
+from snake_ros.nodes.rclpy_compat import take_messages  # noqa: E402
 from snake_ros.nodes.qos import STATE_RECORDER_QOS  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -40,12 +41,8 @@ def main(poll, duration):
     last = time.monotonic()
     try:
         while time.monotonic() < end:
-            with sub.handle:
-                while True:
-                    taken = sub.handle.take_message(Odometry, True)
-                    if taken is None:
-                        break
-                    stamps.append(odometry_time_and_forward_speed(taken[0])[0])
+            for data in take_messages(sub, raw=True):
+                stamps.append(odometry_time_and_forward_speed(data)[0])
             now = time.monotonic()
             worst, last = max(worst, now - last), now
             time.sleep(poll or 0.002)

@@ -16,14 +16,14 @@ import time
 
 import numpy as np
 from nav_msgs.msg import Odometry
-from rclpy.callback_groups import CallbackGroup
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ros_harness import (assert_clean_exit, joint_positions, joint_state_is_finite,
                          odom_is_finite, ros_session, stamp_seconds)
-from snake_ros.nodes.adaptation_node import odometry_time_and_forward_speed
+from snake_ros.nodes.rclpy_compat import (odometry_time_and_forward_speed,
+                                          PolledCallbackGroup, take_messages)
 from snake_ros.model.params import RobotParams
 from snake_ros.nodes.qos import STATE_RECORDER_QOS
 from snake_ros.nodes.ros_common import duration_msg, time_msg
@@ -32,19 +32,6 @@ from snake_ros.model.trajectory import Trajectory, validate_trajectory
 TIMEOUT = 120.0
 NAMES = RobotParams().joint_names
 N = len(NAMES)
-
-
-class _NeverExecuted(CallbackGroup):
-    """A callback group whose entities the executor never runs (polled by hand)."""
-
-    def can_execute(self, entity):
-        return False
-
-    def beginning_execution(self, entity):
-        return False
-
-    def ending_execution(self, entity):
-        pass
 
 
 def hostile(velocity):
@@ -202,16 +189,12 @@ def test_every_odom_and_every_cycle_at_real_time_factor_0():
         # Taken only by take() below: the executor must not hand samples to a callback.
         sub = ros.node.node.create_subscription(Odometry, 'odom', lambda data: None,
                                                 STATE_RECORDER_QOS, raw=True,
-                                                callback_group=_NeverExecuted())
+                                                callback_group=PolledCallbackGroup())
 
         def take():
             newest = stamps[-1] if stamps else None
-            with sub.handle:
-                while True:
-                    taken = sub.handle.take_message(Odometry, True)
-                    if taken is None:
-                        break
-                    stamps.append(odometry_time_and_forward_speed(taken[0])[0])
+            for data in take_messages(sub, raw=True):
+                stamps.append(odometry_time_and_forward_speed(data)[0])
             if newest is not None and stamps[-1] > newest:
                 lags.append(stamps[-1] - newest)
             return stamps

@@ -22,11 +22,9 @@ import struct
 
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock
 from rclpy.clock import ClockType
 from rclpy.serialization import deserialize_message
-from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
 from ..control.cycle_monitor import CycleMonitor
@@ -36,6 +34,10 @@ from ..model.params import OMEGA_LIMIT
 from ..model.separation import slip_factor
 from .qos import COMMAND_QOS
 from .qos import STATE_QOS
+from .rclpy_compat import odometry_reader_works
+from .rclpy_compat import odometry_time_and_forward_speed
+from .rclpy_compat import PolledCallbackGroup
+from .rclpy_compat import take_messages
 from .ros_common import accept
 from .ros_common import bool_descriptor
 from .ros_common import float_descriptor
@@ -55,88 +57,9 @@ ODOM_MEASURE_QOS = copy.copy(STATE_QOS)
 STRATEGY_PARAMETERS = ('strategy', 'omega_start', 'omega_min', 'omega_max')
 CHECKED_PARAMETERS = STRATEGY_PARAMETERS + ('gait_timeout',)
 # odom is taken from its queue every ODOM_POLL_S of wall time, at most ODOM_BATCH
-# samples a time (see take_serialized).
+# samples a time (see _take_odom).
 ODOM_POLL_S = 0.01
 ODOM_BATCH = 1000
-
-_U32 = struct.Struct('<I')
-_STAMP = struct.Struct('<iI')
-_DOUBLE = struct.Struct('<d')
-
-
-def odometry_time_and_forward_speed(data: bytes):
-    """(header.stamp in s, twist.twist.linear.x) of a serialized nav_msgs/Odometry.
-
-    Reads the two numbers straight from the CDR (little endian, XCDR1: the
-    encapsulation of rmw_fastrtps and rmw_cyclonedds) instead of building the whole
-    message with its two 36-element covariances (~50 us in rclpy). Returns None
-    for any other encapsulation; raises struct.error if ``data`` is too short.
-    """
-    if data[0:2] != b'\x00\x01':                        # CDR_LE
-        return None
-    sec, nanosec = _STAMP.unpack_from(data, 4)
-    offset = 12
-    for alignment in (4, 8):                             # frame_id, child_frame_id
-        offset += 4 + _U32.unpack_from(data, offset)[0]
-        offset += -(offset - 4) % alignment              # CDR aligns from byte 4
-    offset += 8 * (7 + 36)                               # pose.pose, pose.covariance
-    return sec + 1e-9 * nanosec, _DOUBLE.unpack_from(data, offset)[0]
-
-
-class _PolledGroup(CallbackGroup):
-    """Callback group whose entities the executor never waits for nor runs.
-
-    The odom subscription is in it: a wall timer takes its samples in batches
-    (AdaptationNode._poll_odom), so the node is not woken for each of the
-    thousands of odom messages per second at real_time_factor 0.
-    """
-
-    def can_execute(self, entity) -> bool:
-        return False
-
-    def beginning_execution(self, entity) -> bool:
-        return False
-
-    def ending_execution(self, entity) -> None:
-        pass
-
-
-def take_serialized(subscription, msg_type, limit: int) -> list:
-    """
-    Take up to ``limit`` serialized messages waiting in ``subscription`` (raw=True).
-
-    Private rclpy API (``handle.take_message``): the executor's per-message overhead
-    (~50-100 us in rclpy) was most of this node's cost at real_time_factor 0, when the
-    simulator publishes thousands of odom messages per second of wall time.
-    """
-    taken_all = []
-    handle = subscription.handle
-    with handle:
-        while len(taken_all) < limit:
-            taken = handle.take_message(msg_type, True)
-            if taken is None:
-                break
-            taken_all.append(taken[0])
-    return taken_all
-
-
-def _odometry_reader_works() -> bool:
-    """True if odometry_time_and_forward_speed reads this rmw's serialization right."""
-    for frame, child, sec, nanosec, v in (('odom', 'head_link', 12, 345678901, -0.125),
-                                          ('o', 'ab', 0, 1, 3.5), ('abc', '', 7, 0, 1e-3)):
-        msg = Odometry(child_frame_id=child)
-        msg.header.frame_id = frame
-        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
-        msg.pose.covariance[0] = msg.twist.covariance[0] = 9.0
-        msg.twist.twist.linear.x = v
-        try:
-            if odometry_time_and_forward_speed(serialize_message(msg)) != \
-                    (sec + 1e-9 * nanosec, v):
-                return False
-        except struct.error:
-            return False
-    return True
-
 
 class AdaptationNode(ros_common.SnakeNode):
     """Publishes slip_factor once per cycle and, when enabled, gait/omega_cmd."""
@@ -167,13 +90,13 @@ class AdaptationNode(ros_common.SnakeNode):
         self._slip_pub = self.create_publisher(Float64, 'slip_factor', COMMAND_QOS)
         self._cmd_pub = self.create_publisher(Float64, 'gait/omega_cmd', COMMAND_QOS)
         # odom is taken serialized (raw), only its stamp and twist.linear.x are read,
-        # and in batches, by a wall timer (_PolledGroup).
-        self._read_odom = (odometry_time_and_forward_speed if _odometry_reader_works()
+        # and in batches, by a wall timer (PolledCallbackGroup).
+        self._read_odom = (odometry_time_and_forward_speed if odometry_reader_works()
                            else self._read_odom_message)
-        # The callback never runs (_PolledGroup): _poll_odom takes the samples.
+        # The callback never runs (PolledCallbackGroup): _poll_odom takes the samples.
         self._odom_sub = self.create_subscription(
             Odometry, 'odom', lambda data: None, ODOM_MEASURE_QOS, raw=True,
-            callback_group=_PolledGroup())
+            callback_group=PolledCallbackGroup())
         self._odom_timer = self.create_timer(
             ODOM_POLL_S, self._poll_odom, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_subscription(Float64, 'gait/omega', self._on_omega, COMMAND_QOS)
@@ -326,7 +249,7 @@ class AdaptationNode(ros_common.SnakeNode):
         """Take the odom samples waiting (at most ODOM_BATCH), as (t, v_forward) in order."""
         read = self._read_odom
         result = []
-        for raw in take_serialized(self._odom_sub, Odometry, ODOM_BATCH):
+        for raw in take_messages(self._odom_sub, raw=True, limit=ODOM_BATCH):
             try:
                 sample = read(raw)
             except struct.error:
