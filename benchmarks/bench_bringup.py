@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Speed of the ROS nodes: real-time factor and CPU share per node.
+"""
+Speed of the ROS nodes: real-time factor and CPU share per node.
 
 Runs the installed ``lib/snake_ros/bringup`` (three nodes in one process) and then
 ``simulator`` + ``gait`` + ``adaptation`` as three processes, each time with

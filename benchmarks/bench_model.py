@@ -1,7 +1,10 @@
 #!/usr/bin/env python3
-"""Speed of the model: sweep wall time by protocol (ramp, steady, rest) on the 6 mu x 60
-omega grid and on the default grid (6 mu x 150 omega), real-time factor of one simulation,
-and cost per step against the number of modules.
+"""
+Speed of the model: sweep wall time, real-time factor and cost per step.
+
+The sweep wall time by protocol (ramp, steady, rest) on the 6 mu x 60 omega grid and on
+the default grid (6 mu x 150 omega), the real-time factor of one simulation, and the cost
+per step against the number of modules.
 
     python benchmarks/bench_model.py            # prints the figures
 
@@ -38,14 +41,17 @@ def best_of(function, repeats: int) -> float:
     return min(times)
 
 
-GRID_60 = "20:3000:60"      # the speed targets' grid (the earlier default, steps of 50.5°/s)
+GRID_60 = '20:3000:60'      # the speed targets' grid (the earlier default, steps of 50.5°/s)
 
 
-def bench_sweep(jobs: int, protocol: str = "rest", omega_deg: str = GRID_60) -> float:
-    """Wall time (s) of run_sweep over the default μ_s values (6) and the ω grid
-    ``omega_deg`` (deg/s, start:stop:count), by ``protocol``."""
+def bench_sweep(jobs: int, protocol: str = 'rest', omega_deg: str = GRID_60) -> float:
+    """
+    Time run_sweep (wall, s) by ``protocol``.
+
+    Over the default μ_s values (6) and the ω grid ``omega_deg`` (deg/s, start:stop:count).
+    """
     grid = sweep.parse_omega_grid(omega_deg)
-    mus = sweep.parse_list(sweep.DEFAULT_MU_S, "--mu-s")
+    mus = sweep.parse_list(sweep.DEFAULT_MU_S, '--mu-s')
     start = time.perf_counter()
     points = sweep.run_sweep(RobotParams(), GaitParams(), mus, 0.8, grid, jobs=jobs,
                              progress=False, protocol=protocol)
@@ -88,42 +94,42 @@ def bench_per_step(num_modules: int, steps: int, repeats: int) -> float:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument('--repeats', type=int, default=5)
     args = parser.parse_args()
-    print(f"machine: {os.cpu_count()} cores, python {sys.version.split()[0]}, "
-          f"numpy {np.__version__}")
+    print(f'machine: {os.cpu_count()} cores, python {sys.version.split()[0]}, '
+          f'numpy {np.__version__}')
 
     factor, dt, change = bench_real_time_factor(args.repeats)
-    print(f"one simulation (mu_s 0.6, omega 100 deg/s, p 10, dt {dt:g} s): "
-          f"real-time factor {factor:,.0f}x; halving dt changes v1x by {change:.1e}")
+    print(f'one simulation (mu_s 0.6, omega 100 deg/s, p 10, dt {dt:g} s): '
+          f'real-time factor {factor:,.0f}x; halving dt changes v1x by {change:.1e}')
 
     bench_sweep(2)                                    # warm the numba cache and the pool
-    for omega_deg, title in ((GRID_60, f"6 mu x 60 omega ({GRID_60})"),
+    for omega_deg, title in ((GRID_60, f'6 mu x 60 omega ({GRID_60})'),
                              (sweep.DEFAULT_OMEGA_DEG,
-                              f"default grid, 6 mu x 150 omega ({sweep.DEFAULT_OMEGA_DEG})")):
-        print(f"sweep, {title}, run_sweep wall time (best of 3, median), "
-              "ratio to rest in the same run:")
+                              f'default grid, 6 mu x 150 omega ({sweep.DEFAULT_OMEGA_DEG})')):
+        print(f'sweep, {title}, run_sweep wall time (best of 3, median), '
+              'ratio to rest in the same run:')
         for jobs in (1, 2):
             times = {protocol: [bench_sweep(jobs, protocol, omega_deg) for _ in range(3)]
-                     for protocol in ("rest", "ramp", "steady")}
-            rest = min(times["rest"])
-            for protocol, label in (("rest", "rest (1 settle + 1 measured cycle per cell)"),
-                                    ("ramp", "ramp (the paper's: 1 cycle per omega, one run "
-                                             "per mu)"),
-                                    ("steady", "steady (cycles until two agree, at most 40)")):
+                     for protocol in ('rest', 'ramp', 'steady')}
+            rest = min(times['rest'])
+            for protocol, label in (('rest', 'rest (1 settle + 1 measured cycle per cell)'),
+                                    ('ramp', "ramp (the paper's: 1 cycle per omega, one run "
+                                             'per mu)'),
+                                    ('steady', 'steady (cycles until two agree, at most 40)')):
                 best = min(times[protocol])
-                print(f"  --jobs {jobs} {label}: {best:.2f} s "
-                      f"(median {statistics.median(times[protocol]):.2f} s), "
-                      f"{best / rest:.2f}x rest")
+                print(f'  --jobs {jobs} {label}: {best:.2f} s '
+                      f'(median {statistics.median(times[protocol]):.2f} s), '
+                      f'{best / rest:.2f}x rest')
     base = None
-    print("cost per step against the number of modules (dt 1e-3, same 1 m robot):")
+    print('cost per step against the number of modules (dt 1e-3, same 1 m robot):')
     for p in (10, 20, 40, 80):
         per_step = bench_per_step(p, 4000, args.repeats)
         base = base or per_step
-        print(f"  p = {p:3d}: {per_step * 1e6:7.2f} us/step  ({per_step / base:4.2f}x p=10, "
-              f"real-time factor at dt 1e-3: {1e-3 / per_step:,.0f}x)")
+        print(f'  p = {p:3d}: {per_step * 1e6:7.2f} us/step  ({per_step / base:4.2f}x p=10, '
+              f'real-time factor at dt 1e-3: {1e-3 / per_step:,.0f}x)')
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""snake_ros against the same robot assembled by hand in MuJoCo: accuracy and speed.
+"""
+snake_ros against the same robot assembled by hand in MuJoCo: accuracy and speed.
 
 The MuJoCo model (MJCF below) is the robot of docs/model.md §1, §5: p = 10 modules of 0.5 kg and
 0.1 m, CoM and wheel contact 0.05 m along the module, I_z = m L^2/12 about the CoM
@@ -64,8 +65,8 @@ try:
     import mujoco
     import mujoco.rollout
 except ImportError:                      # pragma: no cover - depends on the venv
-    sys.exit("bench_mujoco.py needs the mujoco wheel: install "
-             "benchmarks/requirements-bench.txt into a separate venv (see the docstring)")
+    sys.exit('bench_mujoco.py needs the mujoco wheel: install '
+             'benchmarks/requirements-bench.txt into a separate venv (see the docstring)')
 
 TOLERANCE = 0.005                        # relative v1x difference allowed (0.5 %)
 CYCLES = 2                               # 1 settle + 1 measured cycle, as run_gait
@@ -73,9 +74,9 @@ CYCLES = 2                               # 1 settle + 1 measured cycle, as run_g
 # largest dt is kept.  kv is joint damping: implicit in Euler and implicitfast, so the
 # servo may be stiff and over-damped there.  RK4 is explicit and takes only a soft,
 # lightly damped servo (kv = 10 diverges at dt = 1e-4, kv = 3 is marginal at 3e-4).
-GAIN_SETS = {"Euler": ((1.0e3, 3.0), (1.0e3, 10.0), (1.0e4, 100.0), (1.0e5, 1.0e3)),
-             "implicitfast": ((1.0e3, 3.0), (1.0e3, 10.0), (1.0e4, 100.0), (1.0e5, 1.0e3)),
-             "RK4": ((1.0e3, 1.0),)}
+GAIN_SETS = {'Euler': ((1.0e3, 3.0), (1.0e3, 10.0), (1.0e4, 100.0), (1.0e5, 1.0e3)),
+             'implicitfast': ((1.0e3, 3.0), (1.0e3, 10.0), (1.0e4, 100.0), (1.0e5, 1.0e3)),
+             'RK4': ((1.0e3, 1.0),)}
 CHECK_GAINS, CHECK_DT = (1.0e5, 1.0e3), (2e-4, 1e-4, 5e-5)   # the convergence check
 # Time-step grids (s), scanned from the smallest upward.
 GRID = (5e-4, 7.5e-4, 1e-3, 1.25e-3, 1.5e-3, 2e-3, 2.5e-3, 3e-3, 4e-3, 5e-3, 6e-3, 8e-3, 1e-2)
@@ -96,33 +97,33 @@ def snake_mjcf(robot: RobotParams, dt: float, integrator: str, kp: float, kv: fl
             joints = ('<joint name="x" type="slide" axis="1 0 0"/>'
                       '<joint name="y" type="slide" axis="0 1 0"/>'
                       '<joint name="theta" type="hinge" axis="0 0 1"/>')
-            pos = "0 0 0"
+            pos = '0 0 0'
         else:
             joints = f'<joint name="joint_{j}" type="hinge" axis="0 0 1" damping="{kv}"/>'
-            pos = f"{L} 0 0"                                     # F_j at +L along x_{j-1}
+            pos = f'{L} 0 0'                                     # F_j at +L along x_{j-1}
         bodies.append(f'<body name="module_{j}" pos="{pos}">{joints}'
                       f'<inertial pos="{Lc} 0 0" mass="{m}" '
                       f'diaginertia="{inertia_com} {inertia_com} {inertia_com}"/>'
                       f'<site name="wheel_{j}" pos="{Lc} 0 0"/>')
-        closing.append("</body>")
+        closing.append('</body>')
     actuators = [f'<general joint="joint_{j}" gainprm="{kp}" biastype="affine" '
                  f'biasprm="0 {-kp} 0"/>' for j in range(2, p + 1)]
     sensors = []
-    if friction in ("callback", "switched"):
+    if friction in ('callback', 'switched'):
         # Force along the wheel's lateral axis y_j; actuator_velocity is V_c,jy.
         actuators += [f'<general site="wheel_{j}" gear="0 1 0 0 0 0" gainprm="1" '
                       f'biastype="affine" biasprm="0 0 0"/>' for j in range(1, p + 1)]
-    elif friction == "damper":
+    elif friction == 'damper':
         slope = robot.mu_s * weight / robot.friction_velocity_eps
         limit = robot.mu_s * weight
         actuators += [f'<general site="wheel_{j}" gear="0 1 0 0 0 0" gainprm="0" '
                       f'biastype="affine" biasprm="0 0 {-slope}" forcelimited="true" '
                       f'forcerange="{-limit} {limit}"/>' for j in range(1, p + 1)]
-    elif friction == "xfrc":
+    elif friction == 'xfrc':
         sensors = [f'<velocimeter site="wheel_{j}"/>' for j in range(1, p + 1)]
-    elif friction != "none":
-        raise ValueError(f"friction = {friction!r} is not allowed: must be one of "
-                         "none, xfrc, callback, switched, damper")
+    elif friction != 'none':
+        raise ValueError(f'friction = {friction!r} is not allowed: must be one of '
+                         'none, xfrc, callback, switched, damper')
     return (f'<mujoco model="snake"><option timestep="{dt!r}" integrator="{integrator}" '
             'gravity="0 0 0"><flag contact="disable" constraint="disable"/></option>'
             f'<worldbody>{"".join(bodies)}{"".join(closing)}</worldbody>'
@@ -140,8 +141,8 @@ class MujocoSnake:
 
     def __init__(self, robot: RobotParams, gait: GaitParams, omega: float, dt: float,
                  integrator: str, friction: str, kp: float, kv: float):
-        if integrator == "RK4" and friction in ("xfrc", "switched"):
-            raise ValueError(f"friction = {friction!r} needs mj_step1/mj_step2, which RK4 "
+        if integrator == 'RK4' and friction in ('xfrc', 'switched'):
+            raise ValueError(f'friction = {friction!r} needs mj_step1/mj_step2, which RK4 '
                              "does not allow: use 'callback'")
         self.robot, self.omega, self.integrator, self.friction = robot, omega, integrator, friction
         self.serpenoid = SerpenoidGait(robot, gait)
@@ -153,7 +154,7 @@ class MujocoSnake:
             snake_mjcf(robot, self.dt, integrator, self.kp, self.kv, friction))
         self.data = mujoco.MjData(self.model)
         self.num_joints = robot.num_modules - 1
-        self.max_tracking_error = float("nan")
+        self.max_tracking_error = float('nan')
 
     def _reset(self):
         """Rest state of docs/model.md §6–7: head at rest, joints on the gait at t = 0."""
@@ -176,12 +177,12 @@ class MujocoSnake:
         count = CYCLES * self.steps
         v1x = np.empty(count + 1)
         v1x[0] = 0.0
-        if self.friction in ("damper", "none"):
+        if self.friction in ('damper', 'none'):
             self._rollout(count, v1x)
         else:
             self._python_loop(count, v1x)
         if self._unstable() or not np.all(np.isfinite(v1x)):
-            return float("nan")
+            return float('nan')
         cycle = v1x[-(self.steps + 1):]
         return abs(float(np.sum(cycle[1:] + cycle[:-1]) / (2.0 * self.steps)))
 
@@ -212,7 +213,7 @@ class MujocoSnake:
         qpos, qvel, ctrl = data.qpos, data.qvel, data.ctrl
         cos, sin = math.cos, math.sin
         check = max(count // 16, 1)
-        if self.friction == "xfrc":
+        if self.friction == 'xfrc':
             lateral = data.sensordata.reshape(-1, 3)[:, 1]       # V_c,jy in wheel frame
             axes = data.site_xmat                                  # column 1 = y_j (world)
             force = data.xfrc_applied[1:]                          # at each module's CoM
@@ -226,7 +227,7 @@ class MujocoSnake:
                 v1x[n + 1] = cos(qpos[2]) * qvel[0] + sin(qpos[2]) * qvel[1]
                 if n % check == 0 and self._unstable():
                     break
-        elif self.friction == "switched":
+        elif self.friction == 'switched':
             lateral = data.actuator_velocity[nj:]
             damping = model.actuator_biasprm[nj:, 2]
             slope = mu_s * weight / eps
@@ -240,7 +241,7 @@ class MujocoSnake:
                 v1x[n + 1] = cos(qpos[2]) * qvel[0] + sin(qpos[2]) * qvel[1]
                 if n % check == 0 and self._unstable():
                     break
-        elif self.friction == "callback":
+        elif self.friction == 'callback':
             lateral = data.actuator_velocity[nj:]
             offsets, amplitude = self.serpenoid.joint_offsets, self.serpenoid.amplitude
             omega, ratio = self.omega, self.kv / self.kp
@@ -266,8 +267,8 @@ class MujocoSnake:
                 v1x[n + 1] = cos(qpos[2]) * qvel[0] + sin(qpos[2]) * qvel[1]
 
     def run_python_floor(self) -> None:
-        """The Python stepping loop with the friction removed (controls + mj_step only)."""
-        saved, self.friction = self.friction, "python-none"
+        """Run the Python stepping loop with the friction removed (controls + mj_step only)."""
+        saved, self.friction = self.friction, 'python-none'
         try:
             self._python_loop(CYCLES * self.steps, np.empty(CYCLES * self.steps + 1))
         finally:
@@ -302,7 +303,7 @@ def largest_mujoco_dt(robot, gait, omega, integrator, friction, kp, kv, referenc
 
 def best_gains(robot, gait, omega, integrator, friction, reference):
     """Scan each gain set of GAIN_SETS; keep the one allowing the largest dt."""
-    grid = GRID_RK4 if integrator == "RK4" else GRID
+    grid = GRID_RK4 if integrator == 'RK4' else GRID
     results = [(gains,) + largest_mujoco_dt(robot, gait, omega, integrator, friction,
                                             *gains, reference, grid)
                for gains in GAIN_SETS[integrator]]
@@ -321,29 +322,29 @@ def largest_snake_dt(robot, gait, omega, reference):
 
 
 def scan_text(scanned, reference) -> str:
-    return " ".join(f"{dt:.3g}:{relative(v, reference) * 100:+.3f}%" if math.isfinite(v)
-                    else f"{dt:.3g}:diverged" for dt, v in scanned)
+    return ' '.join(f'{dt:.3g}:{relative(v, reference) * 100:+.3f}%' if math.isfinite(v)
+                    else f'{dt:.3g}:diverged' for dt, v in scanned)
 
 
-VARIANTS = (("Euler", "xfrc"), ("implicitfast", "xfrc"), ("RK4", "callback"),
-            ("implicitfast", "switched"), ("implicitfast", "damper"))
+VARIANTS = (('Euler', 'xfrc'), ('implicitfast', 'xfrc'), ('RK4', 'callback'),
+            ('implicitfast', 'switched'), ('implicitfast', 'damper'))
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=5, help="best of N timings (default 5)")
-    parser.add_argument("--repeats-rk4", type=int, default=2,
-                        help="best of N for the slow RK4 + callback variant (default 2)")
+    parser.add_argument('--repeats', type=int, default=5, help='best of N timings (default 5)')
+    parser.add_argument('--repeats-rk4', type=int, default=2,
+                        help='best of N for the slow RK4 + callback variant (default 2)')
     args = parser.parse_args()
     started = time.perf_counter()
     robot, gait = RobotParams(), GaitParams()
     omega = math.radians(100.0)
     simulated = CYCLES * 2.0 * math.pi / omega
-    print(f"mujoco {mujoco.__version__}, numpy {np.__version__}, python "
-          f"{sys.version.split()[0]}, {os.cpu_count()} cores (shared; timings are noisy)")
-    print(f"robot: p {robot.num_modules}, m {robot.module_mass} kg, L {robot.module_length} m, "
-          f"mu_s {robot.mu_s}, mu_k {robot.mu_k}, eps {robot.friction_velocity_eps} m/s; "
-          f"omega 100 deg/s; {CYCLES} cycles = {simulated:.2f} s simulated per run")
+    print(f'mujoco {mujoco.__version__}, numpy {np.__version__}, python '
+          f'{sys.version.split()[0]}, {os.cpu_count()} cores (shared; timings are noisy)')
+    print(f'robot: p {robot.num_modules}, m {robot.module_mass} kg, L {robot.module_length} m, '
+          f'mu_s {robot.mu_s}, mu_k {robot.mu_k}, eps {robot.friction_velocity_eps} m/s; '
+          f'omega 100 deg/s; {CYCLES} cycles = {simulated:.2f} s simulated per run')
 
     # --- snake_ros: reference and its own dt scan -------------------------------------
     run_gait(robot, gait, omega)                               # numba compile / cache
@@ -351,52 +352,52 @@ def main() -> int:
     reference = run_gait(robot, gait, omega).v1x
     same_mu = run_gait(robot.replace(mu_k=robot.mu_s), gait, omega).v1x
     snake_big_dt, snake_scan = largest_snake_dt(robot, gait, omega, reference)
-    kinetic = ("identical: the kinetic branch of Eq. 1 is never used here"
-               if same_mu == reference else "differs")
+    kinetic = ('identical: the kinetic branch of Eq. 1 is never used here'
+               if same_mu == reference else 'differs')
     print(f"\nsnake_ros run_gait v1x = {reference:.6f} m/s at its default dt {snake_dt:g} s "
-          f"(with mu_k = mu_s: {same_mu:.6f}, {kinetic})")
-    print(f"  own dt scan (SnakeSimulation accepts dt <= 0.1 s): "
-          f"{scan_text(snake_scan, reference)}")
+          f'(with mu_k = mu_s: {same_mu:.6f}, {kinetic})')
+    print(f'  own dt scan (SnakeSimulation accepts dt <= 0.1 s): '
+          f'{scan_text(snake_scan, reference)}')
 
     # --- MuJoCo: largest dt within tolerance, per variant -----------------------------
     print(f"\nMuJoCo largest dt with |v1x/v1x_snake - 1| <= {TOLERANCE * 100:g} % "
-          "(grid scanned upward, stop at first failure); kp, kv per integrator:")
+          '(grid scanned upward, stop at first failure); kp, kv per integrator:')
     chosen = {}
     for integrator, friction in VARIANTS:
         ((kp, kv), sim, scanned), results = best_gains(robot, gait, omega, integrator,
                                                         friction, reference)
         chosen[(integrator, friction)] = sim
-        picked = f"dt = {sim.dt:.3g} s" if sim else "no grid dt passes"
-        others = ", ".join(f"kp {g[0]:g}/kv {g[1]:g}: "
-                           + (f"{r.dt:.3g}" if r else "none") for g, r, _ in results
+        picked = f'dt = {sim.dt:.3g} s' if sim else 'no grid dt passes'
+        others = ', '.join(f'kp {g[0]:g}/kv {g[1]:g}: '
+                           + (f'{r.dt:.3g}' if r else 'none') for g, r, _ in results
                            if g != (kp, kv))
-        print(f"  {integrator:12s} {friction:8s} best kp {kp:g}, kv {kv:g}: {picked}"
-              + (f"  (other gains: {others})" if others else "")
+        print(f'  {integrator:12s} {friction:8s} best kp {kp:g}, kv {kv:g}: {picked}'
+              + (f'  (other gains: {others})' if others else '')
               + f"\n      {scan_text(scanned, reference)}")
 
     # --- timings at that accuracy ------------------------------------------------------
     print(f"\nwall time per simulated second at the dt found above (best of {args.repeats}, "
-          f"RK4 best of {args.repeats_rk4}; candidates timed in turn, round-robin):")
-    candidates = [("snake_ros run_gait, default dt", snake_dt,
+          f'RK4 best of {args.repeats_rk4}; candidates timed in turn, round-robin):')
+    candidates = [('snake_ros run_gait, default dt', snake_dt,
                    lambda: run_gait(robot, gait, omega).v1x, args.repeats)]
     if snake_big_dt is not None:
-        candidates.append(("snake_ros run_gait, largest dt in tol.", snake_big_dt,
+        candidates.append(('snake_ros run_gait, largest dt in tol.', snake_big_dt,
                            lambda: run_gait(robot, gait, omega, dt=snake_big_dt).v1x,
                            args.repeats))
     for (integrator, friction), sim in chosen.items():
         if sim is not None:
-            candidates.append((f"MuJoCo {integrator} + {friction}", sim.dt, sim.run,
-                               args.repeats_rk4 if integrator == "RK4" else args.repeats))
-    best = chosen[("implicitfast", "damper")] or chosen[("implicitfast", "switched")]
+            candidates.append((f'MuJoCo {integrator} + {friction}', sim.dt, sim.run,
+                               args.repeats_rk4 if integrator == 'RK4' else args.repeats))
+    best = chosen[('implicitfast', 'damper')] or chosen[('implicitfast', 'switched')]
     if best is not None:
-        floor = MujocoSnake(robot, gait, omega, best.dt, best.integrator, "none",
+        floor = MujocoSnake(robot, gait, omega, best.dt, best.integrator, 'none',
                             best.kp, best.kv)
-        candidates.append(("MuJoCo floor: no friction, rollout (C)", floor.dt,
-                           lambda: (floor.run(), float("nan"))[1], args.repeats))
-        candidates.append(("MuJoCo floor: no friction, Python loop", floor.dt,
-                           lambda: (floor.run_python_floor(), float("nan"))[1], args.repeats))
+        candidates.append(('MuJoCo floor: no friction, rollout (C)', floor.dt,
+                           lambda: (floor.run(), float('nan'))[1], args.repeats))
+        candidates.append(('MuJoCo floor: no friction, Python loop', floor.dt,
+                           lambda: (floor.run_python_floor(), float('nan'))[1], args.repeats))
     walls = [math.inf] * len(candidates)
-    values = [float("nan")] * len(candidates)
+    values = [float('nan')] * len(candidates)
     for round_index in range(max(c[3] for c in candidates)):
         for index, (_, _, function, repeats) in enumerate(candidates):
             if round_index < repeats:
@@ -404,7 +405,7 @@ def main() -> int:
                 values[index] = function()
                 walls[index] = min(walls[index], time.perf_counter() - start)
     snake_default = walls[0] / simulated
-    snake_fast = walls[1] / simulated if snake_big_dt is not None else float("nan")
+    snake_fast = walls[1] / simulated if snake_big_dt is not None else float('nan')
     print(f"  {'':40s} {'dt (s)':>7s} {'v1x (m/s)':>9s} {'rel.diff':>9s} "
           f"{'ms/sim s':>9s} {'us/step':>8s} {'RTF':>7s} {'/snake':>7s} {'/snake':>7s}")
     print(f"  {'':40s} {'':>7s} {'':>9s} {'':>9s} {'':>9s} {'':>8s} {'':>7s} "
@@ -412,19 +413,19 @@ def main() -> int:
     for (name, dt, _, _), wall, v1x in zip(candidates, walls, values):
         per_step = wall / round(simulated / dt)
         wall /= simulated
-        diff = f"{relative(v1x, reference) * 100:+.4f}%" if math.isfinite(v1x) else "-"
-        v1x_text = f"{v1x:.6f}" if math.isfinite(v1x) else "-"
-        print(f"  {name:40s} {dt:7.3g} {v1x_text:>9s} {diff:>9s} {wall * 1e3:9.3f} "
-              f"{per_step * 1e6:8.2f} {1.0 / wall:7.0f} {wall / snake_default:7.1f} "
-              f"{wall / snake_fast:7.1f}")
+        diff = f'{relative(v1x, reference) * 100:+.4f}%' if math.isfinite(v1x) else '-'
+        v1x_text = f'{v1x:.6f}' if math.isfinite(v1x) else '-'
+        print(f'  {name:40s} {dt:7.3g} {v1x_text:>9s} {diff:>9s} {wall * 1e3:9.3f} '
+              f'{per_step * 1e6:8.2f} {1.0 / wall:7.0f} {wall / snake_default:7.1f} '
+              f'{wall / snake_fast:7.1f}')
     print("  (/snake = wall time over snake_ros's at its default dt, resp. at its largest dt "
-          "in tolerance; > 1 means slower than snake_ros.  RTF = simulated / wall time.)")
+          'in tolerance; > 1 means slower than snake_ros.  RTF = simulated / wall time.)')
     if best is not None:
         best.run()
-        print(f"  joint tracking error of the PD servos ({best.integrator} + {best.friction}, "
-              f"kp {best.kp:g}, kv {best.kv:g}, dt {best.dt:.3g}): max |q - q*| = "
-              f"{best.max_tracking_error:.2e} rad (amplitude "
-              f"{SerpenoidGait(robot, gait).amplitude:.3f} rad)")
+        print(f'  joint tracking error of the PD servos ({best.integrator} + {best.friction}, '
+              f'kp {best.kp:g}, kv {best.kv:g}, dt {best.dt:.3g}): max |q - q*| = '
+              f'{best.max_tracking_error:.2e} rad (amplitude '
+              f'{SerpenoidGait(robot, gait).amplitude:.3f} rad)')
 
     # --- slipping point ----------------------------------------------------------------
     slip_robot = robot.replace(mu_s=0.2, mu_k=0.16)
@@ -433,41 +434,41 @@ def main() -> int:
     slip_same_mu = run_gait(slip_robot.replace(mu_k=0.2), gait, slip_omega).v1x
     slip_fine = run_gait(slip_robot, gait, slip_omega, dt=2.5e-4).v1x
     print(f"\nslipping point mu_s 0.2, mu_k 0.16, omega 600 deg/s: snake_ros v1x = "
-          f"{slip_ref:.6f} m/s at dt {default_dt(slip_omega):g} s "
-          f"(dt 2.5e-4: {slip_fine:.6f}; with mu_k = mu_s = 0.2: {slip_same_mu:.6f})")
+          f'{slip_ref:.6f} m/s at dt {default_dt(slip_omega):g} s '
+          f'(dt 2.5e-4: {slip_fine:.6f}; with mu_k = mu_s = 0.2: {slip_same_mu:.6f})')
     for (integrator, friction), sim in chosen.items():
         if sim is None:
             continue
-        target = slip_same_mu if friction == "damper" else slip_ref
-        note = " vs snake_ros with mu_k = mu_s" if friction == "damper" else ""
+        target = slip_same_mu if friction == 'damper' else slip_ref
+        note = ' vs snake_ros with mu_k = mu_s' if friction == 'damper' else ''
         parts = []
-        fine_dt = 2.5e-4 if integrator != "RK4" else None
+        fine_dt = 2.5e-4 if integrator != 'RK4' else None
         for dt in (sim.dt, fine_dt):
             if dt is None:
                 continue
             v1x = MujocoSnake(slip_robot, gait, slip_omega, dt, integrator, friction,
                               sim.kp, sim.kv).run()
-            text = (f"{relative(v1x, target) * 100:+.2f}%" if math.isfinite(v1x)
-                    else "diverged")
-            parts.append(f"dt {dt:.3g}: v1x {v1x:.6f} ({text})")
+            text = (f'{relative(v1x, target) * 100:+.2f}%' if math.isfinite(v1x)
+                    else 'diverged')
+            parts.append(f'dt {dt:.3g}: v1x {v1x:.6f} ({text})')
         print(f"  MuJoCo {integrator:12s} {friction:8s}: {'; '.join(parts)}{note}")
 
     # --- same model? MuJoCo converging to snake_ros -----------------------------------
     kp, kv = CHECK_GAINS
     print(f"\nconvergence check (implicitfast + switched = exact Eq. 1, kp {kp:g}, kv {kv:g}) "
-          "against snake_ros at dt 2.5e-4:")
-    for label, check_robot, check_omega in (("defaults", robot, omega),
-                                            ("slipping point", slip_robot, slip_omega)):
+          'against snake_ros at dt 2.5e-4:')
+    for label, check_robot, check_omega in (('defaults', robot, omega),
+                                            ('slipping point', slip_robot, slip_omega)):
         target = run_gait(check_robot, gait, check_omega, dt=2.5e-4).v1x
         parts = []
         for dt in CHECK_DT:
-            v1x = MujocoSnake(check_robot, gait, check_omega, dt, "implicitfast", "switched",
+            v1x = MujocoSnake(check_robot, gait, check_omega, dt, 'implicitfast', 'switched',
                               kp, kv).run()
-            parts.append(f"dt {dt:g}: {relative(v1x, target) * 100:+.4f}%")
+            parts.append(f'dt {dt:g}: {relative(v1x, target) * 100:+.4f}%')
         print(f"  {label:15s} {'; '.join(parts)}")
     print(f"\ntotal benchmark time {time.perf_counter() - started:.1f} s")
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Step rate through the standard interface against the free run, in one run.
+"""
+Step rate through the standard interface against the free run, in one run.
 
 Starts the installed ``simulator`` (real_time_factor 0, 100 Hz publish rate: one step =
 one publish period = 0.01 s of sim time) and ``gait`` (use_sim_time, time_grid) on a ROS

@@ -1,4 +1,5 @@
-"""What a reliable odom subscriber loses at real_time_factor 0 (state topic history).
+"""
+What a reliable odom subscriber loses at real_time_factor 0 (state topic history).
 
 Starts the installed simulator alone at real_time_factor 0 and reads odom for
 DURATION s of wall time with snake_ros.nodes.qos.STATE_RECORDER_QOS, taking every waiting

@@ -1,4 +1,5 @@
-"""Console-script entry points of snake_ros: the stop signals first, then the imports.
+"""
+Console-script entry points of snake_ros: the stop signals first, then the imports.
 
 Importing rclpy, numpy and a node module takes a large part of a second; a SIGINT,
 SIGTERM or SIGHUP in that time used to end the process with a KeyboardInterrupt
@@ -37,7 +38,7 @@ def _run_node(module_name: str):
 
 
 def simulator():
-    """``simulator``: node snake_simulator."""
+    """Run ``simulator``: node snake_simulator."""
     return _run_node('snake_ros.nodes.simulator_node')
 
 
@@ -57,7 +58,7 @@ def bringup():
 
 
 def recorder():
-    """``recorder``: node snake_recorder."""
+    """Run ``recorder``: node snake_recorder."""
     return _run_node('snake_ros.nodes.recorder_node')
 
 

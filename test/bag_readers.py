@@ -1,4 +1,5 @@
-"""Read a rosbag2 directory back with two independent readers: rosbags and mcap.
+"""
+Read a rosbag2 directory back with two independent readers: rosbags and mcap.
 
 Both return {topic: [(log_time_ns, raw CDR bytes), ...]} in file order, so a test can
 check that they agree, and the metadata.yaml as a dict. Imports nothing from snake_ros.
@@ -54,6 +55,6 @@ def read_both(bag_dir):
 
 
 def deserialize(topic_messages, msg_type):
-    """rclpy messages of ``msg_type`` from [(t, raw)]."""
+    """Return the rclpy messages of ``msg_type`` from [(t, raw)]."""
     from rclpy.serialization import deserialize_message
     return [(t, deserialize_message(raw, msg_type)) for t, raw in topic_messages]

@@ -1,4 +1,5 @@
-"""A second, independent formulation of the planar wheeled snake, for the tests.
+"""
+A second, independent formulation of the planar wheeled snake, for the tests.
 
 Written from scratch, it imports nothing from ``snake_ros`` and shares no code with it.
 Where ``snake_ros.model.dynamics`` uses the composite-body recursion of the paper (Eqs. 22-26)
@@ -27,7 +28,8 @@ import numpy as np
 
 
 class IndependentSnake:
-    """Planar snake of ``num_modules`` identical modules, world-frame Lagrangian model.
+    """
+    Planar snake of ``num_modules`` identical modules, world-frame Lagrangian model.
 
     All lengths in m, mass in kg, inertia (about the module frame origin P_j) in kg m^2,
     gravity in m/s^2, friction_velocity_eps in m/s.
@@ -62,7 +64,7 @@ class IndependentSnake:
 
     # ------------------------------------------------------------------ geometry
     def headings(self, theta1, q):
-        """Module headings theta_j (p,) in rad."""
+        """Return the module headings theta_j (p,) in rad."""
         return theta1 + np.concatenate(([0.0], np.cumsum(np.asarray(q, dtype=float))))
 
     def geometry(self, pose, q):
@@ -93,7 +95,8 @@ class IndependentSnake:
                                np.asarray(qd, dtype=float)))
 
     def velocities(self, pose, head_velocity, q, qd):
-        """World velocities of the centres dG_j/dt (p,) complex and headings rates (p,).
+        """
+        World velocities of the centres dG_j/dt (p,) complex and headings rates (p,).
 
         head_velocity = (xdot_1, ydot_1, thetadot_1) of the nose in the world frame.
         """
@@ -195,7 +198,8 @@ class IndependentSnake:
         return float(tau @ qd), float(Q @ sd), 0.5 * float(sd @ M @ sd)
 
     def zero_momentum_head_velocity(self, pose, q, qd):
-        """World head velocity (xdot_1, ydot_1, thetadot_1) giving zero linear and angular momentum.
+        """
+        World head velocity (xdot_1, ydot_1, thetadot_1) giving zero linear and angular momentum.
 
         The generalized momenta of (x_1, y_1, theta_1) are the linear momentum and the
         angular momentum about P_1; both vanish when M_ff sdot_f = -M_fq qdot.
@@ -221,7 +225,8 @@ def body_to_world_velocity(theta1, eta):
 
 
 def world_to_body_acceleration(theta1, eta, world_acc):
-    """World (xddot, yddot, thetaddot) -> body-frame eta_dot = (V1x_dot, V1y_dot, Omega1z_dot).
+    """
+    World (xddot, yddot, thetaddot) -> body-frame eta_dot = (V1x_dot, V1y_dot, Omega1z_dot).
 
     a_P1 = R(theta) (V1x_dot - Omega V1y, V1y_dot + Omega V1x).
     """
@@ -235,7 +240,8 @@ def world_to_body_acceleration(theta1, eta, world_acc):
 
 # ----------------------------------------------------------------------- gait
 def serpenoid(t, num_modules, omega, winding_angle, wave_number, direction=1):
-    """Joint motion q_j = A sin(omega t - direction (j-1) beta), j = 2..p, at constant omega.
+    """
+    Joint motion q_j = A sin(omega t - direction (j-1) beta), j = 2..p, at constant omega.
 
     A = 2 alpha_o sin(beta/2), beta = 2 pi K_n / p. Returns q, qdot, qddot (p-1,) in rad, rad/s,
     rad/s^2.
@@ -249,7 +255,8 @@ def serpenoid(t, num_modules, omega, winding_angle, wave_number, direction=1):
 
 # ----------------------------------------------------------------- integrator
 def rk4_head(model, pose0, head_velocity0, t0, dt, steps, joint_motion):
-    """Classical RK4 of the head state (x1, y1, theta1, xdot1, ydot1, thetadot1), world frame.
+    """
+    Classical RK4 of the head state (x1, y1, theta1, xdot1, ydot1, thetadot1), world frame.
 
     joint_motion(t) -> (q, qd, qdd). Returns times (steps+1,), poses (steps+1, 3) and world
     head velocities (steps+1, 3), starting with the initial state.
@@ -276,7 +283,8 @@ def rk4_head(model, pose0, head_velocity0, t0, dt, steps, joint_motion):
 
 # ------------------------------------------------------------ ramp of the gait frequency
 def dopri45(rhs, t0, y0, t1, rtol=1e-10, atol=1e-12, h0=1e-4, h_max=1e-2):
-    """Adaptive Dormand-Prince 5(4) from t0 to exactly t1; returns (y(t1), steps, rejected).
+    """
+    Adaptive Dormand-Prince 5(4) from t0 to exactly t1; returns (y(t1), steps, rejected).
 
     The error of each step is the embedded 4th-order estimate, scaled by atol + rtol*|y|;
     a step is accepted when its RMS is <= 1 and the next step size follows the usual
@@ -319,7 +327,8 @@ def dopri45(rhs, t0, y0, t1, rtol=1e-10, atol=1e-12, h0=1e-4, h_max=1e-2):
 
 def ramp_cycle_means(model, omegas, winding_angle, wave_number, direction=1, rtol=1e-10,
                      atol=1e-12):
-    """The paper's sweep protocol from rest: one cycle at each omega (rad/s) in turn.
+    """
+    Run the paper's sweep protocol from rest: one cycle at each omega (rad/s) in turn.
 
     The joints follow the serpenoid at omega_n during cycle n, starting at its phase 0
     (the phase is continuous: it is 2*pi*n at every boundary); the head starts at rest

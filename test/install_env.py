@@ -1,4 +1,5 @@
-"""Put this checkout's colcon install on the environment (no rclpy import).
+"""
+Put this checkout's colcon install on the environment (no rclpy import).
 
 Shared by test/conftest.py (pytest runs) and test/ros_harness.py (also used by the
 benchmarks outside pytest).
@@ -12,7 +13,8 @@ REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def source_install_setup():
-    """Take AMENT_PREFIX_PATH and PYTHONPATH from this checkout's ``install/local_setup.bash``.
+    """
+    Take AMENT_PREFIX_PATH and PYTHONPATH from this checkout's ``install/local_setup.bash``.
 
     Sourcing the real colcon script (rather than guessing paths) keeps the
     symlink-install's ``build/snake_ros`` entry on PYTHONPATH, which the console

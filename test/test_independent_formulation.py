@@ -1,4 +1,5 @@
-"""The composite-body model (snake_ros.model.dynamics, Eqs. 22-26) against a second formulation.
+"""
+The composite-body model (snake_ros.model.dynamics, Eqs. 22-26) against a second formulation.
 
 ``independent_model`` writes Lagrange's equations for the free head coordinates in the
 world frame with complex positions of the module centres; it shares no code with
@@ -46,8 +47,8 @@ DEFAULTS = dict(num_modules=10, module_mass=0.5, module_length=0.1, contact_offs
 WINDING = math.radians(30.0)
 
 
-def assert_vectors_close(actual, expected, rtol=RTOL, what="", scale=None):
-    """max |actual - expected| <= rtol * scale; scale defaults to max |expected|."""
+def assert_vectors_close(actual, expected, rtol=RTOL, what='', scale=None):
+    """Assert max |actual - expected| <= rtol * scale; scale defaults to max |expected|."""
     actual = np.asarray(actual, dtype=float)
     expected = np.asarray(expected, dtype=float)
     if scale is None:
@@ -87,7 +88,7 @@ def test_independent_jacobians_match_finite_differences_of_geometry():
         np.testing.assert_allclose((thp - thm) / (2 * h), jt[:, k], atol=1e-9)
 
 
-@pytest.mark.parametrize("velocity_scale", [1e-3, 0.3])
+@pytest.mark.parametrize('velocity_scale', [1e-3, 0.3])
 def test_independent_model_satisfies_lagrange_equations_of_its_kinetic_energy(velocity_scale):
     """d/dt(dT/dsdot) - dT/ds = Q_friction + (0, 0, 0, tau), by finite differences of T only."""
     model = IndependentSnake(**DEFAULTS)
@@ -131,7 +132,7 @@ def test_independent_model_satisfies_lagrange_equations_of_its_kinetic_energy(ve
 
 def test_independent_rk4_conserves_momentum_without_friction():
     """Own RK4, mu = 0, zero initial momentum: momentum stays zero, 4th-order convergence."""
-    model = IndependentSnake(**{**DEFAULTS, "mu_s": 0.0, "mu_k": 0.0})
+    model = IndependentSnake(**{**DEFAULTS, 'mu_s': 0.0, 'mu_k': 0.0})
     omega = math.radians(100.0)
     period = 2 * math.pi / omega
 
@@ -158,7 +159,7 @@ def test_independent_rk4_conserves_momentum_without_friction():
 
 def test_independent_energy_balance_without_friction():
     """Own RK4, mu = 0, over a quarter cycle: work of the joint torques = change of KE."""
-    model = IndependentSnake(**{**DEFAULTS, "mu_s": 0.0, "mu_k": 0.0})
+    model = IndependentSnake(**{**DEFAULTS, 'mu_s': 0.0, 'mu_k': 0.0})
     omega = math.radians(300.0)
     steps = 200
     dt = (0.5 * math.pi / omega) / steps
@@ -208,26 +209,30 @@ def compare_state(robot, model, pose, eta, q, qd, qdd):
                                           model.world_acceleration(pose, vel, q, qd, qdd))
     actual = dynamics.head_acceleration(robot, eta, q, qd, qdd)
     assert_vectors_close(actual, expected, scale=acceleration_scale(robot, expected),
-                         what=f"head acceleration at pose={pose.tolist()} eta={eta.tolist()} "
-                              f"q={q.tolist()} qd={qd.tolist()} qdd={qdd.tolist()}")
+                         what=f'head acceleration at pose={pose.tolist()} eta={eta.tolist()} '
+                              f'q={q.tolist()} qd={qd.tolist()} qdd={qdd.tolist()}')
     tau_expected = model.joint_torques(pose, vel, q, qd, qdd)
     tau_actual = dynamics.joint_torques(robot, eta, q, qd, qdd)
     assert_vectors_close(tau_actual, tau_expected, scale=torque_scale(robot, tau_expected),
-                         what=f"joint torques at pose={pose.tolist()} eta={eta.tolist()} "
-                              f"q={q.tolist()}")
+                         what=f'joint torques at pose={pose.tolist()} eta={eta.tolist()} '
+                              f'q={q.tolist()}')
     return lateral
 
 
 TRAJECTORY_CASES = {
-    "defaults_100deg_s": (dict(), 100.0),
-    "slipping_1200deg_s_mu0.2": (dict(mu_s=0.2, mu_k=0.16), 1200.0),
+    'defaults_100deg_s': (dict(), 100.0),
+    'slipping_1200deg_s_mu0.2': (dict(mu_s=0.2, mu_k=0.16), 1200.0),
 }
 
 
-@pytest.mark.parametrize("case", sorted(TRAJECTORY_CASES))
+@pytest.mark.parametrize('case', sorted(TRAJECTORY_CASES))
 def test_composite_body_model_matches_lagrange_along_trajectory(case):
-    """Two cycles from rest, simulated by SnakeSimulation; compare at the recorded states
-    (head acceleration, torques) and at chunk ends (the simulation's own outputs)."""
+    """
+    Two cycles from rest, simulated by SnakeSimulation, agree with the Lagrange model.
+
+    Compared at the recorded states (head acceleration, torques) and at chunk ends (the
+    simulation's own outputs).
+    """
     changes, omega_deg = TRAJECTORY_CASES[case]
     robot = RobotParams().replace(**changes)
     model = IndependentSnake.from_attributes(robot)
@@ -277,11 +282,11 @@ def test_composite_body_model_matches_lagrange_along_trajectory(case):
                 pose[2], eta, model.world_acceleration(pose, vel, q[-1], qd[-1], qdd[-1]))
             assert_vectors_close(sim.head_acceleration(), acc,
                                  scale=acceleration_scale(robot, acc),
-                                 what="SnakeSimulation.head_acceleration")
+                                 what='SnakeSimulation.head_acceleration')
             tau = model.joint_torques(pose, vel, q[-1], qd[-1], qdd[-1])
             assert_vectors_close(sim.joint_torques(), tau,
                                  scale=torque_scale(robot, tau),
-                                 what="SnakeSimulation.joint_torques")
+                                 what='SnakeSimulation.joint_torques')
             forces = model.friction(lateral)
             np.testing.assert_allclose(sim.friction_forces(), forces, rtol=0,
                                        atol=1e-9 * robot.mu_s * robot.module_mass * robot.gravity)
@@ -306,10 +311,14 @@ def random_robot(rng, p):
                        friction_velocity_eps=10 ** rng.uniform(-4, -2))
 
 
-@pytest.mark.parametrize("p", [2, 3, 6, 10, 17])
+@pytest.mark.parametrize('p', [2, 3, 6, 10, 17])
 def test_composite_body_model_matches_lagrange_at_random_states(p):
-    """Random robots (mass, lengths, offset, inertia, mu, eps) and random states, wheels in
-    the stick band (velocity scale ~eps) and slipping; also mu = 0."""
+    """
+    Random robots and random states agree with the Lagrange model.
+
+    Random mass, lengths, offset, inertia, mu and eps; wheels in the stick band (velocity
+    scale ~eps) and slipping; also mu = 0.
+    """
     rng = np.random.default_rng(100 + p)
     regimes = set()
     for trial in range(24):
@@ -322,7 +331,7 @@ def test_composite_body_model_matches_lagrange_at_random_states(p):
         eta = world_to_body_velocity(pose[2], vel)
         lateral = compare_state(robot, model, pose, eta, q, qd, qdd)
         assert lateral is not None
-        regimes.update(np.where(np.abs(lateral) <= robot.friction_velocity_eps, "stick", "slip"))
+        regimes.update(np.where(np.abs(lateral) <= robot.friction_velocity_eps, 'stick', 'slip'))
         # frames, centres (free function) and the zero-momentum head velocity
         origins, headings, centres = dynamics.module_frames(
             pose, q, robot.module_length, robot.contact_offset)
@@ -332,11 +341,11 @@ def test_composite_body_model_matches_lagrange_at_random_states(p):
         np.testing.assert_allclose(centres[:, 0] + 1j * centres[:, 1], g, rtol=0, atol=1e-12)
         eta0 = dynamics.zero_momentum_head_velocity(robot, q, qd)
         expected = world_to_body_velocity(pose[2], model.zero_momentum_head_velocity(pose, q, qd))
-        assert_vectors_close(eta0, expected, 1e-10, what="zero_momentum_head_velocity")
-    assert regimes == {"stick", "slip"}
+        assert_vectors_close(eta0, expected, 1e-10, what='zero_momentum_head_velocity')
+    assert regimes == {'stick', 'slip'}
 
 
-@pytest.mark.parametrize("direction", [1, -1])
+@pytest.mark.parametrize('direction', [1, -1])
 def test_gait_module_matches_independent_serpenoid(direction):
     robot = RobotParams(num_modules=7)
     gait = GaitParams(omega=math.radians(140.0), direction=direction)

@@ -1,7 +1,8 @@
-"""The interface packages of interfaces/ are the released Jazzy definitions.
+r"""
+The interface packages of interfaces/ are the released Jazzy definitions.
 
 - Every .msg/.srv/.action file is byte-for-byte the released file: its git blob id
-  (sha1 of "blob <size>\\0" + content) is the one in the release's tree
+  (sha1 of "blob <size>\0" + content) is the one in the release's tree
   (simulation_interfaces 1.5.1, geometry2 0.36.4).
 - The RIHS01 type hashes that rosidl generated for the workspace build (share/<pkg>/*/
   *.json) are the ones listed here; tf2_msgs/msg/TFMessage's is also the hash that a

@@ -1,4 +1,5 @@
-"""Physical invariants of the simulated snake (issue 2, Verification).
+"""
+Physical invariants of the simulated snake (issue 2, Verification).
 
 Every quantity (CoM, momenta, kinetic energy, joint and friction power) is computed by the
 independent world-frame formulation of ``independent_model`` from the states that
@@ -39,13 +40,14 @@ def gait(t, robot=FRICTIONLESS, omega=OMEGA):
 
 
 def whole_step(dt, period=PERIOD):
-    """The step run_gait uses for ``dt``: a whole number of steps per cycle."""
+    """Return the step run_gait uses for ``dt``: a whole number of steps per cycle."""
     steps = max(int(round(period / dt)), 4)
     return period / steps, steps
 
 
 def simulate(robot, dt, cycles, eta0=(0.0, 0.0, 0.0), omega=OMEGA):
-    """SnakeSimulation from pose 0 with joints on the gait from t = 0.
+    """
+    Run a SnakeSimulation from pose 0 with joints on the gait from t = 0.
 
     Returns times, poses, etas, q, qd, qdd, all including the initial state at t = 0.
     """
@@ -75,17 +77,21 @@ def zero_momentum_eta(model):
 
 MODEL_STEPS = {
     # what run_gait/the sweep use at 100 deg/s: default_dt on a whole number of steps
-    "sweep_default_dt": lambda: whole_step(default_dt(OMEGA))[0],
+    'sweep_default_dt': lambda: whole_step(default_dt(OMEGA))[0],
     # what SnakeSimulation uses when no dt is given
-    "simulation_default_dt": lambda: SnakeSimulation(FRICTIONLESS).dt,
+    'simulation_default_dt': lambda: SnakeSimulation(FRICTIONLESS).dt,
 }
 
 
-@pytest.mark.parametrize("step", sorted(MODEL_STEPS))
+@pytest.mark.parametrize('step', sorted(MODEL_STEPS))
 def test_frictionless_zero_momentum_com_stays_put_and_angular_momentum_is_conserved(step):
-    """mu = 0, zero total momentum: over two cycles the CoM moves <= 1e-9 m (issue 2) and the
-    angular momentum stays zero to 1e-9 kg m^2/s (about 1e-8 of the modules' gross angular
-    momentum sum_j |m r_j x v_j| + I_G |thetadot_j| ~ 0.1 kg m^2/s)."""
+    """
+    With mu = 0 and zero total momentum, the CoM stays put and L stays zero.
+
+    Over two cycles the CoM moves <= 1e-9 m (issue 2) and the angular momentum stays zero
+    to 1e-9 kg m^2/s (about 1e-8 of the modules' gross angular momentum
+    sum_j |m r_j x v_j| + I_G |thetadot_j| ~ 0.1 kg m^2/s).
+    """
     model = IndependentSnake.from_attributes(FRICTIONLESS)
     dt = MODEL_STEPS[step]()
     times, poses, etas, q, qd, _ = simulate(FRICTIONLESS, dt, 2, zero_momentum_eta(model))
@@ -96,27 +102,28 @@ def test_frictionless_zero_momentum_com_stays_put_and_angular_momentum_is_conser
         for i in range(len(times))])
     worst = int(np.argmax(drift))
     assert drift.max() <= 1e-9 and np.max(np.abs(angular)) <= 1e-9, (
-        f"dt = {dt:.3e} s: max CoM drift {drift.max():.3e} m at t = {times[worst]:.4f} s "
-        f"(bound 1e-9 m), max |angular momentum| {np.max(np.abs(angular)):.3e} kg m^2/s "
-        f"(bound 1e-9)")
+        f'dt = {dt:.3e} s: max CoM drift {drift.max():.3e} m at t = {times[worst]:.4f} s '
+        f'(bound 1e-9 m), max |angular momentum| {np.max(np.abs(angular)):.3e} kg m^2/s '
+        f'(bound 1e-9)')
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def rk4_reference():
     """Own RK4 of the independent model, mu = 0, two cycles at 4 ms (error ~2e-10 m)."""
     model = IndependentSnake.from_attributes(FRICTIONLESS)
     out = {}
-    for start in ("zero_momentum", "from_rest"):
-        eta0 = zero_momentum_eta(model) if start == "zero_momentum" else np.zeros(3)
+    for start in ('zero_momentum', 'from_rest'):
+        eta0 = zero_momentum_eta(model) if start == 'zero_momentum' else np.zeros(3)
         times, poses, _ = rk4_head(model, (0.0, 0.0, 0.0), body_to_world_velocity(0.0, eta0),
                                    0.0, PERIOD / 900, 1800, gait)
         out[start] = (eta0, times, poses)
     return out
 
 
-@pytest.mark.parametrize("start", ["zero_momentum", "from_rest"])
+@pytest.mark.parametrize('start', ['zero_momentum', 'from_rest'])
 def test_frictionless_head_trajectory_matches_independent_rk4(rk4_reference, start):
-    """mu = 0: SnakeSimulation's head pose follows the independent RK4 solution.
+    """
+    With mu = 0, SnakeSimulation's head pose follows the independent RK4 solution.
 
     The difference is the model's truncation error: at the sweep step it must be within
     1e-5 m and 2.5e-5 rad over two cycles (measured 2.5e-6 m, 6e-6 rad, second order) and
@@ -141,10 +148,14 @@ def test_frictionless_head_trajectory_matches_independent_rk4(rk4_reference, sta
 # ---------------------------------------------------------------- energy balance
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def energy_runs():
-    """Defaults (mu_s = 0.6, 100 deg/s) from rest over two cycles at the sweep step and half
-    of it; per recorded state: joint power, friction power, kinetic energy (independent)."""
+    """
+    Run the defaults (mu_s = 0.6, 100 deg/s) from rest over two cycles.
+
+    At the sweep step and half of it; per recorded state: joint power, friction power,
+    kinetic energy (independent).
+    """
     robot = RobotParams()
     model = IndependentSnake.from_attributes(robot)
     dt, steps = whole_step(default_dt(OMEGA))
@@ -162,8 +173,12 @@ def cumulative_trapezoid(values, dt):
 
 
 def energy_balance(step, steps_per_cycle, terms, cycle):
-    """Work W = int tau qdot, change of KE, dissipation D = -int sum f V over ``cycle`` (0, 1),
-    trapezoidal on the step samples, and the worst running residual inside the cycle."""
+    """
+    Return the energy terms over ``cycle`` (0, 1) and the worst running residual in it.
+
+    Work W = int tau qdot, change of KE, dissipation D = -int sum f V, trapezoidal on the
+    step samples.
+    """
     part = terms[cycle * steps_per_cycle:(cycle + 1) * steps_per_cycle + 1]
     joint_power, friction_power, kinetic = part.T
     work = cumulative_trapezoid(joint_power, step)
@@ -185,14 +200,14 @@ def energy_balance(step, steps_per_cycle, terms, cycle):
 # 1.2e-3 and 1.1e-4 of it).
 ENERGY_CASES = {
     # case: (cycle, end tolerance / W, running tolerance / gross work, shrink on dt/2)
-    "startup_cycle_from_rest": (0, 5e-3, 5e-3, 0.7),
-    "steady_second_cycle": (1, 1e-4, 5e-4, 0.4),
+    'startup_cycle_from_rest': (0, 5e-3, 5e-3, 0.7),
+    'steady_second_cycle': (1, 1e-4, 5e-4, 0.4),
 }
 
 
-@pytest.mark.parametrize("case", sorted(ENERGY_CASES))
+@pytest.mark.parametrize('case', sorted(ENERGY_CASES))
 def test_energy_balance_over_a_cycle(energy_runs, case):
-    """int sum tau_j qdot_j dt = change of KE + energy dissipated by the wheels (defaults)."""
+    """Joint work int sum tau_j qdot_j dt = change of KE + wheel dissipation (defaults)."""
     cycle, tolerance, running_tolerance, shrink = ENERGY_CASES[case]
     dt, runs = energy_runs
     relative = {}
@@ -203,10 +218,10 @@ def test_energy_balance_over_a_cycle(energy_runs, case):
         relative[step] = abs(residual[-1]) / work
         running = float(np.max(np.abs(residual)))
         assert running <= running_tolerance * gross, (
-            f"dt = {step:.3e} s: running residual {running:.3e} J > {running_tolerance:g} * "
-            f"gross joint work {gross:.3e} J")
-    summary = (f"W = {work:.6e} J, dKE = {delta_kinetic:.6e} J, D = {dissipated:.6e} J, "
-               f"|residual|/W by dt: {relative}")
+            f'dt = {step:.3e} s: running residual {running:.3e} J > {running_tolerance:g} * '
+            f'gross joint work {gross:.3e} J')
+    summary = (f'W = {work:.6e} J, dKE = {delta_kinetic:.6e} J, D = {dissipated:.6e} J, '
+               f'|residual|/W by dt: {relative}')
     assert relative[dt] <= tolerance, summary
     assert relative[dt / 2] <= shrink * relative[dt], summary
 
@@ -223,12 +238,12 @@ def test_startup_cycle_moves_real_energy(energy_runs):
 # --------------------------------------------------------------- step convergence
 
 HALVING_CASES = {
-    "defaults_100deg_s": (dict(), 100.0),                          # issue 2: < 0.1 %
-    "slipping_1200deg_s_mu0.2": (dict(mu_s=0.2, mu_k=0.16), 1200.0),  # stricter: slip regime
+    'defaults_100deg_s': (dict(), 100.0),                          # issue 2: < 0.1 %
+    'slipping_1200deg_s_mu0.2': (dict(mu_s=0.2, mu_k=0.16), 1200.0),  # stricter: slip regime
 }
 
 
-@pytest.mark.parametrize("case", sorted(HALVING_CASES))
+@pytest.mark.parametrize('case', sorted(HALVING_CASES))
 def test_halving_the_step_changes_v1x_by_less_than_a_thousandth(case):
     changes, omega_deg = HALVING_CASES[case]
     robot = RobotParams().replace(**changes)
@@ -238,13 +253,17 @@ def test_halving_the_step_changes_v1x_by_less_than_a_thousandth(case):
     fine = run_gait(robot, GaitParams(), omega, dt=dt / 2)
     change = abs(fine.v1x - coarse.v1x) / fine.v1x
     assert fine.v1x > 0.05
-    assert change < 1e-3, (f"dt = {dt:.3e} s: v1x = {coarse.v1x:.9f} m/s, dt/2: "
-                           f"v1x = {fine.v1x:.9f} m/s, relative change {change:.3e}")
+    assert change < 1e-3, (f'dt = {dt:.3e} s: v1x = {coarse.v1x:.9f} m/s, dt/2: '
+                           f'v1x = {fine.v1x:.9f} m/s, relative change {change:.3e}')
 
 
 def test_no_slip_plateau_between_100_and_300_deg_s():
-    """mu_s = 0.6: the slip factor is constant within 0.5 pp from 100 to 300 deg/s, and it is
-    a plateau of grip (a few %, model.md §6), not the flat ~85 % of a frictionless robot."""
+    """
+    With mu_s = 0.6 the slip factor is constant within 0.5 pp from 100 to 300 deg/s.
+
+    It is a plateau of grip (a few %, model.md §6), not the flat ~85 % of a frictionless
+    robot.
+    """
     robot = RobotParams()          # mu_s = 0.6, mu_k = 0.48
     slips = [run_gait(robot, GaitParams(), math.radians(deg)).slip_percent
              for deg in (100.0, 150.0, 200.0, 250.0, 300.0)]

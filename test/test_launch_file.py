@@ -1,4 +1,5 @@
-"""launch/snake.launch.py, without launch_ros (not installable here).
+"""
+launch/snake.launch.py, without launch_ros (not installable here).
 
 Two checks: the file's syntax tree names the installed executables, the package, the
 config file and use_sim_time; and generate_launch_description(), run against stand-ins
@@ -18,7 +19,7 @@ NODES = {'simulator': 'snake_simulator', 'gait': 'snake_gait', 'adaptation': 'sn
 
 
 def console_scripts():
-    """Executable names routed by setup.py's console_scripts, parsed from its syntax tree."""
+    """Return the executable names of setup.py's console_scripts, from its syntax tree."""
     tree = ast.parse((REPO / 'setup.py').read_text())
     for node in ast.walk(tree):
         if isinstance(node, ast.Dict):

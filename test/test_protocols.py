@@ -1,4 +1,5 @@
-"""The three sweep protocols of snake_ros.model.protocols (ramp, steady, rest), without ROS.
+"""
+The three sweep protocols of snake_ros.model.protocols (ramp, steady, rest), without ROS.
 
 - rest reproduces measures.run_gait bit for bit (today's sweep), and a ramp that holds a
   single grid value reproduces rest with the same number of cycles bit for bit;
@@ -34,14 +35,14 @@ def _same(result, cell):
                                   cell.slip_percent, cell.com_speed_m_s)
 
 
-@pytest.mark.parametrize("mu_s, omega_deg, settle", [(0.6, 20.0, 1), (0.6, 374.0, 0),
+@pytest.mark.parametrize('mu_s, omega_deg, settle', [(0.6, 20.0, 1), (0.6, 374.0, 0),
                                                      (0.2, 700.0, 3), (1.0, 3000.0, 1),
                                                      (0.6, 1.0, 1)])
 def test_rest_is_run_gait_bit_for_bit(mu_s, omega_deg, settle):
     """1°/s has 180,000 steps per cycle: stepped in chunks, still the same bits."""
     robot = RobotParams(mu_s=mu_s, mu_k=0.8 * mu_s)
     expected = run_gait(robot, GAIT, math.radians(omega_deg), settle)
-    cell = protocols.run_cell(robot, GAIT, "rest", omega_deg, settle)
+    cell = protocols.run_cell(robot, GAIT, 'rest', omega_deg, settle)
     assert _same(expected, cell), (expected, cell)
     assert cell.cycles == settle + 1 and cell.converged is True
     assert cell.omega_deg_s == omega_deg
@@ -50,15 +51,15 @@ def test_rest_is_run_gait_bit_for_bit(mu_s, omega_deg, settle):
 def test_rest_default_is_one_settle_cycle():
     robot = RobotParams()
     assert _same(run_gait(robot, GAIT, math.radians(300.0)),
-                 protocols.run_cell(robot, GAIT, "rest", 300.0))
+                 protocols.run_cell(robot, GAIT, 'rest', 300.0))
 
 
-@pytest.mark.parametrize("settle", [0, 1, 2])
+@pytest.mark.parametrize('settle', [0, 1, 2])
 def test_ramp_of_one_value_is_rest_bit_for_bit(settle):
     robot = RobotParams(mu_s=0.4, mu_k=0.32)
     for omega_deg in (60.0, 500.0):
         (ramp,) = protocols.run_ramp(robot, GAIT, [omega_deg], settle)
-        rest = protocols.run_cell(robot, GAIT, "rest", omega_deg, settle)
+        rest = protocols.run_cell(robot, GAIT, 'rest', omega_deg, settle)
         assert ramp == rest
 
 
@@ -122,7 +123,10 @@ RAMP_DEG = [300.0, 400.0, 500.0, 600.0]
 
 
 def test_independent_formulation_reproduces_a_short_ramp():
-    """μ_s 0.6, ω 300 → 600°/s in 100°/s steps, one cycle each, from rest: the cycle means
+    """
+    A short ramp agrees with the independent formulation.
+
+    μ_s 0.6, ω 300 → 600°/s in 100°/s steps, one cycle each, from rest: the cycle means
     of V_1x agree within 1e-6 m/s with the world-frame Lagrange model integrated by its own
     adaptive Dormand-Prince (rtol 1e-9; 1e-11 changes them by < 3e-8), with the head
     velocity carried over each step of q̇ by conservation of momentum.
@@ -173,7 +177,7 @@ def test_ramp_runs_the_grid_in_one_simulation():
         run.cycle()
         assert run.cycle().v1x == cell.v1x_m_s
     # and not the same as restarting from rest at each value
-    assert cells[2].v1x_m_s != protocols.run_cell(robot, GAIT, "rest", 300.0, 1).v1x_m_s
+    assert cells[2].v1x_m_s != protocols.run_cell(robot, GAIT, 'rest', 300.0, 1).v1x_m_s
 
 
 def _cycle_means(robot, omega_deg, count):
@@ -182,10 +186,10 @@ def _cycle_means(robot, omega_deg, count):
     return [run.cycle() for _ in range(count)]
 
 
-@pytest.mark.parametrize("mu_s, omega_deg", [(0.6, 300.0), (0.6, 800.0), (0.2, 600.0)])
+@pytest.mark.parametrize('mu_s, omega_deg', [(0.6, 300.0), (0.6, 800.0), (0.2, 600.0)])
 def test_steady_stops_at_the_first_pair_of_cycles_within_the_tolerance(mu_s, omega_deg):
     robot = RobotParams(mu_s=mu_s, mu_k=0.8 * mu_s)
-    cell = protocols.run_cell(robot, GAIT, "steady", omega_deg)
+    cell = protocols.run_cell(robot, GAIT, 'steady', omega_deg)
     assert cell.converged
     measures = _cycle_means(robot, omega_deg, cell.cycles)
     means = [m.mean_v1x for m in measures]
@@ -198,13 +202,13 @@ def test_steady_stops_at_the_first_pair_of_cycles_within_the_tolerance(mu_s, ome
 
 def test_steady_flags_a_cell_that_does_not_settle_within_max_cycles():
     robot = RobotParams(mu_s=0.6, mu_k=0.48)
-    full = protocols.run_cell(robot, GAIT, "steady", 800.0)
+    full = protocols.run_cell(robot, GAIT, 'steady', 800.0)
     assert full.converged and full.cycles > 4
-    capped = protocols.run_cell(robot, GAIT, "steady", 800.0, max_cycles=4)
+    capped = protocols.run_cell(robot, GAIT, 'steady', 800.0, max_cycles=4)
     assert not capped.converged and capped.cycles == 4
     assert capped.v1x_m_s == _cycle_means(robot, 800.0, 4)[-1].v1x
     # μ = 0 from rest spins forever: its cycle means never repeat
-    frictionless = protocols.run_cell(RobotParams(mu_s=0.0, mu_k=0.0), GAIT, "steady", 300.0,
+    frictionless = protocols.run_cell(RobotParams(mu_s=0.0, mu_k=0.0), GAIT, 'steady', 300.0,
                                       max_cycles=10)
     assert not frictionless.converged and frictionless.cycles == 10
 
@@ -216,22 +220,22 @@ def test_is_steady():
     assert protocols.is_steady(0.0, 0.0)
 
 
-@pytest.mark.parametrize("args, words", [
-    (("fast", [100.0], None, None), "--protocol = 'fast'"),
-    (("ramp", [100.0, 50.0], None, None), "strictly increasing"),
-    (("ramp", [100.0], None, 10), "--max-cycles = 10 is not allowed with --protocol ramp"),
-    (("rest", [100.0], None, 10), "--max-cycles = 10 is not allowed with --protocol rest"),
-    (("steady", [100.0], 2, None), "--settle-cycles = 2 is not allowed with --protocol steady"),
-    (("steady", [100.0], None, 1), "--max-cycles = 1 is not allowed: must be an integer in "
-                                   "[2, 1000]"),
-    (("rest", [100.0], -1, None), "--settle-cycles = -1 is not allowed"),
-    (("rest", [100.0], 5000, None), "[0, 1000]"),
-    (("rest", [1e-6], None, None), "--omega-deg value 1e-06 is not allowed: every ω must be "
-                                   "in [1, 36000] deg/s"),
-    (("steady", [100.0, 1e9], None, None), "[1, 36000] deg/s"),
-    (("rest", [float("nan")], None, None), "[1, 36000] deg/s"),
-    (("rest", [100.0, 100.0], None, None), "values repeat"),
-    (("rest", [], None, None), "empty"),
+@pytest.mark.parametrize('args, words', [
+    (('fast', [100.0], None, None), "--protocol = 'fast'"),
+    (('ramp', [100.0, 50.0], None, None), 'strictly increasing'),
+    (('ramp', [100.0], None, 10), '--max-cycles = 10 is not allowed with --protocol ramp'),
+    (('rest', [100.0], None, 10), '--max-cycles = 10 is not allowed with --protocol rest'),
+    (('steady', [100.0], 2, None), '--settle-cycles = 2 is not allowed with --protocol steady'),
+    (('steady', [100.0], None, 1), '--max-cycles = 1 is not allowed: must be an integer in '
+                                   '[2, 1000]'),
+    (('rest', [100.0], -1, None), '--settle-cycles = -1 is not allowed'),
+    (('rest', [100.0], 5000, None), '[0, 1000]'),
+    (('rest', [1e-6], None, None), '--omega-deg value 1e-06 is not allowed: every ω must be '
+                                   'in [1, 36000] deg/s'),
+    (('steady', [100.0, 1e9], None, None), '[1, 36000] deg/s'),
+    (('rest', [float('nan')], None, None), '[1, 36000] deg/s'),
+    (('rest', [100.0, 100.0], None, None), 'values repeat'),
+    (('rest', [], None, None), 'empty'),
 ])
 def test_bad_protocol_options_are_refused_in_one_line(args, words):
     with pytest.raises(ValueError) as error:
@@ -240,15 +244,15 @@ def test_bad_protocol_options_are_refused_in_one_line(args, words):
 
 
 def test_good_protocol_options_pass():
-    protocols.validate_protocol_options("ramp", [20.0, 30.0], 0, None)
-    protocols.validate_protocol_options("steady", [30.0, 20.0], None, 40)
-    protocols.validate_protocol_options("rest", [30.0, 20.0], 4, None)
+    protocols.validate_protocol_options('ramp', [20.0, 30.0], 0, None)
+    protocols.validate_protocol_options('steady', [30.0, 20.0], None, 40)
+    protocols.validate_protocol_options('rest', [30.0, 20.0], 4, None)
 
 
 def test_run_cell_refuses_ramp_and_bad_input():
-    with pytest.raises(ValueError, match="run_ramp"):
-        protocols.run_cell(RobotParams(), GAIT, "ramp", 100.0)
+    with pytest.raises(ValueError, match='run_ramp'):
+        protocols.run_cell(RobotParams(), GAIT, 'ramp', 100.0)
     with pytest.raises(ValueError, match=r"\[1, 36000\] deg/s"):
-        protocols.run_cell(RobotParams(), GAIT, "rest", 1e-6)
-    with pytest.raises(ValueError, match="strictly increasing"):
+        protocols.run_cell(RobotParams(), GAIT, 'rest', 1e-6)
+    with pytest.raises(ValueError, match='strictly increasing'):
         protocols.run_ramp(RobotParams(), GAIT, [300.0, 200.0])

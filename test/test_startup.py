@@ -102,7 +102,7 @@ def test_unknown_parameters_are_named_with_the_nearest_declared_name():
         "parameter 'mu_sk' (f.yaml (section /**)) is not a parameter of snake_simulator and "
         "is ignored; did you mean 'mu_s'?",
         "parameter 'gravity_x' (f.yaml (section x)) is not a parameter of snake_simulator and "
-        "is ignored"]
+        'is ignored']
 
 
 def test_the_last_word_for_a_node_decides_whether_bringup_passes_a_global_value():

@@ -1,5 +1,9 @@
-"""The URDF, checked with an independent URDF library (yourdfpy) against the frames of
-docs/model.md §1 as test/independent_model.py-style formulas write them (no snake_ros FK)."""
+"""
+The URDF, checked with an independent URDF library (yourdfpy).
+
+Checked against the frames of docs/model.md §1 as test/independent_model.py-style
+formulas write them (no snake_ros FK).
+"""
 
 import io
 import math
@@ -19,7 +23,11 @@ def load(text):
 
 
 def frames(pose, q, length, offset):
-    """Module centres G_j and headings θ_j (model.md §1): P_{j+1} = P_j + L (cos θ_j, sin θ_j)."""
+    """
+    Return the module centres G_j and headings θ_j (model.md §1).
+
+    P_{j+1} = P_j + L (cos θ_j, sin θ_j).
+    """
     x, y, theta = pose
     headings = theta + np.concatenate(([0.0], np.cumsum(q)))
     origins = [np.array([x, y])]
@@ -31,7 +39,7 @@ def frames(pose, q, length, offset):
 
 
 def head_link_in_odom(pose):
-    """odom -> head_link: F_1 turned by π about z."""
+    """Return the transform odom -> head_link: F_1 turned by π about z."""
     x, y, theta = pose
     yaw = theta + math.pi
     transform = np.eye(4)

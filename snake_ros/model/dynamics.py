@@ -1,4 +1,5 @@
-"""Direct locomotion dynamics of the planar wheeled snake (paper Eqs. 1, 2, 22-28).
+"""
+Direct locomotion dynamics of the planar wheeled snake (paper Eqs. 1, 2, 22-28).
 
 Conventions (docs/model.md §1): frame F_1 sits at the nose with x_1 pointing toward the tail;
 F_j is at +L along x_{j-1}; module j has its CoM and wheel contact at +L_c along x_j.
@@ -34,10 +35,10 @@ def _consts(robot: RobotParams) -> np.ndarray:
 def _joint_array(name: str, values, count: int) -> np.ndarray:
     array = np.ascontiguousarray(values, dtype=float)
     if array.shape != (count,):
-        raise ValueError(f"{name} has shape {array.shape}: must be ({count},), one value "
-                         "per joint joint_2..joint_p")
+        raise ValueError(f'{name} has shape {array.shape}: must be ({count},), one value '
+                         'per joint joint_2..joint_p')
     if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} = {array.tolist()} is not allowed: must be finite")
+        raise ValueError(f'{name} = {array.tolist()} is not allowed: must be finite')
     return array
 
 
@@ -53,9 +54,9 @@ def module_frames(pose, q, module_length: float, contact_offset: float):
 
 def _explicit_eval(robot, eta, q, qd, qdd, wheel_s=None, wheel_k=None):
     p = robot.num_modules
-    q = _joint_array("q", q, p - 1)
-    qd = _joint_array("qd", qd, p - 1)
-    qdd = _joint_array("qdd", qdd, p - 1)
+    q = _joint_array('q', q, p - 1)
+    qd = _joint_array('qd', qd, p - 1)
+    qdd = _joint_array('qdd', qdd, p - 1)
     wheel_s = np.full(p, robot.mu_s) if wheel_s is None else np.asarray(wheel_s, float)
     wheel_k = np.full(p, robot.mu_k) if wheel_k is None else np.asarray(wheel_k, float)
     eta_dot, forces, torques = np.empty(3), np.empty(p), np.empty(p - 1)
@@ -90,8 +91,8 @@ def body_velocities(eta, q, qd, module_length: float) -> np.ndarray:
 def zero_momentum_head_velocity(robot: RobotParams, q, qd) -> np.ndarray:
     """η_1 for which the composite momentum M+ η_1 + M^T q̇ (Eq. 23) is zero."""
     p = robot.num_modules
-    q = _joint_array("q", q, p - 1)
-    qd = _joint_array("qd", qd, p - 1)
+    q = _joint_array('q', q, p - 1)
+    qd = _joint_array('qd', qd, p - 1)
     A, w, Mplus, Mq = np.empty((p, 3, 3)), np.empty((p, 3)), np.empty((3, 3)), np.empty(3)
     kernels.momentum_chain(q, qd, robot.module_mass, robot.module_length,
                            robot.contact_offset, robot.module_inertia, A, w, Mplus, Mq)
@@ -99,14 +100,21 @@ def zero_momentum_head_velocity(robot: RobotParams, q, qd) -> np.ndarray:
 
 
 def default_dt(omega: float, dt_max: float = 2.0e-3, steps_per_cycle: int = 400) -> float:
-    """Integration step for a gait of frequency ω (rad/s): dt_max, or finer so that a
-    cycle has at least ``steps_per_cycle`` steps."""
+    """
+    Return the integration step (s) for a gait of frequency ω (rad/s).
+
+    That is dt_max, or finer so that a cycle has at least ``steps_per_cycle`` steps.
+    """
     return min(dt_max, 2.0 * math.pi / omega / steps_per_cycle)
 
 
 class NonFiniteStep(ValueError):
-    """A call of SnakeSimulation.advance that would have made the state non-finite (or
-    whose kernel divided by zero); the simulation was left in its state before the call."""
+    """
+    A call of SnakeSimulation.advance would have made the state non-finite.
+
+    Also raised when its kernel divided by zero; the simulation was left in its state
+    before the call.
+    """
 
 
 @dataclass
@@ -123,7 +131,7 @@ class SnakeSimulation:
 
     def __init__(self, robot: RobotParams, zones: FrictionZones | None = None,
                  dt: float = 1.0e-3):
-        self.dt = check_range("dt", dt, 0.0, 0.1, low_open=True, units="s")
+        self.dt = check_range('dt', dt, 0.0, 0.1, low_open=True, units='s')
         self.set_robot(robot)
         self.set_zones(zones or FrictionZones())
         self.reset(np.zeros(robot.num_joints), np.zeros(robot.num_joints))
@@ -132,10 +140,10 @@ class SnakeSimulation:
     # -- configuration
     def set_robot(self, robot: RobotParams) -> None:
         """Change the physical parameters (e.g. μ) of the running simulation."""
-        if hasattr(self, "robot") and robot.num_modules != self.robot.num_modules:
-            raise ValueError(f"num_modules = {robot.num_modules} is not allowed: the running "
-                             f"simulation has {self.robot.num_modules} modules")
-        inertia_changed = hasattr(self, "robot") and _consts(robot)[:4].tolist() != \
+        if hasattr(self, 'robot') and robot.num_modules != self.robot.num_modules:
+            raise ValueError(f'num_modules = {robot.num_modules} is not allowed: the running '
+                             f'simulation has {self.robot.num_modules} modules')
+        inertia_changed = hasattr(self, 'robot') and _consts(robot)[:4].tolist() != \
             self._consts[:4].tolist()
         self.robot = robot
         self._consts = _consts(robot)
@@ -150,12 +158,13 @@ class SnakeSimulation:
         self._zone_mu_k = np.array(zones.mu_k, dtype=float)
 
     def set_dt(self, dt: float) -> None:
-        """Use the step ``dt`` (s) from now on, keeping the state and the clock.
+        """
+        Use the step ``dt`` (s) from now on, keeping the state and the clock.
 
         A new step restarts the BDF2 history (the next step is implicit Euler), since
         the two-step formula assumes equal steps; the same step changes nothing.
         """
-        dt = check_range("dt", dt, 0.0, 0.1, low_open=True, units="s")
+        dt = check_range('dt', dt, 0.0, 0.1, low_open=True, units='s')
         if dt == self.dt:
             return
         self._t_reset = self.t
@@ -166,15 +175,15 @@ class SnakeSimulation:
     def reset(self, q, qd, pose=(0.0, 0.0, 0.0), eta=(0.0, 0.0, 0.0), t: float = 0.0) -> None:
         """Put the robot at ``pose`` with head twist ``eta`` and joints at (q, q̇)."""
         n = self.robot.num_joints
-        self.q = _joint_array("q", q, n).copy()
-        self.qd = _joint_array("qd", qd, n).copy()
+        self.q = _joint_array('q', q, n).copy()
+        self.qd = _joint_array('qd', qd, n).copy()
         self.qdd = np.zeros(n)
         pose = np.asarray(pose, dtype=float)
         eta = np.asarray(eta, dtype=float)
         if pose.shape != (3,) or not np.all(np.isfinite(pose)):
-            raise ValueError(f"pose = {pose.tolist()} is not allowed: must be 3 finite values")
+            raise ValueError(f'pose = {pose.tolist()} is not allowed: must be 3 finite values')
         if eta.shape != (3,) or not np.all(np.isfinite(eta)):
-            raise ValueError(f"eta = {eta.tolist()} is not allowed: must be 3 finite values")
+            raise ValueError(f'eta = {eta.tolist()} is not allowed: must be 3 finite values')
         self._state = np.zeros(STATE_SIZE)
         self._state[S_T] = t
         self._t_reset = float(t)      # time is t_reset + steps * dt, never accumulated
@@ -204,7 +213,8 @@ class SnakeSimulation:
 
     # -- stepping
     def advance(self, q, qd, qdd) -> Record:
-        """Step once per row of q, q̇, q̈ (N, p-1), sampled at t+dt, ..., t+N dt.
+        """
+        Step once per row of q, q̇, q̈ (N, p-1), sampled at t+dt, ..., t+N dt.
 
         Last line of defence: if any of the N steps would give a non-finite state
         (or the kernel divides by zero), none is taken: the state stays that before
@@ -212,12 +222,12 @@ class SnakeSimulation:
         """
         n = self.robot.num_joints
         arrays = [np.ascontiguousarray(np.atleast_2d(x), dtype=float) for x in (q, qd, qdd)]
-        for name, array in zip(("q", "qd", "qdd"), arrays):
+        for name, array in zip(('q', 'qd', 'qdd'), arrays):
             if array.ndim != 2 or array.shape[1] != n or array.shape[0] != arrays[0].shape[0]:
-                raise ValueError(f"{name} has shape {array.shape}: must be (N, {n}) with the "
-                                 "same N for q, qd and qdd")
+                raise ValueError(f'{name} has shape {array.shape}: must be (N, {n}) with the '
+                                 'same N for q, qd and qdd')
             if not np.all(np.isfinite(array)):
-                raise ValueError(f"{name} is not allowed: contains non-finite values")
+                raise ValueError(f'{name} is not allowed: contains non-finite values')
         steps = arrays[0].shape[0]
         out_eta, out_pose = np.empty((steps, 3)), np.empty((steps, 3))
         first = self._steps + 1
@@ -228,17 +238,17 @@ class SnakeSimulation:
                                self._regime, self._consts, self._zone_bounds,
                                self._zone_mu_s, self._zone_mu_k, out_eta, out_pose)
         except (ZeroDivisionError, OverflowError, FloatingPointError) as error:
-            failure = f"{type(error).__name__} in the step ({error})"
+            failure = f'{type(error).__name__} in the step ({error})'
         if failure is None and not (np.isfinite(self._state).all()
                                     and np.isfinite(out_eta).all()
                                     and np.isfinite(out_pose).all()):
-            failure = "the state would become non-finite"
+            failure = 'the state would become non-finite'
         if failure is not None:
             self._state[:] = saved_state
             self._regime[:] = saved_regime
             self.refused_steps += steps
-            raise NonFiniteStep(f"{steps} steps from t = {self.t:.6f} s refused: {failure}; "
-                                "the state before them is kept")
+            raise NonFiniteStep(f'{steps} steps from t = {self.t:.6f} s refused: {failure}; '
+                                'the state before them is kept')
         if steps:
             self.q, self.qd, self.qdd = (a[-1].copy() for a in arrays)
         self._steps += steps

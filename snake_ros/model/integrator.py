@@ -61,7 +61,8 @@ def sync_momentum(q, qd, consts, state):
 @njit(cache=True)
 def advance(Q, QD, q0, dt, state, regime, consts, zone_bounds, zone_mu_s, zone_mu_k,
              out_eta, out_pose):
-    """Step N times; joint motion rows i of Q/QD are at t + (i+1) dt.
+    """
+    Step N times; joint motion rows i of Q/QD are at t + (i+1) dt.
 
     Momentum form of Eq. 22: the world linear momentum P and the angular momentum L
     about the CoM change only by the friction impulse, d(P, L)/dt = F_c, and the CoM

@@ -18,8 +18,8 @@ import numpy as np
 try:  # numba makes a step ~100x faster; the same code runs (slowly) without it.
     from numba import njit
 except ImportError:  # pragma: no cover - exercised only on machines without numba
-    warnings.warn("numba is not installed: snake_ros dynamics run in pure Python, "
-                  "about 100x slower", RuntimeWarning, stacklevel=2)
+    warnings.warn('numba is not installed: snake_ros dynamics run in pure Python, '
+                  'about 100x slower', RuntimeWarning, stacklevel=2)
 
     def njit(*args, **kwargs):
         if args and callable(args[0]):
@@ -29,7 +29,7 @@ except ImportError:  # pragma: no cover - exercised only on machines without num
 
 @njit(cache=True)
 def solve3(K, r, out):
-    """out = K^-1 r for a 3x3 matrix (adjugate; K is symmetric positive definite)."""
+    """Solve K out = r for a 3x3 matrix (adjugate; K is symmetric positive definite)."""
     c00 = K[1, 1] * K[2, 2] - K[1, 2] * K[2, 1]
     c01 = K[1, 2] * K[2, 0] - K[1, 0] * K[2, 2]
     c02 = K[1, 0] * K[2, 1] - K[1, 1] * K[2, 0]
@@ -47,9 +47,13 @@ def solve3(K, r, out):
 
 @njit(cache=True)
 def momentum_chain(q, qd, m, L, Lc, Iz, A, w, Mplus, Mq):
-    """A[j] = ^jT_1 and w[j] (V_j = A[j] η_1 + w[j]), the composite mass matrix
-    M+ = T_1^T M T_1 and the joint momentum M^T q̇ = T_1^T M T Z q̇ (Eq. 23), so that the
-    composite momentum of the chain at P_1 in F_1 is h = M+ η_1 + M^T q̇."""
+    """
+    Fill the velocity maps and the momentum terms of the chain (Eq. 23).
+
+    A[j] = ^jT_1 and w[j] (V_j = A[j] η_1 + w[j]), the composite mass matrix
+    M+ = T_1^T M T_1 and the joint momentum M^T q̇ = T_1^T M T Z q̇, so that the
+    composite momentum of the chain at P_1 in F_1 is h = M+ η_1 + M^T q̇.
+    """
     p = A.shape[0]
     for i in range(3):
         for k in range(3):
@@ -90,7 +94,8 @@ def momentum_chain(q, qd, m, L, Lc, Iz, A, w, Mplus, Mq):
 
 @njit(cache=True)
 def chain(eta, q, qd, qdd, m, L, Lc, Iz, A, w, V, b, Mplus, R):
-    """Recursions of Eqs. 23-25 for all bodies at head twist ``eta``.
+    """
+    Recursions of Eqs. 23-25 for all bodies at head twist ``eta``.
 
     Fills A[j] = ^jT_1, w[j], M+ (as ``momentum_chain``), the body twists
     V[j] = A[j] eta + w[j], b[j] (V̇_j = A[j] η̇_1 + b[j]) and
@@ -181,7 +186,7 @@ def wheel_mu(centres, zone_bounds, zone_mu_s, zone_mu_k, mu_s, mu_k, out_s, out_
 
 @njit(cache=True)
 def com_offset(q, L, Lc, origins, headings, centres, out):
-    """CoM of the chain relative to P_1, in F_1 coordinates (Eq. 28)."""
+    """Fill ``out`` with the CoM of the chain relative to P_1, in F_1 coordinates (Eq. 28)."""
     zero = np.zeros(3)
     frames(zero, q, L, Lc, origins, headings, centres)
     p = centres.shape[0]
@@ -194,8 +199,12 @@ def com_offset(q, L, Lc, origins, headings, centres, out):
 
 @njit(cache=True)
 def explicit(eta, q, qd, qdd, consts, wheel_s, wheel_k, eta_dot, forces, torques):
-    """η̇_1 of Eq. 26 with the friction of Eq. 1 evaluated at ``eta`` and the joint
-    torques that impose q̈ (backward pass of the same recursion)."""
+    """
+    Fill η̇_1 of Eq. 26, the friction forces and the joint torques at head twist ``eta``.
+
+    The friction of Eq. 1 is evaluated at ``eta``; the torques that impose q̈ come from
+    the backward pass of the same recursion.
+    """
     p = wheel_s.shape[0]
     m, L, Lc, Iz, g, eps = consts[0], consts[1], consts[2], consts[3], consts[4], consts[5]
     A = np.empty((p, 3, 3))

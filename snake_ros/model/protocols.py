@@ -1,4 +1,5 @@
-"""The three ways to measure one (μ, ω) cell of the sweep: ``ramp``, ``steady`` and ``rest``.
+"""
+The three ways to measure one (μ, ω) cell of the sweep: ``ramp``, ``steady`` and ``rest``.
 
 - ``ramp``: the paper's protocol (section 5, "the celerity is changed after one cycle of
   undulation").  One continuous simulation from rest per μ.  ω takes the grid values in
@@ -29,13 +30,13 @@ from .gait import SerpenoidGait
 from .measures import slip_factor
 from .params import FrictionZones, GaitParams, RobotParams
 
-PROTOCOLS = ("ramp", "steady", "rest")
-DEFAULT_SETTLE = {"ramp": 0, "steady": None, "rest": 1}
+PROTOCOLS = ('ramp', 'steady', 'rest')
+DEFAULT_SETTLE = {'ramp': 0, 'steady': None, 'rest': 1}
 DEFAULT_MAX_CYCLES = 40
 STEADY_TOLERANCE = 1e-4          # relative change of the cycle-mean V_1x that counts as steady
 
 # The default ω grid of the sweep and the study, deg/s: 20, 40, ..., 3000 (steps of 20°/s).
-DEFAULT_OMEGA_DEG = "20:3000:150"
+DEFAULT_OMEGA_DEG = '20:3000:150'
 # Bounds that keep one cell's work and memory finite (a cycle at 1°/s is 360 s of
 # simulated time, 180,000 steps).
 OMEGA_DEG_MIN = 1.0              # deg/s
@@ -47,7 +48,8 @@ CHUNK_STEPS = 65536              # steps integrated per call, bounds memory at l
 
 @dataclass(frozen=True)
 class CellResult:
-    """The measured cycle of one cell (SI units, ω also in deg/s).
+    """
+    The measured cycle of one cell (SI units, ω also in deg/s).
 
     ``cycles`` is the number of cycles simulated for this cell (for ``ramp``, the cycles
     at this ω).  ``converged`` is False only for a ``steady`` cell that reached
@@ -81,8 +83,12 @@ class CycleMeasure:
 
 @dataclass(frozen=True)
 class StepState:
-    """The state after one integration step: φ (rad), q (rad), q̇ (rad/s), head pose
-    (x, y m, θ rad) and head twist η_1 (m/s, m/s, rad/s in F_1)."""
+    """
+    The state after one integration step.
+
+    φ (rad), q (rad), q̇ (rad/s), head pose (x, y m, θ rad) and head twist η_1
+    (m/s, m/s, rad/s in F_1).
+    """
 
     phase: float
     q: np.ndarray
@@ -92,7 +98,8 @@ class StepState:
 
 
 class CycleRun:
-    """One continuous simulation from rest, advanced one complete gait cycle at a time.
+    """
+    One continuous simulation from rest, advanced one complete gait cycle at a time.
 
     ``hold(omega)`` sets the ω of the following cycles (rad/s); it may only be called at a
     cycle boundary, where the phase is φ = 2πn.  The first ``hold`` starts the robot at
@@ -127,7 +134,7 @@ class CycleRun:
             if self.omega is not None else 0.0
 
     def step_for(self, omega: float) -> tuple[int, float]:
-        """(steps per cycle, dt in s) used at ω (rad/s)."""
+        """Return (steps per cycle, dt in s) used at ω (rad/s)."""
         period = self.serpenoid.period(omega)
         dt = default_dt(omega, self.dt_max, self.steps_per_cycle)
         steps = max(int(round(period / dt)), 4)
@@ -136,7 +143,7 @@ class CycleRun:
     def hold(self, omega: float) -> None:
         """Run the following cycles at ω (rad/s), starting at the current boundary."""
         if not (math.isfinite(omega) and omega > 0.0):
-            raise ValueError(f"omega = {omega!r} is not allowed: must be > 0 rad/s")
+            raise ValueError(f'omega = {omega!r} is not allowed: must be > 0 rad/s')
         steps, dt = self.step_for(omega)
         if self.sim is None:
             self.sim = SnakeSimulation(self.robot, self.zones, dt)
@@ -151,14 +158,15 @@ class CycleRun:
         self._block_steps = 0
 
     def cycle(self) -> CycleMeasure:
-        """Simulate one complete cycle at the held ω and measure it.
+        """
+        Simulate one complete cycle at the held ω and measure it.
 
         Long cycles are stepped in chunks of CHUNK_STEPS (same samples, same result), so
         memory stays bounded at low ω.  ``self.ends`` then holds the first and the last
         step of the cycle (``StepState``).
         """
         if self.sim is None:
-            raise RuntimeError("CycleRun.cycle() before hold(omega)")
+            raise RuntimeError('CycleRun.cycle() before hold(omega)')
         omega, steps, dt, sim = self.omega, self._steps, self._dt, self.sim
         com_start = sim.com()
         v1x_samples = np.empty(steps + 1)
@@ -211,13 +219,14 @@ def is_steady(previous_mean: float, mean: float, tolerance: float = STEADY_TOLER
 def _check_count(name: str, value, low: int, high: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or \
             not low <= value <= high:
-        raise ValueError(f"{name} = {value!r} is not allowed: must be an integer in "
-                         f"[{low}, {high}]")
+        raise ValueError(f'{name} = {value!r} is not allowed: must be an integer in '
+                         f'[{low}, {high}]')
     return int(value)
 
 
 def validate_protocol_options(protocol, omega_deg, settle_cycles, max_cycles) -> None:
-    """Refuse a protocol, ω grid (deg/s) or cycle count that cannot be run.
+    """
+    Refuse a protocol, ω grid (deg/s) or cycle count that cannot be run.
 
     ``settle_cycles`` / ``max_cycles`` of None mean "the protocol's default".  Raises
     ValueError with a one-line reason naming the option, the value and what is allowed:
@@ -227,38 +236,38 @@ def validate_protocol_options(protocol, omega_deg, settle_cycles, max_cycles) ->
     (they run a fixed number of cycles); counts out of range.
     """
     if protocol not in PROTOCOLS:
-        raise ValueError(f"--protocol = {protocol!r} is not allowed: must be one of "
+        raise ValueError(f'--protocol = {protocol!r} is not allowed: must be one of '
                          f"{', '.join(PROTOCOLS)}")
     grid = np.atleast_1d(np.asarray(omega_deg, dtype=float))
     if grid.size == 0:
-        raise ValueError("--omega-deg is empty: give at least one value")
+        raise ValueError('--omega-deg is empty: give at least one value')
     if grid.ndim != 1 or not np.all(np.isfinite(grid)) or \
             np.any(grid < OMEGA_DEG_MIN) or np.any(grid > OMEGA_DEG_MAX):
         bad = next((float(w) for w in grid.ravel()
                     if not (math.isfinite(w) and OMEGA_DEG_MIN <= w <= OMEGA_DEG_MAX)),
                    grid.ravel().tolist())
-        raise ValueError(f"--omega-deg value {bad!r} is not allowed: every ω must be in "
-                         f"[{OMEGA_DEG_MIN:g}, {OMEGA_DEG_MAX:g}] deg/s")
+        raise ValueError(f'--omega-deg value {bad!r} is not allowed: every ω must be in '
+                         f'[{OMEGA_DEG_MIN:g}, {OMEGA_DEG_MAX:g}] deg/s')
     if np.unique(grid).size != grid.size:
-        raise ValueError(f"--omega-deg = {grid.tolist()} is not allowed: values repeat")
-    if protocol == "ramp" and np.any(np.diff(grid) <= 0):
-        raise ValueError(f"--omega-deg = {grid.tolist()} is not allowed with --protocol ramp: "
-                         "ω must be strictly increasing (one continuous run, raised cycle by "
-                         "cycle)")
-    if protocol == "steady":
+        raise ValueError(f'--omega-deg = {grid.tolist()} is not allowed: values repeat')
+    if protocol == 'ramp' and np.any(np.diff(grid) <= 0):
+        raise ValueError(f'--omega-deg = {grid.tolist()} is not allowed with --protocol ramp: '
+                         'ω must be strictly increasing (one continuous run, raised cycle by '
+                         'cycle)')
+    if protocol == 'steady':
         if settle_cycles is not None:
-            raise ValueError(f"--settle-cycles = {settle_cycles!r} is not allowed with "
-                             "--protocol steady: it runs until the cycle-mean V_1x is steady "
-                             "(bound it with --max-cycles)")
+            raise ValueError(f'--settle-cycles = {settle_cycles!r} is not allowed with '
+                             '--protocol steady: it runs until the cycle-mean V_1x is steady '
+                             '(bound it with --max-cycles)')
         if max_cycles is not None:
-            _check_count("--max-cycles", max_cycles, 2, MAX_CYCLES_LIMIT)
+            _check_count('--max-cycles', max_cycles, 2, MAX_CYCLES_LIMIT)
     else:
         if max_cycles is not None:
-            raise ValueError(f"--max-cycles = {max_cycles!r} is not allowed with --protocol "
-                             f"{protocol}: it runs a fixed number of cycles (use "
-                             "--settle-cycles)")
+            raise ValueError(f'--max-cycles = {max_cycles!r} is not allowed with --protocol '
+                             f'{protocol}: it runs a fixed number of cycles (use '
+                             '--settle-cycles)')
         if settle_cycles is not None:
-            _check_count("--settle-cycles", settle_cycles, 0, MAX_SETTLE_CYCLES)
+            _check_count('--settle-cycles', settle_cycles, 0, MAX_SETTLE_CYCLES)
 
 
 # ------------------------------------------------------------------------ protocols
@@ -266,7 +275,8 @@ def validate_protocol_options(protocol, omega_deg, settle_cycles, max_cycles) ->
 
 def run_cell(robot: RobotParams, gait: GaitParams, protocol: str, omega_deg: float,
              settle_cycles: int | None = None, max_cycles: int | None = None) -> CellResult:
-    """One ``steady`` or ``rest`` cell at ω = ``omega_deg`` (deg/s), from rest.
+    """
+    One ``steady`` or ``rest`` cell at ω = ``omega_deg`` (deg/s), from rest.
 
     ``robot`` carries μ_s and μ_k.  ``rest``: ``settle_cycles`` (default 1) cycles, then
     the measured one; bit for bit ``measures.run_gait``.  ``steady``: up to
@@ -274,14 +284,14 @@ def run_cell(robot: RobotParams, gait: GaitParams, protocol: str, omega_deg: flo
     whose mean V_1x is within STEADY_TOLERANCE of the previous one.  Raises ValueError as
     ``validate_protocol_options`` (``ramp`` needs a grid: use ``run_ramp``).
     """
-    if protocol == "ramp":
+    if protocol == 'ramp':
         raise ValueError("--protocol = 'ramp' is not a single cell: use run_ramp over the "
-                         "whole grid")
+                         'whole grid')
     validate_protocol_options(protocol, [omega_deg], settle_cycles, max_cycles)
     run = CycleRun(robot, gait)
     run.hold(math.radians(omega_deg))
-    if protocol == "rest":
-        settle = DEFAULT_SETTLE["rest"] if settle_cycles is None else settle_cycles
+    if protocol == 'rest':
+        settle = DEFAULT_SETTLE['rest'] if settle_cycles is None else settle_cycles
         for _ in range(settle):
             run.cycle()
         return _result(omega_deg, run.cycle(), settle + 1, True)
@@ -298,7 +308,8 @@ def run_cell(robot: RobotParams, gait: GaitParams, protocol: str, omega_deg: flo
 def run_ramp(robot: RobotParams, gait: GaitParams, omega_deg: Sequence[float],
              settle_cycles: int = 0,
              progress: Callable[[int], None] | None = None) -> list[CellResult]:
-    """The paper's protocol for one μ (carried by ``robot``): one continuous run from rest.
+    """
+    Run the paper's protocol for one μ (carried by ``robot``): one continuous run from rest.
 
     ω takes the values of ``omega_deg`` (deg/s, strictly ascending), each held
     ``settle_cycles`` + 1 complete cycles, the last of which is measured.  Returns one
@@ -306,8 +317,8 @@ def run_ramp(robot: RobotParams, gait: GaitParams, omega_deg: Sequence[float],
     of cycles completed since the previous call (1 each cycle).  Raises ValueError as
     ``validate_protocol_options``.
     """
-    settle = DEFAULT_SETTLE["ramp"] if settle_cycles is None else settle_cycles
-    validate_protocol_options("ramp", omega_deg, settle, None)
+    settle = DEFAULT_SETTLE['ramp'] if settle_cycles is None else settle_cycles
+    validate_protocol_options('ramp', omega_deg, settle, None)
     run = CycleRun(robot, gait)
     results = []
     for value in omega_deg:

@@ -1,4 +1,5 @@
-"""Joint trajectories as joint_trajectory_controller plays them (rclpy-free).
+"""
+Joint trajectories as joint_trajectory_controller plays them (rclpy-free).
 
 A trajectory is a list of points (time_from_start, positions, velocities,
 accelerations) for the joints joint_2..joint_p, starting at an absolute start time
@@ -63,7 +64,8 @@ def _seconds(value) -> float:
 
 @dataclass(frozen=True)
 class TrajectoryPoints:
-    """A validated trajectory in the expected joint order.
+    """
+    A validated trajectory in the expected joint order.
 
     times: (K,) time_from_start, s, strictly increasing and >= 0.
     positions: (K, n) rad. velocities, accelerations: (K, n) or None when the
@@ -127,7 +129,8 @@ def validate_trajectory(
     velocity_limit: float = math.inf,
     acceleration_limit: float = math.inf,
 ) -> TrajectoryPoints:
-    """Check a JointTrajectory and return its points reordered to ``expected_names``.
+    """
+    Check a JointTrajectory and return its points reordered to ``expected_names``.
 
     ``points`` are objects with ``positions``, ``velocities``, ``accelerations``,
     ``effort`` (sequences) and ``time_from_start`` (seconds, or a Duration message),
@@ -247,7 +250,8 @@ def resolve_start_time(stamp: float, received: float) -> float:
 
 
 def check_not_stale(points: TrajectoryPoints, start_time: float, now: float) -> None:
-    """Raise ValueError if a trajectory with a non-zero stamp ends before ``now``.
+    """
+    Raise ValueError if a trajectory with a non-zero stamp ends before ``now``.
 
     JTC refuses such a message too: it could only command the hold of its last point,
     which would replace a trajectory that is still useful.
@@ -278,7 +282,8 @@ def _spline_coefficients(duration, q0, v0, a0, q1, v1, a1, order):
 
 
 def _on_grid(times):
-    """``times`` (s) rounded to whole nanoseconds, the resolution of ROS time.
+    """
+    Round ``times`` (s) to whole nanoseconds, the resolution of ROS time.
 
     Two sums that mean the same instant (e.g. stamp 1.2 s + 0.3 s and 1.0 s + 0.5 s,
     or t_reset + n dt + k dt and t_reset + (n + k) dt) can differ in their last bit;
@@ -290,7 +295,8 @@ def _on_grid(times):
 
 
 class Trajectory:
-    """A validated trajectory in force, sampled at absolute times (s).
+    """
+    A validated trajectory in force, sampled at absolute times (s).
 
     ``start_time`` is the absolute time of time_from_start = 0 (see
     :func:`resolve_start_time`). ``state_time`` and ``state`` = (q, q̇, q̈) are the
@@ -346,11 +352,14 @@ class Trajectory:
     def check_interpolated(self, joint_limit: float, velocity_limit: float = math.inf,
                            acceleration_limit: float = math.inf,
                            margin: float = INTERPOLATION_MARGIN) -> None:
-        """Raise ValueError if the motion between the points leaves ``margin`` times
-        the limits (rad, rad/s, rad/s^2), e.g. a quintic that swings far out between
-        two points whose own values are inside them, or the segment from the state at
-        receipt to a first point far in the future. Sampled at _CHECK_SAMPLES
-        interior points of each segment."""
+        """
+        Raise ValueError if the motion between the points leaves ``margin`` times the limits.
+
+        The limits are in rad, rad/s, rad/s^2. Caught are e.g. a quintic that swings far
+        out between two points whose own values are inside them, or the segment from the
+        state at receipt to a first point far in the future. Sampled at _CHECK_SAMPLES
+        interior points of each segment.
+        """
         segments = self._by_segment.shape[0]
         if segments == 0:
             return
@@ -421,7 +430,7 @@ class Trajectory:
 
 
 def hold(q, time: float = 0.0) -> Trajectory:
-    """A trajectory that holds the joints at ``q`` (rad) from ``time`` on, at rest."""
+    """Return a trajectory that holds the joints at ``q`` (rad) from ``time`` on, at rest."""
     q = np.asarray(q, dtype=float).reshape(1, -1)
     return Trajectory(TrajectoryPoints(times=np.zeros(1), positions=q.copy()), start_time=time)
 

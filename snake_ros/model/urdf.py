@@ -1,4 +1,5 @@
-"""URDF of the snake robot, from the same RobotParams the simulator uses; ``snake-urdf``.
+"""
+URDF of the snake robot, from the same RobotParams the simulator uses; ``snake-urdf``.
 
     snake-urdf [--params FILE.yaml] [--joint-limit RAD]
 
@@ -23,7 +24,7 @@ from xml.sax.saxutils import quoteattr
 
 from .params import RobotParams
 
-ROOT_LINK = "head_link"
+ROOT_LINK = 'head_link'
 # URDF requires effort (Nm) and velocity (rad/s) limits on a revolute joint; the model has
 # none, so these only say "not limited" to tools that read them.
 EFFORT_LIMIT = 1000.0
@@ -32,12 +33,12 @@ VELOCITY_LIMIT = 100.0
 
 def module_link(j: int) -> str:
     """Link name of module j (1 = head)."""
-    return ROOT_LINK if j == 1 else f"module_{j}_link"
+    return ROOT_LINK if j == 1 else f'module_{j}_link'
 
 
 def wheel_link(j: int) -> str:
     """Name of the fixed frame at the centre G_j (wheel contact) of module j."""
-    return f"wheel_{j}_link"
+    return f'wheel_{j}_link'
 
 
 def _num(value: float) -> str:
@@ -45,11 +46,11 @@ def _num(value: float) -> str:
 
 
 def robot_urdf(robot: RobotParams | None = None, joint_limit: float = math.pi / 2,
-               name: str = "snake") -> str:
+               name: str = 'snake') -> str:
     """URDF text (XML) of ``robot``; joint limits ±``joint_limit`` rad."""
     robot = robot or RobotParams()
     if not (math.isfinite(joint_limit) and 0.0 < joint_limit <= math.pi):
-        raise ValueError(f"joint_limit = {joint_limit!r} is not allowed: must be in (0, pi] rad")
+        raise ValueError(f'joint_limit = {joint_limit!r} is not allowed: must be in (0, pi] rad')
     length, offset, mass = robot.module_length, robot.contact_offset, robot.module_mass
     width, height = 0.4 * length, 0.2 * length
     wheel_radius, wheel_width = 0.15 * length, 0.05 * length
@@ -108,11 +109,11 @@ def robot_urdf(robot: RobotParams | None = None, joint_limit: float = math.pi / 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="snake-urdf", description="Print the URDF of the snake robot (root link "
-        "head_link, revolute z joints joint_2..joint_p) for a ROS 2 parameter file.")
-    parser.add_argument("--params", default=None,
+        prog='snake-urdf', description='Print the URDF of the snake robot (root link '
+        'head_link, revolute z joints joint_2..joint_p) for a ROS 2 parameter file.')
+    parser.add_argument('--params', default=None,
                         help="ROS 2 parameter file (default: the package's config/snake.yaml)")
-    parser.add_argument("--joint-limit", type=float, default=None,
+    parser.add_argument('--joint-limit', type=float, default=None,
                         help="joint limit, rad (default: the file's joint_limit, else pi/2)")
     return parser
 
@@ -125,7 +126,7 @@ def main(argv=None) -> int:
     try:
         values = load_param_file(args.params or default_config_path())
         limit = args.joint_limit if args.joint_limit is not None else float(
-            values.get("joint_limit", DEFAULT_JOINT_LIMIT))
+            values.get('joint_limit', DEFAULT_JOINT_LIMIT))
         text = robot_urdf(robot_params_from(values), limit)
     except ValueError as error:
         parser.error(str(error))
@@ -133,5 +134,5 @@ def main(argv=None) -> int:
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

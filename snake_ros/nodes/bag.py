@@ -1,4 +1,5 @@
-"""rosbag2 bags (MCAP storage, metadata.yaml) written and read without rclpy.
+"""
+rosbag2 bags (MCAP storage, metadata.yaml) written and read without rclpy.
 
 A bag is a rosbag2 directory: ``metadata.yaml`` plus one ``.mcap`` file, written with the
 ``rosbags`` library.  Messages are stored as serialized CDR, exactly as they arrived (or
@@ -24,59 +25,61 @@ METADATA_VERSION = 9
 
 # The package's topics (relative names) and their types, as the nodes publish them.
 PACKAGE_TOPICS = {
-    "/clock": "rosgraph_msgs/msg/Clock",
-    "joint_states": "sensor_msgs/msg/JointState",
-    "odom": "nav_msgs/msg/Odometry",
-    "com": "geometry_msgs/msg/PointStamped",
-    "module_poses": "geometry_msgs/msg/PoseArray",
-    "markers": "visualization_msgs/msg/MarkerArray",
-    "joint_trajectory": "trajectory_msgs/msg/JointTrajectory",
-    "gait/omega": "std_msgs/msg/Float64",
-    "gait/celerity": "std_msgs/msg/Float64",
-    "gait/omega_cmd": "std_msgs/msg/Float64",
-    "slip_factor": "std_msgs/msg/Float64",
-    "robot_description": "std_msgs/msg/String",
+    '/clock': 'rosgraph_msgs/msg/Clock',
+    'joint_states': 'sensor_msgs/msg/JointState',
+    'odom': 'nav_msgs/msg/Odometry',
+    'com': 'geometry_msgs/msg/PointStamped',
+    'module_poses': 'geometry_msgs/msg/PoseArray',
+    'markers': 'visualization_msgs/msg/MarkerArray',
+    'joint_trajectory': 'trajectory_msgs/msg/JointTrajectory',
+    'gait/omega': 'std_msgs/msg/Float64',
+    'gait/celerity': 'std_msgs/msg/Float64',
+    'gait/omega_cmd': 'std_msgs/msg/Float64',
+    'slip_factor': 'std_msgs/msg/Float64',
+    'robot_description': 'std_msgs/msg/String',
 }
 
 # Types whose CDR starts with a std_msgs/Header (or, for Clock, the time itself):
 # sec (int32) and nanosec (uint32) right after the 4-byte encapsulation header.
 _STAMP_AT_4 = {
-    "rosgraph_msgs/msg/Clock", "sensor_msgs/msg/JointState", "nav_msgs/msg/Odometry",
-    "geometry_msgs/msg/PointStamped", "geometry_msgs/msg/PoseArray",
-    "trajectory_msgs/msg/JointTrajectory", "geometry_msgs/msg/PoseStamped",
-    "geometry_msgs/msg/TwistStamped", "tf2_msgs/msg/TFMessage",
+    'rosgraph_msgs/msg/Clock', 'sensor_msgs/msg/JointState', 'nav_msgs/msg/Odometry',
+    'geometry_msgs/msg/PointStamped', 'geometry_msgs/msg/PoseArray',
+    'trajectory_msgs/msg/JointTrajectory', 'geometry_msgs/msg/PoseStamped',
+    'geometry_msgs/msg/TwistStamped', 'tf2_msgs/msg/TFMessage',
 }
 # visualization_msgs/MarkerArray: a uint32 sequence length, then markers[0].header.
-_STAMP_AT_8 = {"visualization_msgs/msg/MarkerArray"}
+_STAMP_AT_8 = {'visualization_msgs/msg/MarkerArray'}
 
 
 class BagError(ValueError):
     """A bag that cannot be written or read; the message is one line naming the path."""
 
 
-def check_new_bag_dir(path: str, option: str = "--record") -> str:
-    """Absolute path of a bag directory to create; BagError if it exists or cannot be made.
+def check_new_bag_dir(path: str, option: str = '--record') -> str:
+    """
+    Absolute path of a bag directory to create; BagError if it exists or cannot be made.
 
     As ``ros2 bag record -o``: the directory must not exist yet, and its parent must be a
     writable directory.
     """
     if not path:
-        raise BagError(f"{option} = {path!r} is not allowed: give a directory that does "
-                       "not exist yet")
+        raise BagError(f'{option} = {path!r} is not allowed: give a directory that does '
+                       'not exist yet')
     absolute = os.path.abspath(path)
     if os.path.lexists(absolute):
-        raise BagError(f"{option} = {path!r} is not allowed: it exists already (a bag is "
-                       "written into a new directory)")
+        raise BagError(f'{option} = {path!r} is not allowed: it exists already (a bag is '
+                       'written into a new directory)')
     parent = os.path.dirname(absolute)
     if not os.path.isdir(parent):
-        raise BagError(f"{option} = {path!r} is not allowed: {parent} is not a directory")
+        raise BagError(f'{option} = {path!r} is not allowed: {parent} is not a directory')
     if not os.access(parent, os.W_OK | os.X_OK):
-        raise BagError(f"{option} = {path!r} is not allowed: cannot write in {parent}")
+        raise BagError(f'{option} = {path!r} is not allowed: cannot write in {parent}')
     return absolute
 
 
 def header_stamp_ns(msgtype: str, data) -> Optional[int]:
-    """Sim time (ns) in the header of serialized CDR ``data``, None if it has none or 0.
+    """
+    Sim time (ns) in the header of serialized CDR ``data``, None if it has none or 0.
 
     Little- and big-endian CDR (byte 1 of the encapsulation header) both work.
     """
@@ -88,8 +91,8 @@ def header_stamp_ns(msgtype: str, data) -> Optional[int]:
         return None
     if len(data) < offset + 8:
         return None
-    order = "<" if data[1] & 1 else ">"
-    sec, nanosec = struct.unpack_from(order + "iI", data, offset)
+    order = '<' if data[1] & 1 else '>'
+    sec, nanosec = struct.unpack_from(order + 'iI', data, offset)
     stamp = sec * 1_000_000_000 + nanosec
     return stamp if stamp > 0 else None
 
@@ -124,13 +127,14 @@ def _rosbags_qos(qos: OfferedQos):
 
 
 def typestore():
-    """rosbags' type store of ROS 2 Jazzy (message definitions and CDR serializer)."""
+    """Return the rosbags type store of ROS 2 Jazzy (message definitions, CDR serializer)."""
     from rosbags.typesys import Stores, get_typestore
     return get_typestore(Stores.ROS2_JAZZY)
 
 
 class BagWriter:
-    """A rosbag2 bag (MCAP storage, metadata version 9) being written.
+    """
+    A rosbag2 bag (MCAP storage, metadata version 9) being written.
 
     ``open()`` creates the directory (it must not exist); ``write()`` stores serialized
     CDR at a log time in ns; ``close()`` writes the MCAP summary and metadata.yaml.
@@ -140,7 +144,7 @@ class BagWriter:
 
     def __init__(self, path: str, custom_data: Optional[dict] = None):
         from rosbags.rosbag2 import StoragePlugin, Writer
-        self.path = check_new_bag_dir(path, "bag directory")
+        self.path = check_new_bag_dir(path, 'bag directory')
         self._writer = Writer(self.path, version=METADATA_VERSION,
                               storage_plugin=StoragePlugin.MCAP)
         for key, value in (custom_data or {}).items():
@@ -152,7 +156,7 @@ class BagWriter:
         self._fast = None
         self._chunks_flushed = 0
 
-    def open(self) -> "BagWriter":
+    def open(self) -> 'BagWriter':
         self._writer.open()
         self._open = True
         self._fast = _FastMcapWrite.attach(self._writer)
@@ -196,7 +200,7 @@ class BagWriter:
         self.write(topic, log_time_ns, self._types.serialize_cdr(message, connection.msgtype))
 
     def message_types(self):
-        """rosbags' message classes by ROS type name, to build messages for write_message."""
+        """Return the rosbags message classes by ROS type name, for write_message."""
         return self._types.types
 
     def close(self) -> None:
@@ -210,15 +214,16 @@ class BagWriter:
         # chunk (1 MiB of messages) is written, so that a SIGKILL loses at most the chunk
         # still being filled. Private attributes of rosbags' McapWriter (0.11): storage,
         # storage.chunks, storage.bio.
-        storage = getattr(self._writer, "storage", None)
-        chunks = getattr(storage, "chunks", None)
+        storage = getattr(self._writer, 'storage', None)
+        chunks = getattr(storage, 'chunks', None)
         if chunks is not None and len(chunks) != self._chunks_flushed:
             self._chunks_flushed = len(chunks)
             storage.bio.flush()
 
 
 class _FastMcapWrite:
-    """rosbags' MCAP message write (Writer.write + McapWriter.write) in one call.
+    """
+    rosbags' MCAP message write (Writer.write + McapWriter.write) in one call.
 
     Works around the cost of rosbags 0.11's per-message path (a BytesIO and six small
     writes per record): 12.4 us per message against 4.0 us here (50000 odom messages,
@@ -230,7 +235,7 @@ class _FastMcapWrite:
     (use the public write) when those attributes are not there.
     """
 
-    _HEADER = struct.Struct("<BQHIQQ")      # opcode, record length, channel, seq, times
+    _HEADER = struct.Struct('<BQHIQQ')      # opcode, record length, channel, seq, times
     _CHUNK_LIMIT = 2 ** 20                  # rosbags closes a chunk past 1 MiB
 
     def __init__(self, writer, storage):
@@ -239,19 +244,19 @@ class _FastMcapWrite:
 
     @classmethod
     def attach(cls, writer):
-        storage = getattr(writer, "storage", None)
-        needed = ("chunk", "channel_stats", "close_chunk", "message_start_time",
-                  "message_end_time")
-        chunk = getattr(storage, "chunk", None)
-        if (storage is None or type(storage).__name__ != "McapWriter"
+        storage = getattr(writer, 'storage', None)
+        needed = ('chunk', 'channel_stats', 'close_chunk', 'message_start_time',
+                  'message_end_time')
+        chunk = getattr(storage, 'chunk', None)
+        if (storage is None or type(storage).__name__ != 'McapWriter'
                 or not all(hasattr(storage, name) for name in needed)
-                or not all(hasattr(chunk, name) for name in ("bio", "msgs",
-                                                               "message_start_time",
-                                                               "message_end_time"))
-                or not all(hasattr(writer, name) for name in ("counts", "min_timestamp",
-                                                              "max_timestamp"))
-                or getattr(writer, "compression_mode", None) is None
-                or writer.compression_mode.name != "NONE"):
+                or not all(hasattr(chunk, name) for name in ('bio', 'msgs',
+                                                               'message_start_time',
+                                                               'message_end_time'))
+                or not all(hasattr(writer, name) for name in ('counts', 'min_timestamp',
+                                                              'max_timestamp'))
+                or getattr(writer, 'compression_mode', None) is None
+                or writer.compression_mode.name != 'NONE'):
             return None
         return cls(writer, storage)
 
@@ -298,7 +303,7 @@ def read_messages(path: str, topics: Optional[Iterable[str]] = None):
     try:
         reader = Reader(path)
     except Exception as error:       # rosbags raises several types for a bad bag
-        raise BagError(f"bag {path!r} cannot be read: {error}") from None
+        raise BagError(f'bag {path!r} cannot be read: {error}') from None
     store = typestore()
     wanted = None if topics is None else set(topics)
     out = []
@@ -312,30 +317,32 @@ def read_messages(path: str, topics: Optional[Iterable[str]] = None):
 
 
 def _qos_from_text(text: str) -> list:
-    """OfferedQos list of an MCAP channel's offered_qos_profiles (metadata v8 or v9 YAML)."""
+    """Parse an MCAP channel's offered_qos_profiles (metadata v8 or v9 YAML) to OfferedQos."""
     import yaml
     from rosbags.interfaces import QosDurability, QosHistory, QosLiveliness, QosReliability
-    profiles = yaml.safe_load(text or "[]") or []
+    profiles = yaml.safe_load(text or '[]') or []
 
     def number(enum, value):
         return int(value) if isinstance(value, int) else enum[str(value).upper()].value
 
     def ns(value):
-        return int(value.get("sec", 0)) * 1_000_000_000 + int(value.get("nsec", 0))
+        return int(value.get('sec', 0)) * 1_000_000_000 + int(value.get('nsec', 0))
 
     return [OfferedQos(
-        history=number(QosHistory, p["history"]), depth=int(p["depth"]),
-        reliability=number(QosReliability, p["reliability"]),
-        durability=number(QosDurability, p["durability"]), deadline_ns=ns(p["deadline"]),
-        lifespan_ns=ns(p["lifespan"]), liveliness=number(QosLiveliness, p["liveliness"]),
-        liveliness_lease_duration_ns=ns(p["liveliness_lease_duration"]),
-        avoid_ros_namespace_conventions=bool(p["avoid_ros_namespace_conventions"]))
+        history=number(QosHistory, p['history']), depth=int(p['depth']),
+        reliability=number(QosReliability, p['reliability']),
+        durability=number(QosDurability, p['durability']), deadline_ns=ns(p['deadline']),
+        lifespan_ns=ns(p['lifespan']), liveliness=number(QosLiveliness, p['liveliness']),
+        liveliness_lease_duration_ns=ns(p['liveliness_lease_duration']),
+        avoid_ros_namespace_conventions=bool(p['avoid_ros_namespace_conventions']))
         for p in profiles]
 
 
 def recover(mcap_path: str, path: str) -> int:
-    """Copy the readable messages of an MCAP file without summary (a bag whose writer was
-    SIGKILLed) into a new bag at ``path``; returns how many.
+    """
+    Copy the readable messages of an MCAP file without summary to a new bag at ``path``.
+
+    Such a file is a bag whose writer was SIGKILLed. Returns how many messages were copied.
 
     The file is read as a stream up to its truncated end: every chunk closed before the
     kill. Topics, types and offered QoS come from the file's channels; custom_data, which
@@ -345,7 +352,7 @@ def recover(mcap_path: str, path: str) -> int:
     from mcap.stream_reader import StreamReader
 
     schemas, channels, count = {}, {}, 0
-    with open(mcap_path, "rb") as stream, BagWriter(path) as bag:
+    with open(mcap_path, 'rb') as stream, BagWriter(path) as bag:
         try:
             for record in StreamReader(stream).records:
                 if isinstance(record, Schema):
@@ -356,40 +363,40 @@ def recover(mcap_path: str, path: str) -> int:
                     channel = channels[record.channel_id]
                     if not bag.has_topic(channel.topic):
                         bag.add_topic(channel.topic, schemas[channel.schema_id], _qos_from_text(
-                            channel.metadata.get("offered_qos_profiles", "")))
+                            channel.metadata.get('offered_qos_profiles', '')))
                     bag.write(channel.topic, record.log_time, record.data)
                     count += 1
         except Exception as error:       # noqa: B902 the truncated end (mcap EndOfFile)
-            if type(error).__name__ != "EndOfFile":
-                raise BagError(f"{mcap_path}: not readable after {count} messages "
-                               f"({type(error).__name__}: {error})") from None
+            if type(error).__name__ != 'EndOfFile':
+                raise BagError(f'{mcap_path}: not readable after {count} messages '
+                               f'({type(error).__name__}: {error})') from None
     return count
 
 
-__all__ = ["METADATA_VERSION", "recover", "PACKAGE_TOPICS", "BagError", "check_new_bag_dir",
-           "header_stamp_ns", "OfferedQos", "typestore", "BagWriter", "BagMessage",
-           "read_messages"]
+__all__ = ['METADATA_VERSION', 'recover', 'PACKAGE_TOPICS', 'BagError', 'check_new_bag_dir',
+           'header_stamp_ns', 'OfferedQos', 'typestore', 'BagWriter', 'BagMessage',
+           'read_messages']
 
 
 def main(argv=None) -> int:
     """``python -m snake_ros.nodes.bag recover FILE.mcap NEW_DIR``: see :func:`recover`."""
     import argparse
     parser = argparse.ArgumentParser(
-        prog="python -m snake_ros.nodes.bag", description="Bag tools. recover: copy what a "
-        "SIGKILLed recording left (an .mcap without summary) into a new, complete bag.")
-    parser.add_argument("command", choices=("recover",))
-    parser.add_argument("mcap_file")
-    parser.add_argument("new_bag_dir")
+        prog='python -m snake_ros.nodes.bag', description='Bag tools. recover: copy what a '
+        'SIGKILLed recording left (an .mcap without summary) into a new, complete bag.')
+    parser.add_argument('command', choices=('recover',))
+    parser.add_argument('mcap_file')
+    parser.add_argument('new_bag_dir')
     args = parser.parse_args(argv)
     try:
-        check_new_bag_dir(args.new_bag_dir, "new_bag_dir")
+        check_new_bag_dir(args.new_bag_dir, 'new_bag_dir')
         count = recover(args.mcap_file, args.new_bag_dir)
     except (BagError, OSError) as error:
         parser.exit(2, f"{parser.prog}: {error}\n")
-    print(f"recovered {count} messages into {os.path.abspath(args.new_bag_dir)}")
+    print(f'recovered {count} messages into {os.path.abspath(args.new_bag_dir)}')
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     import sys
     sys.exit(main())

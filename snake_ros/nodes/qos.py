@@ -1,4 +1,5 @@
-"""Named QoS profiles of the snake_ros interface, declared once (docs/model.md §8).
+"""
+Named QoS profiles of the snake_ros interface, declared once (docs/model.md §8).
 
 Every publisher and subscription of the package takes its profile from here, so
 that the two ends of a topic cannot drift apart.

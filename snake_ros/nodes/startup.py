@@ -1,5 +1,7 @@
-"""Command line of the node executables (``simulator``, ``gait``, ``adaptation``,
-``bringup``), checked before rclpy starts; no rclpy at import.
+"""
+Command line of the node executables, checked before rclpy starts; no rclpy at import.
+
+The executables are ``simulator``, ``gait``, ``adaptation`` and ``bringup``.
 
 Every mistake ends in one line naming what is wrong (:class:`StartupError`, exit code 1;
 :class:`UsageError`, exit code 2), never a traceback, and settings that would be
@@ -82,8 +84,11 @@ class CommandLine:
 
 
 def split_ros_args(argv: Sequence[str]):
-    """(user arguments, ROS arguments) of ``argv[1:]``: ``--ros-args`` opens a ROS section,
-    ``--`` closes it, as rcl reads them."""
+    """
+    Split ``argv[1:]`` into (user arguments, ROS arguments).
+
+    ``--ros-args`` opens a ROS section, ``--`` closes it, as rcl reads them.
+    """
     user, ros, inside = [], [], False
     for token in list(argv)[1:]:
         if token == '--ros-args':
@@ -157,7 +162,8 @@ def parse_param_rule(rule: str) -> Assignment:
 
 
 def load_params_file(path: str) -> list:
-    """[(section key, {parameter name: value})] of a ROS 2 parameter file.
+    """
+    [(section key, {parameter name: value})] of a ROS 2 parameter file.
 
     Nested mappings under ``ros__parameters`` become dotted names
     (``friction_zones.mu_s``); keys above it join into the node path
@@ -222,8 +228,11 @@ def _pattern_regex(pattern: str):
 
 
 def node_pattern_matches(pattern: str, node_name: str, namespace: str = '/') -> bool:
-    """Whether a parameter-file section key or -p node prefix applies to a node, as rcl
-    matches them (``/**`` any namespace and node, ``*`` one name)."""
+    """
+    Tell whether a parameter-file section key or -p node prefix applies to a node.
+
+    Matched as rcl does: ``/**`` any namespace and node, ``*`` one name.
+    """
     fqn = (namespace.rstrip('/') + '/' + node_name)
     if _pattern_regex(pattern).fullmatch(fqn):
         return True
@@ -257,7 +266,8 @@ def _did_you_mean(name: str, candidates: Iterable[str]) -> str:
 def unknown_parameter_warnings(node_name: str, declared: Iterable[str], assignments,
                                namespace: str = '/',
                                declared_elsewhere: Iterable[str] = ()) -> list:
-    """One line per parameter given for ``node_name`` that it does not declare.
+    """
+    One line per parameter given for ``node_name`` that it does not declare.
 
     A global entry (``-p NAME:=VALUE`` without a node, a ``/**`` section) is meant for
     every node: it is reported only when it came from the command line and no node of
@@ -322,8 +332,12 @@ def _short(value) -> str:
 
 
 def check_user_args(line: CommandLine, usage: str) -> Optional[str]:
-    """For an executable that takes no arguments of its own: the usage text if --help was
-    asked, None if there is nothing; raises UsageError for anything else."""
+    """
+    Check the user arguments of an executable that takes none of its own.
+
+    Returns the usage text if --help was asked, None if there is nothing; raises
+    UsageError for anything else.
+    """
     if not line.user_args:
         return None
     first = line.user_args[0]
@@ -337,7 +351,7 @@ def check_user_args(line: CommandLine, usage: str) -> Optional[str]:
 
 
 def node_usage(prog: str, node_name: str, description: str) -> str:
-    """--help text of a single-node executable."""
+    """Return the --help text of a single-node executable."""
     return (f'usage: {prog} [--help] [--ros-args [-p NAME:=VALUE] [--params-file FILE] ...]\n'
             f'\n{description}\n\n'
             f'Runs node {node_name}. Set its parameters after --ros-args, e.g.\n'
@@ -349,8 +363,12 @@ def node_usage(prog: str, node_name: str, description: str) -> str:
 
 
 class OneLineArgumentParser(argparse.ArgumentParser):
-    """argparse.ArgumentParser whose errors are one line, ``prog: error: ... (see prog
-    --help)``, exit code 2, instead of the usage block followed by the error."""
+    """
+    An argparse.ArgumentParser whose errors are one line.
+
+    The line is ``prog: error: ... (see prog --help)``, exit code 2, instead of the usage
+    block followed by the error.
+    """
 
     def error(self, message):
         sys.stderr.write(f'{self.prog}: error: {message} (see {self.prog} --help)\n')
@@ -358,7 +376,7 @@ class OneLineArgumentParser(argparse.ArgumentParser):
 
 
 def refuse_ros_like_user_args(line: CommandLine) -> None:
-    """UsageError for a ROS argument written before ``--ros-args`` (``bringup -p ...``)."""
+    """Raise UsageError for a ROS argument written before ``--ros-args`` (``bringup -p``)."""
     for token in line.user_args:
         if token in _ROS_LIKE or (':=' in token and not token.startswith('-')):
             raise UsageError(f'{token!r} is a ROS argument: put it after --ros-args, e.g. '
@@ -366,8 +384,10 @@ def refuse_ros_like_user_args(line: CommandLine) -> None:
 
 
 def global_overrides(assignments, node_name: str, namespace: str = '/') -> dict:
-    """{name: value} of the assignments whose last word for ``node_name`` is a global one
-    (``-p NAME:=VALUE`` without a node, a ``/**`` section).
+    """
+    Return {name: value} of the assignments whose last word for ``node_name`` is global.
+
+    Global means ``-p NAME:=VALUE`` without a node, or a ``/**`` section.
 
     rcl gives a node-specific entry precedence over a global one whatever their order,
     so in ``bringup`` (which loads config/snake.yaml's node sections first) a user's

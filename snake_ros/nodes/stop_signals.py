@@ -1,4 +1,5 @@
-"""Stop signals (SIGINT, SIGTERM, SIGHUP) of the snake_ros executables, without rclpy.
+"""
+Stop signals (SIGINT, SIGTERM, SIGHUP) of the snake_ros executables, without rclpy.
 
 Imported first by the console-script entry points (``snake_ros.entry``), before any
 slow import, so that a signal that lands while rclpy, numpy or the nodes are still
@@ -55,7 +56,8 @@ def _note_stop_signal(signum, frame):
 
 
 def hold_stop_signals() -> bool:
-    """From now on stop signals are noted, not acted upon, until ``ros_common.start_ros``.
+    """
+    From now on stop signals are noted, not acted upon, until ``ros_common.start_ros``.
 
     Installs Python handlers for SIGINT, SIGTERM and SIGHUP and a non-blocking wakeup
     pipe (signal.set_wakeup_fd), which the thread started by ``start_ros`` reads. Only
@@ -77,7 +79,8 @@ def hold_stop_signals() -> bool:
 
 
 class Stopped(BaseException):
-    """Raised in the main thread by the first stop signal (see raise_on_stop_signals).
+    """
+    Raised in the main thread by the first stop signal (see raise_on_stop_signals).
 
     A BaseException, like KeyboardInterrupt, so that ``except Exception`` blocks let it
     through. ``signum`` is the signal; ``exit_code`` is 128 + signum, as a shell reports a
@@ -107,8 +110,10 @@ def _raise_stopped(signum, frame):
 
 
 def raise_on_stop_signals() -> bool:
-    """The first SIGINT, SIGTERM or SIGHUP raises :class:`Stopped` in the main thread;
-    later ones are ignored (noted in ``received``) so that the clean-up is not cut short.
+    """
+    Make the first SIGINT, SIGTERM or SIGHUP raise :class:`Stopped` in the main thread.
+
+    Later ones are ignored (noted in ``received``) so that the clean-up is not cut short.
 
     Returns False (nothing installed) off the main thread.
     """
@@ -120,13 +125,16 @@ def raise_on_stop_signals() -> bool:
 
 
 def stop_requested() -> bool:
-    """True once a stop signal arrived."""
+    """Tell whether a stop signal arrived."""
     return _STOP.requested.is_set()
 
 
 def stop_with_parent(environ=None) -> None:
-    """If the environment names a parent pid (``SNAKE_ROS_STOP_WITH_PARENT``), get SIGTERM
-    when that parent dies; exit at once (0) if it is already gone.
+    """
+    Get SIGTERM when the parent named in the environment dies.
+
+    The parent pid is ``SNAKE_ROS_STOP_WITH_PARENT``; without it nothing is done. Exits at
+    once (0) if that parent is already gone.
 
     Linux only (prctl PR_SET_PDEATHSIG); elsewhere it does nothing. Runs in the child
     itself, so the parent needs no pre-exec hook (unsafe in a threaded parent).
@@ -151,7 +159,7 @@ def stop_with_parent(environ=None) -> None:
 
 
 def child_environment(environ=None) -> dict:
-    """A copy of ``environ`` that makes a snake_ros child stop with this process."""
+    """Return a copy of ``environ`` that makes a snake_ros child stop with this process."""
     env = dict(os.environ if environ is None else environ)
     env[PARENT_PID_ENV] = str(os.getpid())
     return env
@@ -184,7 +192,8 @@ def _tool_handler(signum, frame):
 
 
 def hold_tool_signals() -> bool:
-    """Note SIGINT and SIGTERM from now on (main thread only; False elsewhere). Idempotent.
+    """
+    Note SIGINT and SIGTERM from now on (main thread only; False elsewhere). Idempotent.
 
     For a batch tool: call it before the heavy imports; inside ``with raising():`` a stop
     signal (or one noted before) then raises :class:`Stopped`.
@@ -212,7 +221,8 @@ def release_tool_signals() -> None:
 
 
 def ignore_stop_signals() -> None:
-    """Ignore SIGINT, SIGTERM and SIGHUP for the rest of the process (snake-adapt's set).
+    """
+    Ignore SIGINT, SIGTERM and SIGHUP for the rest of the process (snake-adapt's set).
 
     See :func:`ignore_tool_signals`. Main thread only (does nothing elsewhere).
     """
@@ -223,7 +233,8 @@ def ignore_stop_signals() -> None:
 
 
 def ignore_tool_signals() -> None:
-    """Ignore SIGINT and SIGTERM for the rest of the process, once its work is written.
+    """
+    Ignore SIGINT and SIGTERM for the rest of the process, once its work is written.
 
     Python's shutdown puts the default action back for every signal it handles (an ignored
     one stays ignored); a stop signal then would end the process by the signal instead of
@@ -236,18 +247,19 @@ def ignore_tool_signals() -> None:
 
 
 def tool_signals_held() -> bool:
-    """True while :func:`hold_tool_signals` is in force (for example, the entry point's)."""
+    """Tell whether :func:`hold_tool_signals` is in force (e.g. the entry point's)."""
     return _TOOL.installed
 
 
 def tool_signal_received():
-    """The first stop signal noted since :func:`hold_tool_signals` (its number), or None."""
+    """Return the first stop signal noted since :func:`hold_tool_signals`, or None."""
     return _TOOL.received
 
 
 @contextlib.contextmanager
 def raising():
-    """Within the block a stop signal raises :class:`Stopped`, at once if one was noted.
+    """
+    Within the block a stop signal raises :class:`Stopped`, at once if one was noted.
 
     Does nothing unless :func:`hold_tool_signals` is in force.
     """
@@ -265,7 +277,8 @@ def raising():
 
 @contextlib.contextmanager
 def blocked():
-    """Stop signals held back inside the block, e.g. while forking workers.
+    """
+    Stop signals held back inside the block, e.g. while forking workers.
 
     The calling thread blocks them (pthread_sigmask, which a forked child inherits, so it
     never starts with the parent's handler armed), and a signal that another thread
@@ -285,7 +298,8 @@ def blocked():
 
 
 def worker_ignores_stop_signals() -> None:
-    """For a worker process: the parent handles stop signals and terminates the workers.
+    """
+    For a worker process: the parent handles stop signals and terminates the workers.
 
     SIGINT (a terminal sends it to the whole process group) is ignored, SIGTERM has its
     default action (the pool's terminate), and both are unblocked.
