@@ -45,11 +45,10 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
 
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,  # noqa: E402
                        ReliabilityPolicy)
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-
 from ros_harness import (format_parameter, node_environment, NodeProcess,  # noqa: E402
                          reserved_domain, stamp_seconds, STOP_TIMEOUT, TestNode)
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
 
 PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -237,9 +236,9 @@ def main(argv=None):
     parser.add_argument('--modes', default='bringup,separate',
                         help='comma list of bringup, record (bringup --record), separate')
     parser.add_argument('--real-time-factor', type=float, default=0.0,
-                        help='the simulator\'s real_time_factor (0 = as fast as possible)')
+                        help="the simulator's real_time_factor (0 = as fast as possible)")
     parser.add_argument('--executor', choices=('single', 'threads', 'multi'), default=None,
-                        help='bringup --executor; default: bringup\'s default')
+                        help="bringup --executor; default: bringup's default")
     parser.add_argument('--record-topics', default=None,
                         help='record mode: comma list of topics (default: all of them)')
     parser.add_argument('--tree', default=None,

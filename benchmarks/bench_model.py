@@ -25,11 +25,11 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from snake_ros.tools import sweep  # noqa: E402
-from snake_ros.model.dynamics import SnakeSimulation, default_dt  # noqa: E402
+from snake_ros.model.dynamics import default_dt, SnakeSimulation  # noqa: E402
 from snake_ros.model.gait import SerpenoidGait  # noqa: E402
 from snake_ros.model.measures import run_gait  # noqa: E402
 from snake_ros.model.params import GaitParams, RobotParams  # noqa: E402
+from snake_ros.tools import sweep  # noqa: E402
 
 
 def best_of(function, repeats: int) -> float:

@@ -354,18 +354,18 @@ def main() -> int:
     snake_big_dt, snake_scan = largest_snake_dt(robot, gait, omega, reference)
     kinetic = ('identical: the kinetic branch of Eq. 1 is never used here'
                if same_mu == reference else 'differs')
-    print(f"\nsnake_ros run_gait v1x = {reference:.6f} m/s at its default dt {snake_dt:g} s "
+    print(f'\nsnake_ros run_gait v1x = {reference:.6f} m/s at its default dt {snake_dt:g} s '
           f'(with mu_k = mu_s: {same_mu:.6f}, {kinetic})')
     print(f'  own dt scan (SnakeSimulation accepts dt <= 0.1 s): '
           f'{scan_text(snake_scan, reference)}')
 
     # --- MuJoCo: largest dt within tolerance, per variant -----------------------------
-    print(f"\nMuJoCo largest dt with |v1x/v1x_snake - 1| <= {TOLERANCE * 100:g} % "
+    print(f'\nMuJoCo largest dt with |v1x/v1x_snake - 1| <= {TOLERANCE * 100:g} % '
           '(grid scanned upward, stop at first failure); kp, kv per integrator:')
     chosen = {}
     for integrator, friction in VARIANTS:
         ((kp, kv), sim, scanned), results = best_gains(robot, gait, omega, integrator,
-                                                        friction, reference)
+                                                       friction, reference)
         chosen[(integrator, friction)] = sim
         picked = f'dt = {sim.dt:.3g} s' if sim else 'no grid dt passes'
         others = ', '.join(f'kp {g[0]:g}/kv {g[1]:g}: '
@@ -373,10 +373,10 @@ def main() -> int:
                            if g != (kp, kv))
         print(f'  {integrator:12s} {friction:8s} best kp {kp:g}, kv {kv:g}: {picked}'
               + (f'  (other gains: {others})' if others else '')
-              + f"\n      {scan_text(scanned, reference)}")
+              + f'\n      {scan_text(scanned, reference)}')
 
     # --- timings at that accuracy ------------------------------------------------------
-    print(f"\nwall time per simulated second at the dt found above (best of {args.repeats}, "
+    print(f'\nwall time per simulated second at the dt found above (best of {args.repeats}, '
           f'RK4 best of {args.repeats_rk4}; candidates timed in turn, round-robin):')
     candidates = [('snake_ros run_gait, default dt', snake_dt,
                    lambda: run_gait(robot, gait, omega).v1x, args.repeats)]
@@ -433,7 +433,7 @@ def main() -> int:
     slip_ref = run_gait(slip_robot, gait, slip_omega).v1x
     slip_same_mu = run_gait(slip_robot.replace(mu_k=0.2), gait, slip_omega).v1x
     slip_fine = run_gait(slip_robot, gait, slip_omega, dt=2.5e-4).v1x
-    print(f"\nslipping point mu_s 0.2, mu_k 0.16, omega 600 deg/s: snake_ros v1x = "
+    print(f'\nslipping point mu_s 0.2, mu_k 0.16, omega 600 deg/s: snake_ros v1x = '
           f'{slip_ref:.6f} m/s at dt {default_dt(slip_omega):g} s '
           f'(dt 2.5e-4: {slip_fine:.6f}; with mu_k = mu_s = 0.2: {slip_same_mu:.6f})')
     for (integrator, friction), sim in chosen.items():
@@ -455,7 +455,7 @@ def main() -> int:
 
     # --- same model? MuJoCo converging to snake_ros -----------------------------------
     kp, kv = CHECK_GAINS
-    print(f"\nconvergence check (implicitfast + switched = exact Eq. 1, kp {kp:g}, kv {kv:g}) "
+    print(f'\nconvergence check (implicitfast + switched = exact Eq. 1, kp {kp:g}, kv {kv:g}) '
           'against snake_ros at dt 2.5e-4:')
     for label, check_robot, check_omega in (('defaults', robot, omega),
                                             ('slipping point', slip_robot, slip_omega)):
@@ -466,7 +466,7 @@ def main() -> int:
                               kp, kv).run()
             parts.append(f'dt {dt:g}: {relative(v1x, target) * 100:+.4f}%')
         print(f"  {label:15s} {'; '.join(parts)}")
-    print(f"\ntotal benchmark time {time.perf_counter() - started:.1f} s")
+    print(f'\ntotal benchmark time {time.perf_counter() - started:.1f} s')
     return 0
 
 

@@ -30,13 +30,12 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
 
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
+from ros_harness import NodeProcess, reserved_domain, stamp_seconds, TestNode  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from simulation_interfaces.action import SimulateSteps  # noqa: E402
 from simulation_interfaces.msg import Result, SimulationState  # noqa: E402
 from simulation_interfaces.srv import SetSimulationState, StepSimulation  # noqa: E402
-
-from ros_harness import NodeProcess, reserved_domain, stamp_seconds, TestNode  # noqa: E402
 from snake_ros.nodes.qos import STATE_SUBSCRIBER_QOS  # noqa: E402
 
 NS = '/snake_simulator/'

@@ -56,7 +56,8 @@ class Cluster:
             port = probe.getsockname()[1]
         self.address = f'tcp://127.0.0.1:{port}'
         env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''))
-        quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, cwd=tmp)
+        quiet = {'stdout': subprocess.DEVNULL, 'stderr': subprocess.DEVNULL, 'env': env,
+                 'cwd': tmp}
         self.scheduler = subprocess.Popen(
             [DASK, 'scheduler', '--host', '127.0.0.1', '--port', str(port), '--no-dashboard',
              '--dashboard-address', '127.0.0.1:0', '--no-show'], **quiet)
@@ -216,7 +217,7 @@ def main(argv=None) -> int:
     groups = max(1, args.cells // 50)
     steady = {'protocol': 'steady', 'omega': tuple(float(w) for w in range(40, 2001, 40)),
               'groups': groups}
-    print(f"\nsteady protocol, {groups * 50} cells (mu_s 0.2-1.0 x omega 40-2000 deg/s):")
+    print(f'\nsteady protocol, {groups * 50} cells (mu_s 0.2-1.0 x omega 40-2000 deg/s):')
     print(HEADER)
     results = {}
     for mode in ('pool', 'dask'):
@@ -238,8 +239,8 @@ def main(argv=None) -> int:
         return s['compute_s'] / (s['wall_s'] * s['workers'])
 
     print()
-    print(f'scaling efficiency, 2 workers vs 1 (rate_2 / 2 rate_1), and the utilisation '
-          f'ratio busy_2 / busy_1 (less sensitive to other load on the machine):')
+    print('scaling efficiency, 2 workers vs 1 (rate_2 / 2 rate_1), and the utilisation '
+          'ratio busy_2 / busy_1 (less sensitive to other load on the machine):')
     print(f"  pool:          {100 * rate(('pool', 2, 1)) / (2 * rate(('pool', 1, 1))):4.0f} %  "
           f"{100 * busy(('pool', 2, 1)) / busy(('pool', 1, 1)):4.0f} %")
     for batch in batches:
@@ -251,7 +252,7 @@ def main(argv=None) -> int:
               f"{100 * rate(('dask', 1, batch)) / rate(('pool', 1, 1)):.0f} % of its rate")
     print(f"empty-task round trip through the Dask scheduler: {results[('noop', 1)]:.2f} ms "
           f"(1 worker), {results[('noop', 2)]:.2f} ms (2 workers)")
-    print(f"\nload average at end: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}")
+    print(f'\nload average at end: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}')
     return 0
 
 

@@ -18,9 +18,9 @@ import time
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
+from nav_msgs.msg import Odometry  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
 
 from snake_ros.nodes.adaptation_node import odometry_time_and_forward_speed  # noqa: E402
 from snake_ros.nodes.qos import STATE_RECORDER_QOS  # noqa: E402

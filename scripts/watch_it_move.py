@@ -22,7 +22,7 @@ what arrived so far is drawn, exit code 0.  On a machine with RViz, ``markers``
 # The stop signals first: a Ctrl-C during the imports below must not print a traceback.
 import sys  # noqa: I100
 
-from snake_ros.nodes.stop_signals import Stopped, raise_on_stop_signals  # noqa: I100
+from snake_ros.nodes.stop_signals import raise_on_stop_signals, Stopped  # noqa: I100
 
 raise_on_stop_signals()
 
@@ -32,7 +32,7 @@ try:
     import subprocess  # noqa: E402
     import time  # noqa: E402
 except Stopped as _stop:
-    sys.stderr.write(f"watch_it_move: stopped by {_stop.name}; nothing written\n")
+    sys.stderr.write(f'watch_it_move: stopped by {_stop.name}; nothing written\n')
     sys.exit(0)
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

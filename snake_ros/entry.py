@@ -7,8 +7,8 @@ traceback (or kill it without clean-up). Each entry point here installs the stop
 signals (``snake_ros.nodes.stop_signals``, which imports nothing slow) and only then imports
 the module that does the work:
 
-- ``simulator``, ``gait``, ``adaptation``, ``bringup``, ``recorder``: a stop signal is noted and the
-  node exits with 0 once rclpy is up;
+- ``simulator``, ``gait``, ``adaptation``, ``bringup``, ``recorder``: a stop signal is noted
+  and the node exits with 0 once rclpy is up;
 - ``snake-adapt``: the first stop signal raises ``Stopped``; ``adapt.main`` keeps what
   finished, stops its child processes and exits with 128 + the signal number.
 - ``sweep`` / ``snake-sweep``: SIGINT and SIGTERM are noted while the sweep starts;
@@ -27,8 +27,8 @@ from .nodes.stop_signals import hold_tool_signals
 from .nodes.stop_signals import ignore_stop_signals
 from .nodes.stop_signals import ignore_tool_signals
 from .nodes.stop_signals import raise_on_stop_signals
-from .nodes.stop_signals import Stopped
 from .nodes.stop_signals import stop_with_parent
+from .nodes.stop_signals import Stopped
 
 
 def _run_node(module_name: str):

@@ -15,7 +15,8 @@ principle) in the world frame, with complex numbers z = x + i*y for planar vecto
   the paper's Eq. 1 on the lateral contact velocity, normal load m*g, no axial friction.
 
 With the Jacobians dG_j/ds_k (complex) and dtheta_j/ds_k (0 or 1) the kinetic energy is
-T = 1/2 sdot^T M(s) sdot, and d'Alembert gives M(s) sddot + h(s, sdot) = Q(s, sdot) + (0, 0, 0, tau)
+T = 1/2 sdot^T M(s) sdot, and d'Alembert gives
+M(s) sddot + h(s, sdot) = Q(s, sdot) + (0, 0, 0, tau)
 with Q_k = sum_j Re(conj(dG_j/ds_k) * F_j). The first three rows give the head acceleration
 for an imposed q(t); the last p-1 rows give the joint torques tau.
 

@@ -19,31 +19,25 @@ mu_k, are skipped (none occur in practice; the test requires 99 % compared).
 """
 
 import math
-import os
-import sys
 
-import numpy as np
-import pytest
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-from independent_model import (  # noqa: E402
-    IndependentSnake,
+from independent_model import (
     body_to_world_velocity,
+    IndependentSnake,
     rk4_head,
     serpenoid,
     world_to_body_acceleration,
     world_to_body_velocity,
 )
-
-from snake_ros.model import dynamics  # noqa: E402
-from snake_ros.model.gait import SerpenoidGait  # noqa: E402
-from snake_ros.model.params import GaitParams, RobotParams  # noqa: E402
+import numpy as np
+import pytest
+from snake_ros.model import dynamics
+from snake_ros.model.gait import SerpenoidGait
+from snake_ros.model.params import GaitParams, RobotParams
 
 RTOL = 1e-9
-DEFAULTS = dict(num_modules=10, module_mass=0.5, module_length=0.1, contact_offset=0.05,
-                module_inertia=0.5 * 0.1 ** 2 / 3, gravity=9.81, mu_s=0.6, mu_k=0.48,
-                friction_velocity_eps=1e-3)
+DEFAULTS = {'num_modules': 10, 'module_mass': 0.5, 'module_length': 0.1,
+            'contact_offset': 0.05, 'module_inertia': 0.5 * 0.1 ** 2 / 3, 'gravity': 9.81,
+            'mu_s': 0.6, 'mu_k': 0.48, 'friction_velocity_eps': 1e-3}
 WINDING = math.radians(30.0)
 
 
@@ -54,8 +48,8 @@ def assert_vectors_close(actual, expected, rtol=RTOL, what='', scale=None):
     if scale is None:
         scale = max(float(np.max(np.abs(expected))), 1e-12)
     err = float(np.max(np.abs(actual - expected)))
-    assert err <= rtol * scale, (f"{what}: max abs difference {err:.3e} > {rtol:g} * {scale:.3e}\n"
-                                 f"  snake_ros  : {actual!r}\n  independent: {expected!r}")
+    assert err <= rtol * scale, (f'{what}: max abs difference {err:.3e} > {rtol:g} * {scale:.3e}\n'
+                                 f'  snake_ros  : {actual!r}\n  independent: {expected!r}')
 
 
 def random_state(rng, p, velocity_scale):
@@ -220,8 +214,8 @@ def compare_state(robot, model, pose, eta, q, qd, qdd):
 
 
 TRAJECTORY_CASES = {
-    'defaults_100deg_s': (dict(), 100.0),
-    'slipping_1200deg_s_mu0.2': (dict(mu_s=0.2, mu_k=0.16), 1200.0),
+    'defaults_100deg_s': ({}, 100.0),
+    'slipping_1200deg_s_mu0.2': ({'mu_s': 0.2, 'mu_k': 0.16}, 1200.0),
 }
 
 
@@ -307,7 +301,8 @@ def random_robot(rng, p):
     mu_s = rng.uniform(0.05, 1.2)
     return RobotParams(num_modules=p, module_mass=mass, module_length=length,
                        contact_offset=offset, module_inertia=inertia,
-                       gravity=rng.uniform(1.0, 20.0), mu_s=mu_s, mu_k=rng.uniform(0.3, 1.0) * mu_s,
+                       gravity=rng.uniform(1.0, 20.0), mu_s=mu_s,
+                       mu_k=rng.uniform(0.3, 1.0) * mu_s,
                        friction_velocity_eps=10 ** rng.uniform(-4, -2))
 
 

@@ -6,10 +6,9 @@ import pathlib
 import subprocess
 import xml.etree.ElementTree as ElementTree
 
+from conftest import EXECUTABLES, PACKAGE, REPO_ROOT
 import pytest
 import yaml
-
-from conftest import EXECUTABLES, PACKAGE, REPO_ROOT
 
 # console script -> 'module:function' it must run (setup.py entry_points).
 ENTRY_POINTS = {

@@ -20,14 +20,16 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 INTERFACES = ROOT / 'interfaces'
 
 RELEASED_BLOBS = {
-    'simulation_interfaces/action/SimulateSteps.action': '4ba9ab72acb0e52e09b04326e88f3d77aeebb808',
+    'simulation_interfaces/action/SimulateSteps.action':
+        '4ba9ab72acb0e52e09b04326e88f3d77aeebb808',
     'simulation_interfaces/msg/EntityState.msg': 'c1a128dd617fdde50db2ed023df24c57b86fc4a0',
     'simulation_interfaces/msg/Result.msg': '64f3879daecb0eaeeab3b363b8e8bb6c3cb987e3',
     'simulation_interfaces/msg/SimulationState.msg': '24246f7aae53829e307652f4ce1fccb0c0ae8c42',
     'simulation_interfaces/msg/SimulatorFeatures.msg': '1073dee5931dd85e353939187f80bcdb527886f2',
     'simulation_interfaces/srv/GetEntityState.srv': 'b054ec26440a62775d242d6f8521f491c5563293',
     'simulation_interfaces/srv/GetSimulationState.srv': '9b4cd2cdbc52ac4bbd2e372ed838fa923b041830',
-    'simulation_interfaces/srv/GetSimulatorFeatures.srv': '785efa84e2762a9c612e17108b9b201743fa09c3',
+    'simulation_interfaces/srv/GetSimulatorFeatures.srv':
+        '785efa84e2762a9c612e17108b9b201743fa09c3',
     'simulation_interfaces/srv/ResetSimulation.srv': 'a53afd53dc65c42566227e7d7f7ce3cce61c10d7',
     'simulation_interfaces/srv/SetEntityState.srv': '2e42e8b444090d29e7dd679340e0fdea0f1057bf',
     'simulation_interfaces/srv/SetSimulationState.srv': 'e5a96044049b675d4e77972008883b95b98d7ba6',

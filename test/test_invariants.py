@@ -9,25 +9,19 @@ written in ``independent_model`` too.
 """
 
 import math
-import os
-import sys
 
-import numpy as np
-import pytest
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-from independent_model import (  # noqa: E402
-    IndependentSnake,
+from independent_model import (
     body_to_world_velocity,
+    IndependentSnake,
     rk4_head,
     serpenoid,
     world_to_body_velocity,
 )
-
-from snake_ros.model.dynamics import SnakeSimulation, default_dt  # noqa: E402
-from snake_ros.model.measures import run_gait  # noqa: E402
-from snake_ros.model.params import GaitParams, RobotParams  # noqa: E402
+import numpy as np
+import pytest
+from snake_ros.model.dynamics import default_dt, SnakeSimulation
+from snake_ros.model.measures import run_gait
+from snake_ros.model.params import GaitParams, RobotParams
 
 OMEGA = math.radians(100.0)            # docs/model.md §5 default
 PERIOD = 2.0 * math.pi / OMEGA         # 3.6 s
@@ -162,7 +156,8 @@ def energy_runs():
     runs = {}
     for step in (dt, dt / 2):
         times, poses, etas, q, qd, qdd = simulate(robot, step, 2)
-        terms = np.array([model.energy_terms(poses[i], body_to_world_velocity(poses[i, 2], etas[i]),
+        terms = np.array([model.energy_terms(poses[i],
+                                             body_to_world_velocity(poses[i, 2], etas[i]),
                                              q[i], qd[i], qdd[i]) for i in range(len(times))])
         runs[step] = (int(round(PERIOD / step)), terms)
     return dt, runs
@@ -238,8 +233,8 @@ def test_startup_cycle_moves_real_energy(energy_runs):
 # --------------------------------------------------------------- step convergence
 
 HALVING_CASES = {
-    'defaults_100deg_s': (dict(), 100.0),                          # issue 2: < 0.1 %
-    'slipping_1200deg_s_mu0.2': (dict(mu_s=0.2, mu_k=0.16), 1200.0),  # stricter: slip regime
+    'defaults_100deg_s': ({}, 100.0),                          # issue 2: < 0.1 %
+    'slipping_1200deg_s_mu0.2': ({'mu_s': 0.2, 'mu_k': 0.16}, 1200.0),  # stricter: slip regime
 }
 
 

@@ -11,20 +11,13 @@ The three sweep protocols of snake_ros.model.protocols (ramp, steady, rest), wit
 """
 
 import math
-import os
-import sys
 
+from independent_model import body_to_world_velocity, IndependentSnake, ramp_cycle_means
 import numpy as np
 import pytest
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-from independent_model import (IndependentSnake, body_to_world_velocity,  # noqa: E402
-                               ramp_cycle_means)
-
-from snake_ros.model import protocols  # noqa: E402
-from snake_ros.model.measures import run_gait  # noqa: E402
-from snake_ros.model.params import GaitParams, RobotParams  # noqa: E402
+from snake_ros.model import protocols
+from snake_ros.model.measures import run_gait
+from snake_ros.model.params import GaitParams, RobotParams
 
 GAIT = GaitParams()
 
@@ -240,7 +233,7 @@ def test_is_steady():
 def test_bad_protocol_options_are_refused_in_one_line(args, words):
     with pytest.raises(ValueError) as error:
         protocols.validate_protocol_options(*args)
-    assert words in str(error.value) and "\n" not in str(error.value)
+    assert words in str(error.value) and '\n' not in str(error.value)
 
 
 def test_good_protocol_options_pass():
@@ -252,7 +245,7 @@ def test_good_protocol_options_pass():
 def test_run_cell_refuses_ramp_and_bad_input():
     with pytest.raises(ValueError, match='run_ramp'):
         protocols.run_cell(RobotParams(), GAIT, 'ramp', 100.0)
-    with pytest.raises(ValueError, match=r"\[1, 36000\] deg/s"):
+    with pytest.raises(ValueError, match=r'\[1, 36000\] deg/s'):
         protocols.run_cell(RobotParams(), GAIT, 'rest', 1e-6)
     with pytest.raises(ValueError, match='strictly increasing'):
         protocols.run_ramp(RobotParams(), GAIT, [300.0, 200.0])

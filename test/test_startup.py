@@ -82,7 +82,7 @@ def test_node_patterns(pattern, node, namespace, matches):
 
 def test_a_section_for_no_node_is_named_with_the_nearest_node():
     lines = startup.unmatched_section_warnings('p.yaml', [('snake_simulatr', {}),
-                                                         ('/**', {}), ('snake_gait', {})])
+                                                          ('/**', {}), ('snake_gait', {})])
     assert lines == ["--params-file p.yaml: section 'snake_simulatr' applies to no snake_ros "
                      "node and is ignored; did you mean 'snake_simulator'?"]
 

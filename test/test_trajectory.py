@@ -1,8 +1,8 @@
 """snake_ros.model.trajectory without ROS: JTC-style validation and spline sampling."""
 
+from dataclasses import dataclass, field
 import math
 import re
-from dataclasses import dataclass, field
 
 import numpy as np
 import pytest

@@ -11,10 +11,9 @@ import subprocess
 
 import numpy as np
 import pytest
-import yourdfpy
-
 from snake_ros.model.params import RobotParams
 from snake_ros.model.urdf import robot_urdf, wheel_link
+import yourdfpy
 
 
 def load(text):

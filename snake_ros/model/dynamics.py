@@ -16,14 +16,14 @@ Units: SI throughout (kg, m, s, rad, N, Nm).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
 from . import integrator, kernels
 from .integrator import S_ETA, S_HAS_PREV, S_T, S_UNCONVERGED, S_X, STATE_SIZE
-from .params import FrictionZones, RobotParams, check_range
+from .params import check_range, FrictionZones, RobotParams
 
 
 def _consts(robot: RobotParams) -> np.ndarray:
@@ -208,7 +208,7 @@ class SnakeSimulation:
 
     @property
     def unconverged_steps(self) -> int:
-        """Steps whose stick/slip active set did not settle (diagnostic, expected 0)."""
+        """Count the steps whose stick/slip active set did not settle (diagnostic, expected 0)."""
         return int(self._state[S_UNCONVERGED])
 
     # -- stepping

@@ -60,7 +60,7 @@ def sync_momentum(q, qd, consts, state):
 
 @njit(cache=True)
 def advance(Q, QD, q0, dt, state, regime, consts, zone_bounds, zone_mu_s, zone_mu_k,
-             out_eta, out_pose):
+            out_eta, out_pose):
     """
     Step N times; joint motion rows i of Q/QD are at t + (i+1) dt.
 
@@ -73,7 +73,7 @@ def advance(Q, QD, q0, dt, state, regime, consts, zone_bounds, zone_mu_s, zone_m
     """
     p = regime.shape[0]
     m, L, Lc, Iz, g, eps, mu_s, mu_k = (consts[0], consts[1], consts[2], consts[3],
-                                         consts[4], consts[5], consts[6], consts[7])
+                                        consts[4], consts[5], consts[6], consts[7])
     weight = m * g
     total_mass = p * m
     A = np.empty((p, 3, 3))

@@ -84,11 +84,11 @@ def momentum_chain(q, qd, m, L, Lc, Iz, A, w, Mplus, Mq):
             a1 = A[j, 1, k]
             a2 = A[j, 2, k]
             Mq[k] += a0 * u0 + a1 * u1 + a2 * u2
-            for l in range(3):
-                e0 = A[j, 0, l]
-                e1 = A[j, 1, l]
-                e2 = A[j, 2, l]
-                Mplus[k, l] += a0 * (m * e0) + a1 * (m * e1 + m * Lc * e2) \
+            for n in range(3):
+                e0 = A[j, 0, n]
+                e1 = A[j, 1, n]
+                e2 = A[j, 2, n]
+                Mplus[k, n] += a0 * (m * e0) + a1 * (m * e1 + m * Lc * e2) \
                     + a2 * (m * Lc * e1 + Iz * e2)
 
 

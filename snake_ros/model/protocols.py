@@ -19,13 +19,13 @@ D/T of Eqs. 29-30 (m/s).  No rclpy.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Callable, Sequence
 
 import numpy as np
 
-from .dynamics import SnakeSimulation, default_dt, zero_momentum_head_velocity
+from .dynamics import default_dt, SnakeSimulation, zero_momentum_head_velocity
 from .gait import SerpenoidGait
 from .measures import slip_factor
 from .params import FrictionZones, GaitParams, RobotParams

@@ -19,8 +19,8 @@ Times are seconds of the simulator's clock, angles rad.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Iterable, Optional, Sequence
 
 import numpy as np

@@ -68,7 +68,8 @@ def robot_urdf(robot: RobotParams | None = None, joint_limit: float = math.pi / 
             f'  <link name="{link}">',
             '    <visual>',
             f'      <origin xyz="{_num(-0.5 * length)} 0 0" rpy="0 0 0"/>',
-            f'      <geometry><box size="{_num(length)} {_num(width)} {_num(height)}"/></geometry>',
+            f'      <geometry><box size="{_num(length)} {_num(width)} {_num(height)}"/>'
+            '</geometry>',
             '      <material name="body"/>',
             '    </visual>',
             '    <inertial>',
@@ -104,7 +105,7 @@ def robot_urdf(robot: RobotParams | None = None, joint_limit: float = math.pi / 
                 '  </joint>',
             ]
     lines.append('</robot>')
-    return "\n".join(lines) + "\n"
+    return '\n'.join(lines) + '\n'
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -15,9 +15,9 @@ No rclpy: the recorder node (snake_ros.nodes.recorder_node) and the model engine
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import os
 import struct
-from dataclasses import dataclass
 from typing import Iterable, Optional
 
 # Jazzy's rosbag2 (0.26) writes and reads metadata version 9.
@@ -156,7 +156,7 @@ class BagWriter:
         self._fast = None
         self._chunks_flushed = 0
 
-    def open(self) -> 'BagWriter':
+    def open(self) -> 'BagWriter':  # noqa: A003 - the name of rosbags' Writer.open
         self._writer.open()
         self._open = True
         self._fast = _FastMcapWrite.attach(self._writer)
@@ -251,8 +251,8 @@ class _FastMcapWrite:
         if (storage is None or type(storage).__name__ != 'McapWriter'
                 or not all(hasattr(storage, name) for name in needed)
                 or not all(hasattr(chunk, name) for name in ('bio', 'msgs',
-                                                               'message_start_time',
-                                                               'message_end_time'))
+                                                             'message_start_time',
+                                                             'message_end_time'))
                 or not all(hasattr(writer, name) for name in ('counts', 'min_timestamp',
                                                               'max_timestamp'))
                 or getattr(writer, 'compression_mode', None) is None
@@ -392,7 +392,7 @@ def main(argv=None) -> int:
         check_new_bag_dir(args.new_bag_dir, 'new_bag_dir')
         count = recover(args.mcap_file, args.new_bag_dir)
     except (BagError, OSError) as error:
-        parser.exit(2, f"{parser.prog}: {error}\n")
+        parser.exit(2, f'{parser.prog}: {error}\n')
     print(f'recovered {count} messages into {os.path.abspath(args.new_bag_dir)}')
     return 0
 

@@ -20,11 +20,11 @@ silently ignored are reported:
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass, field
 import difflib
 import os
 import re
 import sys
-from dataclasses import dataclass, field
 from typing import Iterable, Optional, Sequence
 
 import yaml
