@@ -1,4 +1,5 @@
-"""What a reliable odom subscriber loses at real_time_factor 0 (state topic history).
+"""
+What a reliable odom subscriber loses at real_time_factor 0 (state topic history).
 
 Starts the installed simulator alone at real_time_factor 0 and reads odom for
 DURATION s of wall time with snake_ros.nodes.qos.STATE_RECORDER_QOS, taking every waiting
@@ -17,9 +18,9 @@ import time
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
+from nav_msgs.msg import Odometry  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
 
 from snake_ros.nodes.rclpy_compat import odometry_time_and_forward_speed  # noqa: E402
 from snake_ros.nodes.rclpy_compat import take_messages  # noqa: E402

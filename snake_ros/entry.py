@@ -1,4 +1,5 @@
-"""Console-script entry points of snake_ros: the stop signals first, then the imports.
+"""
+Console-script entry points of snake_ros: the stop signals first, then the imports.
 
 Importing rclpy, numpy and a node module takes a large part of a second; a SIGINT,
 SIGTERM or SIGHUP in that time used to end the process with a KeyboardInterrupt
@@ -6,8 +7,8 @@ traceback (or kill it without clean-up). Each entry point here installs the stop
 signals (``snake_ros.nodes.stop_signals``, which imports nothing slow) and only then imports
 the module that does the work:
 
-- ``simulator``, ``gait``, ``adaptation``, ``bringup``, ``recorder``: a stop signal is noted and the
-  node exits with 0 once rclpy is up;
+- ``simulator``, ``gait``, ``adaptation``, ``bringup``, ``recorder``: a stop signal is noted
+  and the node exits with 0 once rclpy is up;
 - ``snake-adapt``: the first stop signal raises ``Stopped``; ``adapt.main`` keeps what
   finished, stops its child processes and exits with 128 + the signal number.
 - ``sweep`` / ``snake-sweep``: SIGINT and SIGTERM are noted while the sweep starts;
@@ -26,8 +27,8 @@ from .nodes.stop_signals import hold_tool_signals
 from .nodes.stop_signals import ignore_stop_signals
 from .nodes.stop_signals import ignore_tool_signals
 from .nodes.stop_signals import raise_on_stop_signals
-from .nodes.stop_signals import Stopped
 from .nodes.stop_signals import stop_with_parent
+from .nodes.stop_signals import Stopped
 
 
 def _run_node(module_name: str):
@@ -37,7 +38,7 @@ def _run_node(module_name: str):
 
 
 def simulator():
-    """``simulator``: node snake_simulator."""
+    """Run ``simulator``: node snake_simulator."""
     return _run_node('snake_ros.nodes.simulator_node')
 
 
@@ -57,7 +58,7 @@ def bringup():
 
 
 def recorder():
-    """``recorder``: node snake_recorder."""
+    """Run ``recorder``: node snake_recorder."""
     return _run_node('snake_ros.nodes.recorder_node')
 
 
