@@ -147,7 +147,7 @@ def context(monkeypatch):
 @pytest.fixture
 def make_node(context):
     """make(cls=SimulatorNode, stop_timer=True, **overrides): a node in ``context`` with
-    those parameter overrides (its tick timer cancelled unless ``stop_timer`` is false),
+    those parameter overrides (its timers cancelled unless ``stop_timer`` is false),
     destroyed after the test."""
     from rclpy.parameter import Parameter
 
@@ -158,7 +158,8 @@ def make_node(context):
         params = [Parameter(name, value=value) for name, value in overrides.items()]
         node = cls(context=context, parameter_overrides=params)
         if stop_timer:
-            node._timer.cancel()
+            for timer in node.timers:
+                timer.cancel()
         nodes.append(node)
         return node
 

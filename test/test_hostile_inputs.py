@@ -190,13 +190,13 @@ def test_command_during_a_pending_ramp_keeps_the_published_future():
 
 def test_node_refuses_hostile_trajectories_and_stays_finite(make_node):
     node = make_node()
-    node._on_trajectory(gait_like())
+    node.receive_trajectory(gait_like())
     assert node.accepted_trajectories == 1
     for velocity in (100.0, 1e300):
-        node._on_trajectory(hostile(velocity))
+        node.receive_trajectory(hostile(velocity))
     assert node.rejected_trajectories == 2
     for _ in range(50):
-        node._step_period()
+        node.pacer.step_period()
     assert np.isfinite(node.simulation.pose).all() and np.isfinite(node.simulation.eta).all()
     assert node.refused_steps == 0
 
@@ -221,23 +221,23 @@ class LogSpy:
 def test_node_holds_on_a_non_finite_step_and_recovers(make_node):
     node = make_node()
     spy = node._logger = LogSpy(node.get_logger())
-    node._on_trajectory(gait_like())
+    node.receive_trajectory(gait_like())
     for _ in range(20):
-        node._step_period()
+        node.pacer.step_period()
     t, pose = node.simulation.t, node.simulation.pose
     good = node.simulation._consts.copy()
     node.simulation._consts[6] = node.simulation._consts[7] = 1e300
     for _ in range(5):
-        node._step_period()
+        node.pacer.step_period()
     assert node.refused_steps > 0
     assert node.simulation.t == t and node.simulation.pose.tolist() == pose.tolist()
-    assert node._trajectory.end_time == pytest.approx(t)            # the joints hold
+    assert node.pacer.trajectory.end_time == pytest.approx(t)            # the joints hold
     errors = [m for level, m in spy.lines if level == 'error']
     assert len(errors) == 1 and 'refused' in errors[0], spy.lines     # logged once
     node.simulation._consts[:] = good                               # inputs fixed again
-    node._on_trajectory(gait_like(t0=t))
+    node.receive_trajectory(gait_like(t0=t))
     for _ in range(50):
-        node._step_period()
+        node.pacer.step_period()
     assert node.simulation.t == pytest.approx(t + 0.5)
     assert np.isfinite(node.simulation.pose).all()
     assert np.linalg.norm(node.simulation.pose[:2] - pose[:2]) > 1e-4   # it moves on
@@ -247,15 +247,15 @@ def test_node_holds_on_a_non_finite_step_and_recovers(make_node):
 def test_velocity_and_acceleration_limits_are_live_parameters(make_node):
     node = make_node()
     assert node.set_parameters([Parameter('max_joint_velocity', value=0.1)])[0].successful
-    node._on_trajectory(gait_like())                  # |q̇| up to 0.56 rad/s
+    node.receive_trajectory(gait_like())                  # |q̇| up to 0.56 rad/s
     assert node.rejected_trajectories == 1
     assert node.set_parameters([Parameter('max_joint_velocity', value=50.0),
                                 Parameter('max_joint_acceleration', value=0.5)])[1].successful
-    node._on_trajectory(gait_like())                  # |q̈| up to 0.97 rad/s^2
+    node.receive_trajectory(gait_like())                  # |q̈| up to 0.97 rad/s^2
     assert node.rejected_trajectories == 2
     assert node.set_parameters([Parameter('max_joint_acceleration', value=5000.0)])[0] \
         .successful
-    node._on_trajectory(gait_like())
+    node.receive_trajectory(gait_like())
     assert node.accepted_trajectories == 1
 
 
@@ -264,8 +264,8 @@ def test_repeated_single_point_at_time_zero_does_not_stall(make_node):
     single = message([(0.0, [1.5] * N, [0.0] * N, [0.0] * N)])
     deadline = time.monotonic() + 3.0
     while time.monotonic() < deadline:
-        node._on_trajectory(single)
-        node._tick()
+        node.receive_trajectory(single)
+        node.pacer.tick()
     assert node.accepted_trajectories > 10
     # 3 s of wall time; stalled it made ~3 periods (one per trajectory_wait).
     assert node.simulation.t > 1.0, node.simulation.t
@@ -305,7 +305,7 @@ def test_friction_zones_one_at_a_time(make_node):
 def test_visualization_rate_reads_back_what_is_in_effect(make_node, asked, in_effect):
     node = make_node(visualization_rate=asked)
     assert node.get_parameter('visualization_rate').value == pytest.approx(in_effect)
-    assert 1.0 / (node._visualization_every * node._period) == pytest.approx(in_effect)
+    assert 1.0 / (node.outputs.visualization_every * node.pacer.period) == pytest.approx(in_effect)
 
 
 def test_max_phase_step_has_a_lower_bound(make_node, context):

@@ -15,7 +15,8 @@ STANDARD = {'/snake_simulator/' + name for name in (
 def make(context, **overrides):
     params = [Parameter(name, value=value) for name, value in overrides.items()]
     node = SimulatorNode(context=context, parameter_overrides=params)
-    node._timer.cancel()
+    for timer in node.timers:
+        timer.cancel()
     return node
 
 
@@ -32,12 +33,12 @@ def test_without_interface_packages_the_simulator_runs_without_them(context, mon
         monkeypatch.setitem(sys.modules, module, None)     # import raises ImportError
     node = make(context, real_time_factor=0.0)
     try:
-        assert not node._standard.available
-        assert node._standard.tf is None
+        assert not node.sim_interface.available
+        assert node.sim_interface.tf is None
         assert not services(node) & STANDARD
         assert {'/reset_simulation', '/pause_physics', '/unpause_physics'} <= services(node)
         for _ in range(3):
-            node._tick()
+            node.pacer.tick()
         assert node.simulation.t > 0.1
     finally:
         node.destroy_node()
@@ -46,10 +47,10 @@ def test_without_interface_packages_the_simulator_runs_without_them(context, mon
 def test_with_interface_packages_the_services_are_under_the_node_namespace(context):
     node = make(context, start_paused=True)
     try:
-        assert node._standard.available and node._standard.tf is not None
+        assert node.sim_interface.available and node.sim_interface.tf is not None
         assert STANDARD <= services(node)
         assert node.paused
-        node._tick()
+        node.pacer.tick()
         assert node.simulation.t == 0.0          # start_paused: nothing moves
     finally:
         node.destroy_node()

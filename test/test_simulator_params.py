@@ -36,6 +36,25 @@ def value(node, name):
     return node.get_parameter(name).value
 
 
+def timer_period_ns(node):
+    """Wall period (ns) of the node's one timer, the physics timer."""
+    (timer,) = node.timers
+    return timer.timer_period_ns
+
+
+def call(client_node, executor, service, timeout=20.0):
+    """Call the std_srvs/Empty ``service`` from ``client_node``, spinning ``executor``."""
+    client = client_node.create_client(Empty, service)
+    try:
+        assert client.wait_for_service(timeout_sec=timeout), service
+        future = client.call_async(Empty.Request())
+        executor.spin_until_future_complete(future, timeout_sec=timeout)
+        assert future.done(), service
+        return future.result()
+    finally:
+        client_node.destroy_client(client)
+
+
 # ---------------------------------------------------------------- parameters
 
 
@@ -166,11 +185,11 @@ def test_friction_zones_live_and_validated(make_node):
 
 def test_real_time_factor_sets_the_timer_period(make_node):
     node = make_node(stop_timer=False)
-    assert node._timer.timer_period_ns == 10_000_000          # 10 ms at RTF 1
+    assert timer_period_ns(node) == 10_000_000          # 10 ms at RTF 1
     assert set_one(node, 'real_time_factor', 4.0).successful
-    assert node._timer.timer_period_ns == 2_500_000
+    assert timer_period_ns(node) == 2_500_000
     assert set_one(node, 'real_time_factor', 0.0).successful
-    assert node._timer.timer_period_ns == 0                   # back to back
+    assert timer_period_ns(node) == 0                   # back to back
 
 
 # ---------------------------------------------------------------- trajectories
@@ -222,15 +241,15 @@ def bad_messages():
 def test_bad_trajectories_are_rejected_whole_and_counted(make_node):
     node = make_node()
     good, bad = bad_messages()
-    node._on_trajectory(good)
+    node.receive_trajectory(good)
     assert node.accepted_trajectories == 1
-    in_force = node._trajectory
+    in_force = node.pacer.trajectory
     for count, msg in enumerate(bad, start=1):
-        node._on_trajectory(msg)
+        node.receive_trajectory(msg)
         assert node.rejected_trajectories == count
-        assert node._trajectory is in_force
+        assert node.pacer.trajectory is in_force
     for _ in range(10):
-        node._step_period()
+        node.pacer.step_period()
     assert np.all(np.isfinite(node.simulation.pose))
     assert node.simulation.unconverged_steps == 0
 
@@ -238,29 +257,29 @@ def test_bad_trajectories_are_rejected_whole_and_counted(make_node):
 def test_plays_the_trajectory_and_stamp_zero_means_now(make_node):
     node = make_node()
     for _ in range(20):
-        node._step_period()                       # t = 0.2 s, joints held straight
+        node.pacer.step_period()                       # t = 0.2 s, joints held straight
     np.testing.assert_array_equal(node.simulation.q, 0.0)
     received = node.simulation.t
     msg, serpenoid, omega = gait_message(start=0.0, stamp=0.0)
-    node._on_trajectory(msg)
-    assert node._trajectory.start_time == pytest.approx(received)
+    node.receive_trajectory(msg)
+    assert node.pacer.trajectory.start_time == pytest.approx(received)
     for _ in range(30):
-        node._step_period()
+        node.pacer.step_period()
     elapsed = node.simulation.t - received
     expected, _, _ = serpenoid.joint_motion(omega * elapsed, omega)
     np.testing.assert_allclose(node.simulation.q, expected, atol=1e-6)
     # An old message (ends before now) is refused like JTC refuses it.
     stale, _, _ = gait_message(stamp=0.1, horizon=0.2)
-    node._on_trajectory(stale)
+    node.receive_trajectory(stale)
     assert node.rejected_trajectories == 1
 
 
 def test_holds_at_rest_when_the_trajectory_runs_out(make_node):
     node = make_node()
     msg, _, _ = gait_message(horizon=0.2)
-    node._on_trajectory(msg)
+    node.receive_trajectory(msg)
     for _ in range(40):
-        node._step_period()
+        node.pacer.step_period()
     q_end = np.array(msg.points[-1].positions)
     np.testing.assert_allclose(node.simulation.q, q_end, atol=1e-12)
     np.testing.assert_array_equal(node.simulation.qd, 0.0)
@@ -269,32 +288,32 @@ def test_holds_at_rest_when_the_trajectory_runs_out(make_node):
 def test_waits_for_a_new_trajectory_then_holds(make_node):
     node = make_node(real_time_factor=0.0, trajectory_wait=0.3)
     msg, _, _ = gait_message(horizon=0.25)
-    node._on_trajectory(msg)
-    end = node._trajectory.end_time
+    node.receive_trajectory(msg)
+    end = node.pacer.trajectory.end_time
     started = time.monotonic()
     deadline = started + 20.0
-    while time.monotonic() < deadline and node._wait_started is None:
-        node._tick()
-    assert node._wait_started is not None
+    while time.monotonic() < deadline and node.pacer.wait_started is None:
+        node.pacer.tick()
+    assert node.pacer.wait_started is not None
     assert node.simulation.t <= end + 1e-9               # stopped before running out
     waited_at = node.simulation.t
     # A new trajectory ends the wait at once.
     # (3 s: more than one 2 ms tick can simulate, even at a few hundred times real time)
     msg2, _, _ = gait_message(start=waited_at, horizon=3.0, stamp=0.0)
-    node._on_trajectory(msg2)
-    node._tick()
-    assert node._wait_started is None and node.simulation.t > waited_at
+    node.receive_trajectory(msg2)
+    node.pacer.tick()
+    assert node.pacer.wait_started is None and node.simulation.t > waited_at
     # With no new one, it waits about trajectory_wait of wall time, then holds and goes on.
-    end2 = node._trajectory.end_time
-    while time.monotonic() < deadline and node._wait_started is None:
-        node._tick()
-    wait_began = node._wait_started
+    end2 = node.pacer.trajectory.end_time
+    while time.monotonic() < deadline and node.pacer.wait_started is None:
+        node.pacer.tick()
+    wait_began = node.pacer.wait_started
     assert wait_began is not None and node.simulation.t <= end2 + 1e-9
     while time.monotonic() < deadline and node.simulation.t <= end2 + 0.1:
-        node._tick()
+        node.pacer.tick()
     assert node.simulation.t > end2 + 0.1
     assert time.monotonic() - wait_began >= 0.3           # it did wait trajectory_wait
-    assert node._waited_out is node._trajectory
+    assert node.pacer.waited_out is node.pacer.trajectory
     np.testing.assert_array_equal(node.simulation.qd, 0.0)
 
 
@@ -306,17 +325,17 @@ def test_reset_returns_the_head_to_its_start_pose_and_keeps_time(make_node):
     start_pose = node.simulation.pose
     np.testing.assert_allclose(start_pose, [0.0, 0.0, 0.0])   # initial_yaw pi = theta_1 0
     msg, _, _ = gait_message(horizon=3.0)
-    node._on_trajectory(msg)
+    node.receive_trajectory(msg)
     for _ in range(200):
-        node._step_period()
+        node.pacer.step_period()
     assert np.linalg.norm(node.simulation.pose[:2]) > 0.1
     t_before = node.simulation.t
-    node._on_reset(Empty.Request(), Empty.Response())
+    node.reset_robot()
     np.testing.assert_allclose(node.simulation.pose, start_pose)
     np.testing.assert_array_equal(node.simulation.eta, 0.0)
     assert node.simulation.t == t_before
     # The joints stay on the commanded motion.
-    q_cmd, _, _ = node._trajectory.sample(t_before)
+    q_cmd, _, _ = node.pacer.trajectory.sample(t_before)
     np.testing.assert_allclose(node.simulation.q, q_cmd)
 
 
@@ -339,8 +358,8 @@ def test_pause_keeps_clock_ticking_without_moving_time(make_node, context):
         while time.monotonic() < deadline and node.simulation.t < 0.5:
             executor.spin_once(timeout_sec=0.05)
         assert node.simulation.t >= 0.5
-        node._on_pause(Empty.Request(), Empty.Response())
-        assert node.paused and node._timer.timer_period_ns == 10_000_000
+        call(probe, executor, 'pause_physics')
+        assert node.paused and timer_period_ns(node) == 10_000_000
         paused_at = node.simulation.t
         clocks.clear()
         deadline = time.monotonic() + 20.0
@@ -349,7 +368,7 @@ def test_pause_keeps_clock_ticking_without_moving_time(make_node, context):
         assert len(clocks) >= 5                       # /clock still published ...
         assert node.simulation.t == paused_at         # ... and the robot does not move
         assert clocks[-1] == pytest.approx(paused_at, abs=1e-6)
-        node._on_unpause(Empty.Request(), Empty.Response())
+        call(probe, executor, 'unpause_physics')
         deadline = time.monotonic() + 20.0
         while time.monotonic() < deadline and node.simulation.t < paused_at + 0.2:
             executor.spin_once(timeout_sec=0.05)

@@ -1,0 +1,382 @@
+"""
+Parameters of ``snake_simulator``: declaration, validation and application.
+
+Defaults come from the dataclasses (params.RobotParams, SimulatorSettings below,
+the trajectory limits of snake_ros.model.trajectory). Changes are completed in the
+pre-set callback (a lone mu_s or friction_zones.* set), refused in the on-set callback
+with the model's own reason, and put in force in the post-set callback.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import NamedTuple
+
+from rclpy.parameter import Parameter
+
+from snake_ros.model.params import FRICTION_EPS_MAX
+from snake_ros.model.params import FRICTION_EPS_MIN
+from snake_ros.model.params import FrictionZones
+from snake_ros.model.params import MU_MAX
+from snake_ros.model.params import robot_params_from
+from snake_ros.model.params import RobotParams
+from snake_ros.model.params import zone_array
+from snake_ros.model.trajectory import DEFAULT_ACCELERATION_LIMIT
+from snake_ros.model.trajectory import DEFAULT_JOINT_LIMIT
+from snake_ros.model.trajectory import DEFAULT_VELOCITY_LIMIT
+from snake_ros.nodes import ros_common
+from snake_ros.nodes.pacing import head_pose
+
+# Physical parameters (docs/model.md §5) -> live (True) or read-only (False).
+ROBOT_PARAMETERS = {
+    'num_modules': False, 'module_mass': False, 'module_length': False,
+    'contact_offset': False, 'module_inertia': False, 'gravity': False,
+    'mu_s': True, 'mu_k': True, 'friction_velocity_eps': True,
+}
+ZONE_PARAMETERS = ('friction_zones.x_bounds', 'friction_zones.mu_s', 'friction_zones.mu_k')
+ZONE_TEXT = {
+    'friction_zones.x_bounds': ('world-x boundaries of the friction zones, strictly '
+                                'increasing; empty = uniform mu_s/mu_k', 'm'),
+    'friction_zones.mu_s': ('static friction of each zone, one more entry than x_bounds', '-'),
+    'friction_zones.mu_k': ('kinetic friction of each zone, <= friction_zones.mu_s, '
+                            'one more entry than x_bounds', '-'),
+}
+INITIAL_POSE = ('initial_x', 'initial_y', 'initial_yaw')
+
+
+@dataclass(frozen=True)
+class SimulatorSettings:
+    """Defaults of the simulator's timing and start parameters (SI units)."""
+
+    dt: float = 1.0e-3                  # integration step, s
+    publish_rate: float = 100.0         # state messages and /clock per s of sim time, Hz
+    visualization_rate: float = 20.0    # module_poses and markers per s of sim time, Hz
+    real_time_factor: float = 1.0       # sim time per wall time; 0 = as fast as possible
+    publish_clock: bool = True          # publish the sim time on /clock
+    trajectory_wait: float = 1.0        # wall time to wait for a new trajectory, s
+    initial_x: float = 0.0              # nose (head_link) x in odom, m
+    initial_y: float = 0.0              # nose (head_link) y in odom, m
+    initial_yaw: float = math.pi        # head_link yaw in odom, rad
+
+
+class JointLimits(NamedTuple):
+    """Largest |position| (rad), |velocity| (rad/s), |acceleration| (rad/s^2) commanded."""
+
+    position: float
+    velocity: float
+    acceleration: float
+
+
+def zones_from_values(values: dict) -> FrictionZones:
+    """FrictionZones from friction_zones.* parameter values (ValueError says what is wrong)."""
+    return FrictionZones(**{name.split('.', 1)[1]: zone_array(name, values.get(name))
+                            for name in ZONE_PARAMETERS})
+
+
+def default_module_inertia(mass: float, length: float) -> float:
+    """I_z (kg m^2) params.robot_params_from gives a module of ``mass``, ``length``."""
+    return robot_params_from({'module_mass': mass, 'module_length': length,
+                              'contact_offset': 0.0}).module_inertia
+
+
+def visualization_every(rate: float, period: float) -> int:
+    """Publish periods of ``period`` s between two module_poses/markers at ``rate`` Hz."""
+    return max(1, int(round(1.0 / (rate * period))))
+
+
+def visualization_reason(rate, period: float):
+    """
+    Why ``rate`` (Hz) cannot be the visualization_rate in effect, or None.
+
+    In effect are the publish rate divided by a whole number, so that the value read
+    back is the rate the topics go out at.
+    """
+    publish_rate = 1.0 / period
+    if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0.0):
+        return f'visualization_rate = {rate!r} Hz is not allowed: must be a number > 0'
+    every = visualization_every(rate, period)
+    if rate > publish_rate * (1.0 + 1e-9):
+        return (f'visualization_rate = {rate!r} Hz is not allowed: must be at most the '
+                f'publish rate in effect, {publish_rate:g} Hz')
+    if abs(publish_rate / every - rate) > 1e-6 * rate:
+        lower, higher = publish_rate / (every + 1), publish_rate / max(1, every - 1)
+        nearest = sorted({publish_rate / every, lower, higher}, key=lambda r: abs(r - rate))
+        return (f'visualization_rate = {rate!r} Hz is not allowed: must be the publish '
+                f'rate {publish_rate:g} Hz divided by a whole number, e.g. '
+                + ' or '.join(f'{r:.10g}' for r in nearest[:2]) + ' Hz')
+    return None
+
+
+def declare_parameters(node) -> None:
+    """Declare every parameter of the simulator on ``node``, with its descriptor."""
+    d, s = RobotParams(), SimulatorSettings()
+    fd, idesc = ros_common.float_descriptor, ros_common.int_descriptor
+    geometry = 'read-only; the robot geometry is fixed at start'
+    declare = node.declare_parameter
+    declare('num_modules', d.num_modules, idesc(
+        'number of modules p (p-1 joints joint_2..joint_p)', 'modules',
+        from_value=2, to_value=200, read_only=True, constraints=geometry))
+    declare('module_mass', d.module_mass, fd(
+        'mass m of one module', 'kg', from_value=1e-6, to_value=1e3, read_only=True))
+    declare('module_length', d.module_length, fd(
+        'length L of one module, joint to joint', 'm', from_value=1e-4, to_value=10.0,
+        read_only=True))
+    declare('contact_offset', d.contact_offset, fd(
+        'offset L_c of the module CoM and wheel contact along x_j', 'm',
+        from_value=0.0, to_value=10.0, read_only=True, constraints='<= module_length'))
+    # Default I_z = m L^2 / 3 from the mass and length in force (docs/model.md §5), as
+    # params.robot_params_from gives it when a file gives no module_inertia.
+    value = node.get_parameter
+    inertia = default_module_inertia(value('module_mass').value, value('module_length').value)
+    declare('module_inertia', inertia, fd(
+        'module inertia I_z about its frame origin (Eq. 25); default m L^2 / 3',
+        'kg m^2', from_value=0.0, to_value=1e3, read_only=True,
+        constraints='> module_mass * contact_offset^2'))
+    declare('gravity', d.gravity, fd(
+        'gravitational acceleration g (normal load m g per wheel)', 'm/s^2',
+        from_value=1e-3, to_value=100.0, read_only=True))
+    declare('mu_s', d.mu_s, fd(
+        'static lateral friction coefficient (Eq. 1), live; set alone below mu_k, '
+        'mu_k is scaled with it (mu_k/mu_s kept)', '-',
+        from_value=0.0, to_value=MU_MAX, constraints='>= mu_k'))
+    declare('mu_k', d.mu_k, fd(
+        'kinetic lateral friction coefficient (Eq. 1), live', '-',
+        from_value=0.0, to_value=MU_MAX, constraints='<= mu_s'))
+    declare('friction_velocity_eps', d.friction_velocity_eps, fd(
+        'lateral speed below which a wheel sticks (epsilon of Eq. 1), live', 'm/s',
+        from_value=FRICTION_EPS_MIN, to_value=FRICTION_EPS_MAX))
+    for name, (text, units) in ZONE_TEXT.items():
+        # Dynamic typing: rclpy cannot type an empty default, and `ros2 param set`
+        # sends [] as a bool array and [0, 1] as an integer array. The on-set
+        # callback accepts any numeric or empty array and refuses the rest.
+        descriptor = ros_common.double_array_descriptor(
+            f'{text}; zone i covers x_bounds[i-1] <= x < x_bounds[i] (wheel contact x)',
+            units)
+        descriptor.type = 0
+        descriptor.dynamic_typing = True
+        declare(name, None, descriptor)
+    declare('dt', s.dt, fd(
+        'integration step of the dynamics', 's', from_value=1e-6, to_value=0.01,
+        read_only=True))
+    declare('publish_rate', s.publish_rate, fd(
+        'rate of joint_states, odom, com, module_poses, markers and /clock, in sim time; '
+        'rounded to a whole number of dt', 'Hz', from_value=1.0, to_value=1000.0,
+        read_only=True))
+    declare('visualization_rate', s.visualization_rate, fd(
+        'rate of module_poses and markers, in sim time, rounded to a whole number of '
+        'publish periods (at most publish_rate: joint_states, odom, com and /clock go '
+        'out at publish_rate), live', 'Hz', from_value=0.1, to_value=1000.0))
+    declare('real_time_factor', s.real_time_factor, fd(
+        'sim time per wall time; 0 = as fast as the machine allows, live', '-',
+        from_value=0.0, to_value=1000.0))
+    declare('publish_clock', s.publish_clock, ros_common.bool_descriptor(
+        'publish the sim time on /clock (rosgraph_msgs/Clock), live'))
+    declare('trajectory_wait', s.trajectory_wait, fd(
+        'when the joint_trajectory in force is about to run out, wait this long (wall '
+        'time) for a new one before the joints hold; 0 = never wait, live', 's',
+        from_value=0.0, to_value=60.0))
+    declare('joint_limit', DEFAULT_JOINT_LIMIT, fd(
+        'largest |position| a joint_trajectory may command; larger ones are rejected, '
+        'live', 'rad', from_value=1e-3, to_value=math.pi))
+    declare('max_joint_velocity', DEFAULT_VELOCITY_LIMIT, fd(
+        'largest |velocity| a joint_trajectory point may command (and 1.5 times it '
+        'between points); larger ones are rejected, live', 'rad/s',
+        from_value=1e-3, to_value=1e3))
+    declare('max_joint_acceleration', DEFAULT_ACCELERATION_LIMIT, fd(
+        'largest |acceleration| a joint_trajectory point may command (and 1.5 times '
+        'it between points); larger ones are rejected, live', 'rad/s^2',
+        from_value=1e-3, to_value=1e6))
+    declare('initial_x', s.initial_x, fd(
+        'nose (head_link) x in odom after start and reset_simulation, live', 'm',
+        from_value=-1e6, to_value=1e6))
+    declare('initial_y', s.initial_y, fd(
+        'nose (head_link) y in odom after start and reset_simulation, live', 'm',
+        from_value=-1e6, to_value=1e6))
+    declare('initial_yaw', s.initial_yaw, fd(
+        'head_link yaw in odom after start and reset_simulation (pi = frame F_1 at '
+        'theta 0, as the model tools start), live', 'rad',
+        from_value=-2.0 * math.pi, to_value=2.0 * math.pi))
+
+
+def declare_start_paused(node) -> None:
+    """Declare start_paused (read by the standard interface, sim_interface)."""
+    node.declare_parameter('start_paused', False, ros_common.bool_descriptor(
+        'start with the physics paused (PAUSED: nothing moves until play, '
+        'unpause_physics or a step)', read_only=True))
+
+
+def initial_pose_of(node) -> tuple:
+    """Model pose (x, y, theta_1) of the initial_x/initial_y/initial_yaw parameters."""
+    return head_pose(*(node.get_parameter(name).value for name in INITIAL_POSE))
+
+
+def joint_limits_of(node) -> JointLimits:
+    """The joint_limit, max_joint_velocity, max_joint_acceleration parameters in force."""
+    return JointLimits(*(node.get_parameter(name).value for name in (
+        'joint_limit', 'max_joint_velocity', 'max_joint_acceleration')))
+
+
+def robot_and_zones_of(node):
+    """
+    (RobotParams, FrictionZones) of the node's parameters.
+
+    Raises ValueError naming the parameter when the values are not a valid robot.
+    """
+    values = {name: node.get_parameter(name).value
+              for name in list(ROBOT_PARAMETERS) + list(ZONE_PARAMETERS)}
+    robot = RobotParams(**{name: values[name] for name in ROBOT_PARAMETERS})
+    return robot, zones_from_values(values)
+
+
+class SimulatorParameters:
+    """
+    The parameter callbacks of a running simulator.
+
+    It keeps ``limits`` (JointLimits) up to date and puts accepted changes in force on
+    the pacer (robot, zones, pacing, initial pose) and the outputs (rates, description).
+    """
+
+    def __init__(self, node, pacer, outputs):
+        self._node = node
+        self._pacer = pacer
+        self._outputs = outputs
+        self.limits = joint_limits_of(node)
+        self._fit_visualization_rate()
+        node.add_pre_set_parameters_callback(self.complete)
+        node.add_on_set_parameters_callback(self.validate)
+        node.add_post_set_parameters_callback(self.apply)
+
+    def _value(self, name):
+        return self._node.get_parameter(name).value
+
+    def _fit_visualization_rate(self):
+        """At start: put the visualization_rate in effect into the parameter (warned)."""
+        period = self._pacer.period
+        reason = visualization_reason(self._value('visualization_rate'), period)
+        if reason is None:
+            return
+        effective = 1.0 / (period * self._outputs.visualization_every)
+        self._node.set_parameters([Parameter('visualization_rate', value=effective)])
+        self._node.get_logger().warning(f'{reason}; using {effective:.10g} Hz')
+
+    def complete(self, parameters):
+        """
+        Pre-set callback: complete a lone mu_s or friction_zones.* set so it can be valid.
+
+        (``ros2 param set`` sends one parameter per request.)
+        - mu_s alone below the mu_k in force: mu_k is scaled with it, keeping the ratio
+          mu_k/mu_s in force (0.6/0.48 -> 0.3/0.24).
+        - friction_zones.x_bounds alone: zone lists that no longer have one more entry
+          are refitted (empty ones take the uniform mu_s/mu_k, longer ones are cut,
+          shorter ones repeat their last entry); x_bounds [] empties them.
+        - friction_zones.mu_s alone: each zone's mu_k above its new mu_s is scaled
+          with it, and a mu_k list of the wrong length becomes mu_s times the robot's
+          mu_k/mu_s.
+        Anything invalid is left as it is, for the on-set callback to refuse.
+        """
+        names = {p.name for p in parameters}
+        extra = []
+        robot = self._pacer.sim.robot
+        ratio = robot.mu_k / robot.mu_s if robot.mu_s > 0.0 else 0.0
+        if 'mu_s' in names and 'mu_k' not in names:
+            new = next(p.value for p in parameters if p.name == 'mu_s')
+            if isinstance(new, (int, float)) and not isinstance(new, bool) \
+                    and math.isfinite(new) and 0.0 <= new < robot.mu_k:
+                extra.append(Parameter('mu_k', value=float(new) * ratio))
+        zone_names = names & set(ZONE_PARAMETERS)
+        try:
+            current = {n: zone_array(n, self._value(n)) for n in ZONE_PARAMETERS}
+            given = {p.name: zone_array(p.name, p.value) for p in parameters
+                     if p.name in ZONE_PARAMETERS and p.type_ != Parameter.Type.NOT_SET}
+        except ValueError:
+            given = None
+        if given is not None and zone_names == {'friction_zones.x_bounds'} and given:
+            extra += self._refit_zones(given, current, robot)
+        elif given is not None and zone_names == {'friction_zones.mu_s'} and given:
+            mu_s = given['friction_zones.mu_s']
+            old_s, old_k = current['friction_zones.mu_s'], current['friction_zones.mu_k']
+            if len(old_k) != len(mu_s):
+                new_k = [v * ratio for v in mu_s]
+            else:
+                new_k = [k if k <= s else (s * k / o if len(old_s) == len(mu_s) and o > 0.0
+                                           else s * ratio)
+                         for s, k, o in zip(mu_s, old_k, old_s + (0.0,) * len(mu_s))]
+            if tuple(new_k) != old_k:
+                extra.append(Parameter('friction_zones.mu_k', Parameter.Type.DOUBLE_ARRAY,
+                                       new_k))
+        if not extra:
+            return parameters
+        return list(parameters) + extra
+
+    @staticmethod
+    def _refit_zones(given, current, robot):
+        """The zone lists refitted to a lone friction_zones.x_bounds set (see complete)."""
+        bounds = given['friction_zones.x_bounds']
+        count = len(bounds) + 1 if bounds else 0
+        extra = []
+        for name, uniform in (('friction_zones.mu_s', robot.mu_s),
+                              ('friction_zones.mu_k', robot.mu_k)):
+            values = list(current[name])
+            if len(values) == count:
+                continue
+            if count == 0:
+                values = []
+            elif not values:
+                values = [uniform] * count
+            else:
+                values = (values + [values[-1]] * count)[:count]
+            extra.append(Parameter(name, Parameter.Type.DOUBLE_ARRAY, values))
+        return extra
+
+    def validate(self, parameters):
+        """On-set callback: refuse a change that the model would refuse, with its reason."""
+        changes = {p.name: p.value for p in parameters}
+        if 'visualization_rate' in changes:
+            reason = visualization_reason(changes['visualization_rate'], self._pacer.period)
+            if reason:
+                return ros_common.reject(reason)
+        robot_changes = {n: v for n, v in changes.items() if n in ROBOT_PARAMETERS}
+        if robot_changes:
+            try:
+                self._pacer.sim.robot.replace(**robot_changes)
+            except (TypeError, ValueError) as error:
+                return ros_common.reject(str(error))
+        if any(name in ZONE_PARAMETERS for name in changes):
+            for p in parameters:
+                if p.name in ZONE_PARAMETERS and p.type_ == Parameter.Type.NOT_SET:
+                    return ros_common.reject(
+                        f'{p.name} cannot be unset: set it to [] for uniform friction')
+            values = {name: self._value(name) for name in ZONE_PARAMETERS}
+            values.update({n: v for n, v in changes.items() if n in ZONE_PARAMETERS})
+            try:
+                zones_from_values(values)
+            except (TypeError, ValueError) as error:
+                return ros_common.reject(str(error))
+        return ros_common.accept()
+
+    def apply(self, parameters):
+        """Post-set callback: put accepted values in force."""
+        names = {p.name for p in parameters}
+        get = self._value
+        pacer, outputs = self._pacer, self._outputs
+        with pacer.lock:
+            sim = pacer.sim
+            if names & set(ROBOT_PARAMETERS):
+                sim.set_robot(sim.robot.replace(
+                    **{n: get(n) for n in ROBOT_PARAMETERS if ROBOT_PARAMETERS[n]}))
+            if names & set(ZONE_PARAMETERS):
+                sim.set_zones(zones_from_values({name: get(name) for name in ZONE_PARAMETERS}))
+            if 'visualization_rate' in names:
+                outputs.visualization_every = visualization_every(
+                    get('visualization_rate'), pacer.period)
+            if 'trajectory_wait' in names:
+                pacer.trajectory_wait = get('trajectory_wait')
+            if names & {'joint_limit', 'max_joint_velocity', 'max_joint_acceleration'}:
+                self.limits = joint_limits_of(self._node)
+            if 'joint_limit' in names:
+                outputs.publish_description(self.limits.position)
+            if 'publish_clock' in names:
+                outputs.publish_clock_enabled = get('publish_clock')
+            if names & set(INITIAL_POSE):
+                pacer.initial_pose = initial_pose_of(self._node)
+            if 'real_time_factor' in names:
+                pacer.set_real_time_factor(get('real_time_factor'))
