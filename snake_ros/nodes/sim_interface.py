@@ -19,13 +19,8 @@ stamped in sim time, the pose of ``odom``.
 
 One step is one publish period: 1/publish_rate s of sim time (publish_rate / dt
 integration substeps), after which joint_states, odom, com, /tf (and module_poses and
-markers at visualization_rate) are published as in free run, and /clock. The service
-callback is a coroutine: it runs up to MOTION_BLOCK_PERIODS periods, then lets the
-executor serve other callbacks (the gait's, when bringup runs all nodes in one
-executor) before the next block, and replies when every step is done and published. A
-single block (StepSimulation(1) at the defaults) runs without a break. The action steps
-one period per turn of the executor, so feedback, cancel requests and other callbacks
-get through between steps.
+markers at visualization_rate) are published as in free run, and /clock
+(snake_ros.nodes.sim_steps runs the steps).
 
 States. PLAYING = physics running; PAUSED = physics paused (``pause_physics`` too);
 STOPPED = paused after a reset of time and state (as the standard defines it: "pausing
@@ -35,18 +30,16 @@ Without the interface packages (ImportError) the node runs without these service
 says so in one warning; /tf needs only tf2_msgs.
 """
 
-import time
-
 import numpy as np
 
 from snake_ros.nodes import sim_entity
 from snake_ros.nodes import sim_parameters
-from snake_ros.nodes.pacing import MOTION_BLOCK_PERIODS
-from snake_ros.nodes.pacing import WAIT_POLL_S
 from snake_ros.nodes.qos import FEEDBACK_QOS
 from snake_ros.nodes.sim_entity import ENTITY
 from snake_ros.nodes.sim_outputs import HeadTransformBroadcaster
 from snake_ros.nodes.sim_outputs import stamp_of
+from snake_ros.nodes.sim_steps import result_msg
+from snake_ros.nodes.sim_steps import SimSteps
 
 
 def _import_interfaces():
@@ -67,27 +60,6 @@ def _import_tf():
     except ImportError as error:
         return None, f'{type(error).__name__}: {error}'
     return (TFMessage, TransformStamped), None
-
-
-class _Yield:
-    """
-    Awaitable that lets the executor serve other callbacks once, then resumes.
-
-    rclpy runs a coroutine callback as a task and resumes a pending task at the start of
-    its next turn. While the task is pending, its callback group (the node's mutually
-    exclusive default group) is busy, so the node's own timers and guard conditions are
-    left out of the executor's wait set; ``Executor.wake()`` (the executor's own guard
-    condition, always waited on) makes the next turn come at once.
-    """
-
-    def __init__(self, node):
-        self._node = node
-
-    def __await__(self):
-        executor = self._node.executor
-        if executor is not None:
-            executor.wake()
-        yield
 
 
 class SimInterface:
@@ -138,14 +110,15 @@ class SimInterface:
                             self._on_get_state)
         node.create_service(srv.SetSimulationState, '~/set_simulation_state',
                             self._on_set_state)
-        node.create_service(srv.StepSimulation, '~/step_simulation', self._on_step)
+        steps = SimSteps(node, self._msg, self._action, self._clear_stopped)
+        node.create_service(srv.StepSimulation, '~/step_simulation', steps.on_step)
         node.create_service(srv.ResetSimulation, '~/reset_simulation', self._on_reset)
         node.create_service(srv.GetEntityState, '~/get_entity_state', self._on_get_entity)
         node.create_service(srv.SetEntityState, '~/set_entity_state', self._on_set_entity)
         types = self._types
         self._action_server = types['ActionServer'](
             node, self._action.SimulateSteps, '~/simulate_steps',
-            execute_callback=self._execute_steps,
+            execute_callback=steps.execute_steps,
             goal_callback=lambda goal: types['GoalResponse'].ACCEPT,
             cancel_callback=lambda goal_handle: types['CancelResponse'].ACCEPT,
             feedback_pub_qos_profile=FEEDBACK_QOS)
@@ -161,7 +134,7 @@ class SimInterface:
                 f.STEP_SIMULATION_ACTION]
 
     def _result(self, code, message=''):
-        return self._msg.Result(result=code, error_message=message)
+        return result_msg(self._msg, code, message)
 
     def _ok(self):
         return self._result(self._msg.Result.RESULT_OK)
@@ -235,94 +208,13 @@ class SimInterface:
         response.result = self._ok()
         return response
 
+    def _clear_stopped(self):
+        self._stopped_at = None
+
     def _set_paused(self, paused: bool):
         if not paused:
             self._stopped_at = None
         self._pacer.set_paused(paused)
-
-    # ------------------------------------------------------------ stepping
-
-    def _not_steppable_reason(self):
-        if not self._pacer.paused:
-            return 'the simulation is PLAYING: pause it first (steps run only when paused)'
-        if not self._node.context.ok():
-            return 'the node is shutting down'
-        return None
-
-    def _try_step_block(self, wanted: int):
-        """Run up to ``wanted`` periods (Pacer.step): how many, or None while it waits."""
-        done = self._pacer.step(wanted)
-        if done is not None:
-            self._stopped_at = None
-        return done
-
-    async def _run_steps(self, steps: int, block: int):
-        """Run ``steps`` periods, ``block`` at most between two turns of the executor.
-
-        Returns (steps done, None), or (steps done, the one-line reason it stopped early).
-        """
-        done = 0
-        while done < steps:
-            reason = self._not_steppable_reason()
-            if reason:
-                return done, reason
-            ran = self._try_step_block(min(steps - done, block))
-            if ran is None:                   # waiting for a trajectory
-                time.sleep(WAIT_POLL_S)
-                await _Yield(self._node)
-                continue
-            done += ran
-            if done < steps:
-                await _Yield(self._node)
-        return done, None
-
-    async def _on_step(self, request, response):
-        codes = self._msg.Result
-        steps = int(request.steps)
-        with self._pacer.lock:
-            reason = self._not_steppable_reason()
-            if reason is not None:
-                response.result = self._result(
-                    codes.RESULT_OPERATION_FAILED, f'step_simulation refused: {reason}')
-                return response
-        done, reason = await self._run_steps(steps, MOTION_BLOCK_PERIODS)
-        if reason is not None:
-            response.result = self._result(
-                codes.RESULT_OPERATION_FAILED,
-                f'step_simulation stopped after {done} of {steps} steps: {reason}')
-        else:
-            response.result = self._ok()
-        return response
-
-    async def _execute_steps(self, goal_handle):
-        """SimulateSteps: one period per turn of the executor, feedback after each."""
-        codes = self._msg.Result
-        action = self._action.SimulateSteps
-        result = action.Result()
-        steps = int(goal_handle.request.steps)
-        feedback = action.Feedback(completed_steps=0, remaining_steps=steps)
-        done = 0
-        while done < steps:
-            if goal_handle.is_cancel_requested:
-                goal_handle.canceled()
-                result.result = self._result(
-                    codes.RESULT_OK, f'canceled after {done} of {steps} steps')
-                return result
-            _, reason = await self._run_steps(1, 1)
-            if reason is not None:
-                goal_handle.abort()
-                result.result = self._result(
-                    codes.RESULT_OPERATION_FAILED,
-                    f'simulate_steps stopped after {done} of {steps} steps: {reason}')
-                return result
-            done += 1
-            feedback.completed_steps = done
-            feedback.remaining_steps = steps - done
-            goal_handle.publish_feedback(feedback)
-            await _Yield(self._node)
-        goal_handle.succeed()
-        result.result = self._ok()
-        return result
 
     # ------------------------------------------------------------ reset
 

@@ -44,12 +44,8 @@ from snake_ros.model.trajectory import Trajectory
 from snake_ros.model.trajectory import validate_trajectory
 from snake_ros.nodes import sim_interface
 from snake_ros.nodes import sim_parameters
-from snake_ros.nodes.pacing import MAX_CATCH_UP_PERIODS  # noqa: F401 (re-exported)
-from snake_ros.nodes.pacing import MAX_TICK_SIM_S  # noqa: F401 (re-exported)
-from snake_ros.nodes.pacing import MOTION_BLOCK_PERIODS  # noqa: F401 (re-exported)
 from snake_ros.nodes.pacing import Pacer
 from snake_ros.nodes.pacing import PacingHooks
-from snake_ros.nodes.pacing import TICK_BUDGET_S  # noqa: F401 (re-exported)
 from snake_ros.nodes.pacing import WARN_THROTTLE_S
 from snake_ros.nodes.qos import STATE_HISTORY_DEPTH
 from snake_ros.nodes.qos import TRAJECTORY_QOS
