@@ -90,7 +90,8 @@ class Pacer:
     """
     Runs a SnakeSimulation in publish periods, paced against a wall clock.
 
-    ``clock`` returns wall time in s (monotonic). Every public method takes ``lock``.
+    ``clock`` returns wall time in s (monotonic). Ticks, steps, commands and resets take
+    ``lock`` (reentrant), which the node also holds around its own uses of ``sim``.
     """
 
     def __init__(self, sim: SnakeSimulation, hooks: PacingHooks, publish_rate: float, *,
