@@ -390,10 +390,10 @@ class Pacer:
             self._refusing = False
             self._hooks.log('info', f'stepping again at sim time {sim.t:.3f} s '
                                     f'({sim.refused_steps} steps refused in all)')
-        substeps = self.substeps
+        substeps, publish = self.substeps, self._hooks.publish_state
         for index in range(count):
             last = (index + 1) * substeps - 1
-            self._hooks.publish_state(PeriodState(
+            publish(PeriodState(
                 self._periods, record.t[last], record.pose[last], record.eta[last],
                 q[last], qd[last], qdd[last], current=index == count - 1))
             self._periods += 1
