@@ -13,11 +13,11 @@ from typing import NamedTuple
 
 from rclpy.parameter import Parameter
 
+from snake_ros.model.params import default_module_inertia
 from snake_ros.model.params import FRICTION_EPS_MAX
 from snake_ros.model.params import FRICTION_EPS_MIN
 from snake_ros.model.params import FrictionZones
 from snake_ros.model.params import MU_MAX
-from snake_ros.model.params import robot_params_from
 from snake_ros.model.params import RobotParams
 from snake_ros.model.params import zone_array
 from snake_ros.model.trajectory import DEFAULT_ACCELERATION_LIMIT
@@ -72,12 +72,6 @@ def zones_from_values(values: dict) -> FrictionZones:
                             for name in ZONE_PARAMETERS})
 
 
-def default_module_inertia(mass: float, length: float) -> float:
-    """I_z (kg m^2) params.robot_params_from gives a module of ``mass``, ``length``."""
-    return robot_params_from({'module_mass': mass, 'module_length': length,
-                              'contact_offset': 0.0}).module_inertia
-
-
 def visualization_every(rate: float, period: float) -> int:
     """Publish periods of ``period`` s between two module_poses/markers at ``rate`` Hz."""
     return max(1, int(round(1.0 / (rate * period))))
@@ -123,7 +117,7 @@ def declare_parameters(node) -> None:
     declare('contact_offset', d.contact_offset, fd(
         'offset L_c of the module CoM and wheel contact along x_j', 'm',
         from_value=0.0, to_value=10.0, read_only=True, constraints='<= module_length'))
-    # Default I_z = m L^2 / 3 from the mass and length in force (docs/model.md §5), as
+    # Default I_z from the mass and length in force (docs/model.md §5), as
     # params.robot_params_from gives it when a file gives no module_inertia.
     value = node.get_parameter
     inertia = default_module_inertia(value('module_mass').value, value('module_length').value)
