@@ -7,7 +7,7 @@ value is refused in one line (SnakeNode).
 
 For the nodes' convenience this module also re-exports, from where they live:
 the process helpers of ``ros_process`` (start_ros, spin_node, ...), the message helpers
-of ``messages`` (time_msg, to_seconds, ...) and ``rclpy_compat.SerializedTemplate``.
+of ``messages`` (time_msg, to_seconds, ...).
 """
 
 import math
@@ -25,7 +25,6 @@ from .messages import duration_msg
 from .messages import time_msg
 from .messages import to_seconds
 from .rclpy_compat import parameter_overrides
-from .rclpy_compat import SerializedTemplate
 from .ros_process import build_or_exit
 from .ros_process import effective_settings_line
 from .ros_process import fail
@@ -282,7 +281,7 @@ __all__ = [
     'accept', 'reject',
     'SnakeNode', 'coerce_integer', 'descriptor_reason',
     # re-exported (see the module docstring)
-    'time_msg', 'duration_msg', 'to_seconds', 'SerializedTemplate', 'copy_message',
+    'time_msg', 'duration_msg', 'to_seconds', 'copy_message',
     'STOP_SIGNALS', 'SHUTDOWN_RACE_ERRORS', 'hold_stop_signals', 'start_ros', 'stopping',
     'try_shutdown', 'tear_down', 'spin', 'spin_node', 'fail', 'effective_settings_line',
     'start_ros_or_exit', 'build_or_exit',

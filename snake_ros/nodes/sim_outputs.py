@@ -2,8 +2,8 @@
 What ``snake_simulator`` publishes: robot state, /clock, /tf and robot_description.
 
 Outputs are written into serialized templates and published as bytes
-(ros_common.SerializedTemplate, made in :func:`serialized_template` only), and a topic
-without subscribers costs nothing: its message is not even filled. joint_states, odom,
+(rclpy_compat.SerializedTemplate), and a topic without subscribers costs nothing: its
+message is not even filled. joint_states, odom,
 com, /tf and /clock follow every publish period; module_poses and markers, ten times
 bigger than odom and meant for eyes, every ``visualization_every`` periods only.
 /clock goes out at most every CLOCK_MIN_WALL_S of wall time between forced ones.
@@ -33,7 +33,7 @@ from snake_ros.nodes.qos import CLOCK_QOS
 from snake_ros.nodes.qos import DESCRIPTION_QOS
 from snake_ros.nodes.qos import STATE_QOS
 from snake_ros.nodes.qos import TF_QOS
-from snake_ros.nodes.ros_common import SerializedTemplate
+from snake_ros.nodes.rclpy_compat import SerializedTemplate
 
 # /clock goes out with every publish period, but no more often than this in wall
 # time (200 Hz), and at the end of every tick at real_time_factor 0: every
@@ -43,11 +43,6 @@ from snake_ros.nodes.ros_common import SerializedTemplate
 # separate processes ~20 % more sim time).
 CLOCK_MIN_WALL_S = 0.005
 STAMP = ('<i4', ['header.stamp.sec', 'header.stamp.nanosec'])
-
-
-def serialized_template(msg, fields) -> SerializedTemplate:
-    """A serialized template of ``msg`` (the one place the simulator makes them)."""
-    return SerializedTemplate(msg, fields)
 
 
 def stamp_of(t: float) -> tuple:
@@ -92,7 +87,7 @@ class HeadTransformBroadcaster:
         transform.header.frame_id = odom_frame
         transform.transform.rotation.w = 1.0
         prefix = 'transforms[0]'
-        self._out = serialized_template(TFMessage(transforms=[transform]), {
+        self._out = SerializedTemplate(TFMessage(transforms=[transform]), {
             'stamp': ('<i4', [f'{prefix}.header.stamp.sec', f'{prefix}.header.stamp.nanosec']),
             'translation': _xy(f'{prefix}.transform.translation'),
             'rotation': ('<f8', [f'{prefix}.transform.rotation.z',
@@ -153,11 +148,11 @@ class SimOutputs:
         n = p - 1
         length = self._sim.robot.module_length
         odom_frame = self._odom_frame
-        self._clock_out = serialized_template(
+        self._clock_out = SerializedTemplate(
             ClockMsg(), {'stamp': ('<i4', ['clock.sec', 'clock.nanosec'])})
         joints = JointState(name=list(joint_names), position=[0.0] * n,
                             velocity=[0.0] * n, effort=[0.0] * n)
-        self._joint_out = serialized_template(joints, {
+        self._joint_out = SerializedTemplate(joints, {
             'stamp': STAMP,
             'position': ('<f8', [f'position[{i}]' for i in range(n)]),
             'velocity': ('<f8', [f'velocity[{i}]' for i in range(n)]),
@@ -165,7 +160,7 @@ class SimOutputs:
         })
         odom = Odometry(child_frame_id=self._head_frame)
         odom.header.frame_id = odom_frame
-        self._odom_out = serialized_template(odom, {
+        self._odom_out = SerializedTemplate(odom, {
             'stamp': STAMP,
             'position': _xy('pose.pose.position'),
             'orientation': ('<f8', ['pose.pose.orientation.z', 'pose.pose.orientation.w']),
@@ -174,12 +169,12 @@ class SimOutputs:
         })
         com = PointStamped()
         com.header.frame_id = odom_frame
-        self._com_out = serialized_template(com, {'stamp': STAMP, 'point': _xy('point')})
+        self._com_out = SerializedTemplate(com, {'stamp': STAMP, 'point': _xy('point')})
         poses = PoseArray(poses=[Pose() for _ in range(p)])
         poses.header.frame_id = odom_frame
         pose_fields = ('position.x', 'position.y', 'position.z', 'orientation.x',
                        'orientation.y', 'orientation.z', 'orientation.w')
-        self._poses_out = serialized_template(poses, {
+        self._poses_out = SerializedTemplate(poses, {
             'stamp': STAMP,
             'poses': ('<f8', [f'poses[{j}].{f}' for j in range(p) for f in pose_fields]),
         })
@@ -195,7 +190,7 @@ class SimOutputs:
         wheels.scale.x = wheels.scale.y = wheels.scale.z = 0.3 * length
         wheels.color.r, wheels.color.g, wheels.color.b, wheels.color.a = 0.2, 0.2, 0.2, 1.0
         wheels.points = [Point() for _ in range(p)]
-        self._markers_out = serialized_template(MarkerArray(markers=[body, wheels]), {
+        self._markers_out = SerializedTemplate(MarkerArray(markers=[body, wheels]), {
             'body_stamp': ('<i4', ['markers[0].header.stamp.sec',
                                    'markers[0].header.stamp.nanosec']),
             'wheels_stamp': ('<i4', ['markers[1].header.stamp.sec',

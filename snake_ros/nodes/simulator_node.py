@@ -49,6 +49,7 @@ from snake_ros.nodes.pacing import PacingHooks
 from snake_ros.nodes.pacing import WARN_THROTTLE_S
 from snake_ros.nodes.qos import STATE_HISTORY_DEPTH
 from snake_ros.nodes.qos import TRAJECTORY_QOS
+from snake_ros.nodes.rclpy_compat import take_messages
 from snake_ros.nodes.sim_outputs import SimOutputs
 
 NODE_NAME = 'snake_simulator'
@@ -199,18 +200,8 @@ class SimulatorNode(ros_common.SnakeNode):
         subscription share the node's mutually exclusive callback group, so the two never
         take messages at the same time.
         """
-        while True:
-            msg = self._take_waiting_trajectory()
-            if msg is None:
-                return
+        for msg in take_messages(self._trajectory_sub, raw=False):
             self.receive_trajectory(msg)
-
-    def _take_waiting_trajectory(self):
-        """The next joint_trajectory already received, or None (rclpy private API)."""
-        handle = self._trajectory_sub.handle
-        with handle:
-            taken = handle.take_message(JointTrajectory, False)
-        return None if taken is None else taken[0]
 
     # ------------------------------------------------------------ services
 
