@@ -25,7 +25,7 @@ from snake_ros.model.gait import SerpenoidGait  # noqa: E402
 from snake_ros.model.params import GaitParams, RobotParams  # noqa: E402
 from snake_ros.tools.render import render_snapshots  # noqa: E402
 
-FIGURES = os.path.join(ROOT, "docs", "figures")
+FIGURES = os.path.join(ROOT, 'docs', 'figures')
 
 
 def crawl_picture(path: str, cycles: int = 3) -> None:
@@ -52,8 +52,8 @@ def crawl_picture(path: str, cycles: int = 3) -> None:
                                      robot.contact_offset)[2].mean(axis=0))
     render_snapshots(path, snapshots[:-1], robot.module_length, robot.contact_offset,
                      com_path=np.array(com), times=times[:-1],
-                     title="snake_ros: 10 modules, $\\mu_s$ = 0.6, $\\omega$ = 100 deg/s, "
-                     "head-first (every half cycle)")
+                     title='snake_ros: 10 modules, $\\mu_s$ = 0.6, $\\omega$ = 100 deg/s, '
+                     'head-first (every half cycle)')
 
 
 def _sweep(argv) -> None:
@@ -63,26 +63,26 @@ def _sweep(argv) -> None:
 
 
 def main() -> int:
-    skip_adapt = "--no-adapt" in sys.argv[1:]
+    skip_adapt = '--no-adapt' in sys.argv[1:]
     os.makedirs(FIGURES, exist_ok=True)
     with tempfile.TemporaryDirectory() as out:
-        _sweep(["--out", out, "--no-progress"])              # the default: ramp
+        _sweep(['--out', out, '--no-progress'])              # the default: ramp
         for name in sweep.FIGURES:
             shutil.copy(os.path.join(out, name), FIGURES)
-        shutil.copy(os.path.join(out, "separation.csv"),
-                    os.path.join(FIGURES, "separation_default.csv"))
+        shutil.copy(os.path.join(out, 'separation.csv'),
+                    os.path.join(FIGURES, 'separation_default.csv'))
     with tempfile.TemporaryDirectory() as out:
-        _sweep(["--compare", "--mu-s", "0.6", "--out", out, "--no-progress"])
+        _sweep(['--compare', '--mu-s', '0.6', '--out', out, '--no-progress'])
         shutil.copy(os.path.join(out, sweep.PROTOCOLS_FIGURE), FIGURES)
-    crawl_picture(os.path.join(FIGURES, "snake_crawl.png"))
-    for scenario in () if skip_adapt else ("step", "patches"):
+    crawl_picture(os.path.join(FIGURES, 'snake_crawl.png'))
+    for scenario in () if skip_adapt else ('step', 'patches'):
         with tempfile.TemporaryDirectory() as out:
-            adapt.main(["--scenario", scenario, "--engine", "model", "--out", out])
-            shutil.copy(os.path.join(out, "adapt.png"),
-                        os.path.join(FIGURES, f"adapt_{scenario}.png"))
-    print(f"figures written to {FIGURES}")
+            adapt.main(['--scenario', scenario, '--engine', 'model', '--out', out])
+            shutil.copy(os.path.join(out, 'adapt.png'),
+                        os.path.join(FIGURES, f'adapt_{scenario}.png'))
+    print(f'figures written to {FIGURES}')
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

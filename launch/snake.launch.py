@@ -1,4 +1,5 @@
-"""Launch the snake robot: simulator, serpenoid gait and slip adaptation (docs/model.md §8).
+"""
+Launch the snake robot: simulator, serpenoid gait and slip adaptation (docs/model.md §8).
 
     ros2 launch snake_ros snake.launch.py [params_file:=...] [use_sim_time:=true]
 

@@ -1,4 +1,5 @@
-"""Shared fixtures for the snake_ros tests.
+"""
+Shared fixtures for the snake_ros tests.
 
 - ``install_prefix`` / ``share_dir`` / ``snake_executable``: the colcon install of this
   package, found through ``ament_index_python`` as ``ros2 run`` finds it.
@@ -110,7 +111,8 @@ def make_ros_env(domain, base=None):
 
 @pytest.fixture
 def ros_env(monkeypatch):
-    """A ROS domain of this test's own, held (via domain_coordinator) until it ends.
+    """
+    A ROS domain of this test's own, held (via domain_coordinator) until it ends.
 
     Sets ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST in ``os.environ`` for
     the test, so an ``rclpy.init()`` inside the test joins that domain, and returns the

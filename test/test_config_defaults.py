@@ -1,4 +1,5 @@
-"""config/snake.yaml against the nodes' declared parameters and the one source of defaults.
+"""
+config/snake.yaml against the nodes' declared parameters and the one source of defaults.
 
 Every default lives in a parameter dataclass of snake_ros.model.params; the nodes
 declare their parameters with those defaults, and config/snake.yaml may only repeat

@@ -63,11 +63,11 @@ def test_phase_is_integrated_so_a_change_of_omega_keeps_q_continuous():
 
 def test_omega_schedule_rejects_bad_omega():
     from snake_ros.model.gait import OmegaSchedule
-    with pytest.raises(ValueError, match="omega"):
+    with pytest.raises(ValueError, match='omega'):
         OmegaSchedule(0.0)
     schedule = OmegaSchedule(1.0)
-    with pytest.raises(ValueError, match="omega = nan"):
-        schedule.command(0.1, float("nan"), 0.1)
+    with pytest.raises(ValueError, match='omega = nan'):
+        schedule.command(0.1, float('nan'), 0.1)
     assert schedule.target == 1.0 and schedule.sample(1.0)[0] == pytest.approx(1.0)
 
 
@@ -120,5 +120,5 @@ def test_omega_schedule_command_mid_ramp_and_rebase_keep_phase_continuous():
     schedule.rebase(last=2.0, now=0.1)             # the clock went back to 0.1 s
     phase_new, omega_new, _ = schedule.sample(0.1)
     assert phase_new == pytest.approx(phase_last) and omega_new == pytest.approx(omega_last)
-    with pytest.raises(ValueError, match="omega"):
+    with pytest.raises(ValueError, match='omega'):
         schedule.command(1.0, -2.0, 0.1)

@@ -1,4 +1,5 @@
-"""snake_gait in-process: parameter validation, trajectory content, ω changes, omega_cmd.
+"""
+snake_gait in-process: parameter validation, trajectory content, ω changes, omega_cmd.
 
 The node runs on sim time driven by a /clock publisher in the test, on its own
 ROS_DOMAIN_ID with LOCALHOST discovery; every wait polls spin_once until a deadline.

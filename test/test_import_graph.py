@@ -1,4 +1,5 @@
-"""The package's layers import only downwards: model <- control <- nodes <- tools.
+"""
+The package's layers import only downwards: model <- control <- nodes <- tools.
 
 An ast walk over every module of snake_ros/, so an import inside a function counts as
 much as one at the top. ``snake_ros.entry`` sits above all four layers: it starts nodes

@@ -1,4 +1,5 @@
-"""The control layer loads without the physics, and importing a tool installs nothing.
+"""
+The control layer loads without the physics, and importing a tool installs nothing.
 
 Each check runs in a fresh interpreter, so what another test imported does not count.
 """

@@ -13,7 +13,7 @@ from snake_ros.model.params import GaitParams, RobotParams
 def test_slip_factor_is_eq_21():
     assert slip_factor(2.0, 1.5) == pytest.approx(25.0)
     assert slip_factor(2.0, -1.5) == pytest.approx(25.0)      # |V_1x|
-    with pytest.raises(ValueError, match="celerity"):
+    with pytest.raises(ValueError, match='celerity'):
         slip_factor(0.0, 1.0)
 
 
@@ -23,7 +23,7 @@ def test_find_separation_rules():
     assert find_separation(omegas, [3.6] * 7) is None                  # never leaves the plateau
     assert find_separation(omegas, [85.0] * 7) is None                 # μ = 0: no plateau at all
     assert find_separation(omegas, [3.6, 20, 30, 40, 50, 60, 70]) == 0
-    with pytest.raises(ValueError, match="increasing"):
+    with pytest.raises(ValueError, match='increasing'):
         find_separation([1.0, 1.0], [3.0, 3.0])
 
 
@@ -55,7 +55,7 @@ def test_plateau_slip_of_a_discrete_chain_is_about_3_6_percent():
 
 
 def test_run_gait_rejects_bad_input():
-    with pytest.raises(ValueError, match="omega"):
+    with pytest.raises(ValueError, match='omega'):
         run_gait(RobotParams(), GaitParams(), -1.0)
-    with pytest.raises(ValueError, match="settle_cycles"):
+    with pytest.raises(ValueError, match='settle_cycles'):
         run_gait(RobotParams(), GaitParams(), 1.0, settle_cycles=-1)

@@ -1,4 +1,5 @@
-"""The simulator's pacing (snake_ros.nodes.pacing.Pacer) on its own, without rclpy.
+"""
+The simulator's pacing (snake_ros.nodes.pacing.Pacer) on its own, without rclpy.
 
 As joint_trajectory_controller's test_trajectory.cpp tests its Trajectory: a Pacer is
 fed a clock and trajectories, and each test asserts which publish periods it steps,

@@ -1,4 +1,5 @@
-"""Each workaround of snake_ros.nodes.rclpy_compat still works with the installed rclpy.
+"""
+Each workaround of snake_ros.nodes.rclpy_compat still works with the installed rclpy.
 
 The module reaches past rclpy's public API (see its docstring); these tests fail first
 when an rclpy release changes what it relies on. They measure nothing:

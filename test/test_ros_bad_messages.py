@@ -1,4 +1,5 @@
-"""Bad joint_trajectory messages (issue 3, process test 4; docs/model.md §8 rules).
+"""
+Bad joint_trajectory messages (issue 3, process test 4; docs/model.md §8 rules).
 
 The simulator runs alone; the test drives its joints to a known posture with a valid
 trajectory, then sends each bad message. Each bad message would move the joints

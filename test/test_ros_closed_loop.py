@@ -1,4 +1,5 @@
-"""Closed loop (issue 3, process test 1): simulator + gait, adaptation disabled.
+"""
+Closed loop (issue 3, process test 1): simulator + gait, adaptation disabled.
 
 At ω = 100°/s and μ_s = 0.6 the cycle mean of ``odom`` twist.linear.x matches the
 model's v1x (snake_ros.model.measures.run_gait) within 2 %, and is forward (positive).

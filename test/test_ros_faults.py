@@ -1,4 +1,5 @@
-"""Faults (issue 3, process test 5).
+"""
+Faults (issue 3, process test 5).
 
 - Kill the gait mid-run (SIGKILL, a crash): the simulator holds its joints (constant
   positions, zero velocity) and keeps publishing.

@@ -1,4 +1,5 @@
-"""Hostile clients against the running nodes (separate processes, own ROS_DOMAIN_ID).
+"""
+Hostile clients against the running nodes (separate processes, own ROS_DOMAIN_ID).
 
 - Finite but hostile trajectories (100 and 1e300 rad/s), parameters the model cannot
   integrate (friction_zones mu 1e300, friction_velocity_eps 1e-20 and 1e-300,

@@ -1,4 +1,5 @@
-"""Lockstep determinism over DDS: StepSimulation(1) K times = a continuous run of K periods.
+"""
+Lockstep determinism over DDS: StepSimulation(1) K times = a continuous run of K periods.
 
 Each run (own domain, own simulator and gait processes, the gait on sim time with
 ``time_grid``) starts paused, steps N0 periods with StepSimulation until the gait's

@@ -1,4 +1,5 @@
-"""The standard simulation interface (simulation_interfaces) and /tf, over DDS.
+"""
+The standard simulation interface (simulation_interfaces) and /tf, over DDS.
 
 One simulator process (and, for /tf, a gait) per test; every call goes through the
 simulator's services under its namespace (/snake_simulator/...). Result codes are those

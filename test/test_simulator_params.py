@@ -1,4 +1,5 @@
-"""snake_simulator in-process: parameter callbacks, trajectory intake, services, pacing.
+"""
+snake_simulator in-process: parameter callbacks, trajectory intake, services, pacing.
 
 The node is built in this process on its own ROS_DOMAIN_ID with LOCALHOST discovery.
 Its wall timer is stopped; the tests call set_parameters (which runs the same

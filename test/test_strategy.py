@@ -1,4 +1,5 @@
-"""Adaptation strategies (snake_ros.control.strategy) on synthetic cycle data, no simulation.
+"""
+Adaptation strategies (snake_ros.control.strategy) on synthetic cycle data, no simulation.
 
 The synthetic plant has what the model shows: a slip plateau at low ω, a steep rise
 past a knee (cubic in ω/ω_knee − 1, as the model's steady cycles), and cycle means

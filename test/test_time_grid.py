@@ -1,4 +1,5 @@
-"""The gait's ``time_grid`` and the simulator's trajectory sampling are arrival-independent.
+"""
+The gait's ``time_grid`` and the simulator's trajectory sampling are arrival-independent.
 
 With ``time_grid`` true every joint_trajectory of the gait is a function of the clock
 alone, so two gait nodes that start at different times and see different /clock ticks

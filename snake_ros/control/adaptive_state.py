@@ -127,7 +127,8 @@ class Trial:
 
 def settle_bias(omega: float, omega_new: float, speeds, wavenumber: Optional[float],
                 plateau: Optional[float]) -> int:
-    """Return the sign of the speed change ``omega_new`` asks of the robot (+1: speed up).
+    """
+    Return the sign of the speed change ``omega_new`` asks of the robot (+1: speed up).
 
     ``speeds``: |v1x| of the last two cycles at any ω (m/s), newest last.
     """

@@ -1,4 +1,5 @@
-"""Cycle-mean forward speed, one value per complete undulation cycle (docs/model.md §6 and §8).
+"""
+Cycle-mean forward speed, one value per complete undulation cycle (docs/model.md §6 and §8).
 
 A cycle is a phase advance of 2π of the gait, φ = ∫ω dt, so it stays one cycle when
 ω changes on the way.  Samples are (t, v_forward, ω): time (s), the head's forward
@@ -39,7 +40,8 @@ class CycleStats:
 
 
 class CycleMonitor:
-    """Accumulates φ = ∫ω dt and ∫v dt from samples; emits CycleStats per 2π of phase.
+    """
+    Accumulates φ = ∫ω dt and ∫v dt from samples; emits CycleStats per 2π of phase.
 
     ``max_gap`` (s): a sample more than this after the previous one (lost odometry, a
     paused or restarted simulator) discards the cycle in progress and starts afresh.
@@ -48,7 +50,7 @@ class CycleMonitor:
     """
 
     def __init__(self, max_gap: float = MAX_GAP):
-        self.max_gap = check_positive("max_gap", max_gap, "s")
+        self.max_gap = check_positive('max_gap', max_gap, 's')
         self.restarts = 0
         self.reset()
 
@@ -71,9 +73,9 @@ class CycleMonitor:
 
     def add_sample(self, t: float, v_forward: float, omega: float) -> list[CycleStats]:
         """Add one sample; return the cycles it completed (usually none or one)."""
-        t = check_finite("t", t, "s")
-        v_forward = check_finite("v_forward", v_forward, "m/s")
-        omega = check_range("omega", omega, 0.0, units="rad/s")
+        t = check_finite('t', t, 's')
+        v_forward = check_finite('v_forward', v_forward, 'm/s')
+        omega = check_range('omega', omega, 0.0, units='rad/s')
         if self._last is None:
             self._start(t, v_forward, omega)
             return []

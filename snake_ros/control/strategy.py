@@ -1,4 +1,5 @@
-"""Adaptation strategies of the paper's Section 3: the ω of the next undulation cycle.
+"""
+Adaptation strategies of the paper's Section 3: the ω of the next undulation cycle.
 
 A strategy gets one completed cycle at a time (``CycleMeasurement``: ω and c in use,
 cycle-mean forward head speed) and answers with the ω for the next cycle and a state
@@ -45,7 +46,8 @@ class FixedOmega(Strategy):
 
 
 class RampAndHold(Strategy):
-    """The paper's ramp (Sect. 3), simplest form.
+    """
+    The paper's ramp (Sect. 3), simplest form.
 
     After ``settle_cycles`` ignored cycles at each ω, the first cycle gives the
     plateau; while ε stays within ``threshold_pp`` of it, ω rises by ``omega_step``;

@@ -52,7 +52,8 @@ def measurement_reason(m) -> Optional[str]:
 
 
 class Strategy:
-    """Base class: checks the inputs and keeps the commanded ω.
+    """
+    Base class: checks the inputs and keeps the commanded ω.
 
     ``update`` ignores a cycle with a non-finite field, ω ≤ 0 or c ≤ 0, with a
     warning through ``logging`` (logger ``snake_ros.strategy``) and the optional

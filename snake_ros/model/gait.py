@@ -1,4 +1,5 @@
-"""Serpenoid joint motion of Eqs. 14-18 with the two corrections to the paper (docs/model.md §4).
+"""
+Serpenoid joint motion of Eqs. 14-18 with the two corrections to the paper (docs/model.md §4).
 
 The phase φ = ∫ω dt is integrated (``OmegaSchedule``, in closed form), never
 recomputed as ω t, so a change of ω keeps q continuous.  Angles in rad, ω in rad/s.
@@ -37,7 +38,8 @@ class SerpenoidGait:
         return 2.0 * math.pi / omega
 
     def joint_motion(self, phase, omega, omega_dot=0.0):
-        """(q, q̇, q̈) at phase φ (Eqs. 16-18, including the ω̇ term of Eq. 18).
+        """
+        (q, q̇, q̈) at phase φ (Eqs. 16-18, including the ω̇ term of Eq. 18).
 
         A scalar phase gives arrays of shape (p-1,); an array of N phases (with ω and
         ω̇ scalars or N-arrays) gives arrays of shape (N, p-1).
@@ -98,7 +100,8 @@ def _ramp_stays_positive(duration, omega_from, omega_to, rate) -> bool:
 
 
 class OmegaSchedule:
-    """ω(t) and φ(t) = ∫ω dt on an absolute clock (s), for a gait publisher.
+    """
+    ω(t) and φ(t) = ∫ω dt on an absolute clock (s), for a gait publisher.
 
     ω changes are smoothstep ramps (ω̇ = 0 at both ends, so q, q̇ and q̈ stay
     continuous); one commanded while another is still running starts with that
@@ -116,7 +119,7 @@ class OmegaSchedule:
     """
 
     def __init__(self, omega: float, t0: float = 0.0, phase: float = 0.0):
-        check_range("omega", omega, 0.0, low_open=True, units="rad/s")
+        check_range('omega', omega, 0.0, low_open=True, units='rad/s')
         # Segment i from time starts[i] with phase phases[i]: a smoothstep ramp of
         # ramp_times[i] from froms[i] to tos[i] that begins at starts[i].
         self._starts = [float(t0)]
@@ -169,7 +172,7 @@ class OmegaSchedule:
         if len(self._starts) == 1:
             index = np.zeros(times.shape, dtype=int)
         else:
-            index = np.clip(np.searchsorted(np.asarray(self._starts), times, side="right") - 1,
+            index = np.clip(np.searchsorted(np.asarray(self._starts), times, side='right') - 1,
                             0, len(self._starts) - 1)
         start = np.asarray(self._starts)[index]
         integral, omega, omega_dot = _ramp_integral(
@@ -180,9 +183,9 @@ class OmegaSchedule:
 
     def command(self, now: float, omega: float, ramp_time: float, lead: float = 0.0) -> None:
         """Go to ``omega`` by a ramp of ``ramp_time`` s starting at ``now + lead``."""
-        check_range("omega", omega, 0.0, low_open=True, units="rad/s")
-        check_range("ramp_time", ramp_time, 0.0, units="s")
-        check_range("lead", lead, 0.0, units="s")
+        check_range('omega', omega, 0.0, low_open=True, units='rad/s')
+        check_range('ramp_time', ramp_time, 0.0, units='s')
+        check_range('lead', lead, 0.0, units='s')
         begin = max(float(now) + float(lead), self._starts[0])
         phase, omega_begin, rate = self.sample(begin)
         # The new ramp starts with the ω̇ in force at ``begin`` (a ramp still running
@@ -191,7 +194,7 @@ class OmegaSchedule:
         if not _ramp_stays_positive(float(ramp_time), float(omega_begin), float(omega), rate):
             rate = 0.0
         # Segments starting after ``begin`` are superseded; the rest stay as they are.
-        keep = int(np.searchsorted(np.asarray(self._starts), begin, side="right"))
+        keep = int(np.searchsorted(np.asarray(self._starts), begin, side='right'))
         if keep and self._starts[keep - 1] == begin:
             keep -= 1                      # replaced by the new segment at the same time
         keep = max(keep, 0)
@@ -208,7 +211,7 @@ class OmegaSchedule:
 
     def forget_before(self, t: float) -> None:
         """Drop segments that end before time ``t`` (s): nothing samples there again."""
-        drop = int(np.searchsorted(np.asarray(self._starts), float(t), side="right")) - 1
+        drop = int(np.searchsorted(np.asarray(self._starts), float(t), side='right')) - 1
         if drop > 0:
             for values in (self._starts, self._phases, self._ramp_times, self._froms,
                            self._tos, self._rates):

@@ -31,8 +31,8 @@ def run_gait(robot: RobotParams, gait: GaitParams, omega: float, settle_cycles: 
              dt: float | None = None, zones: FrictionZones | None = None) -> CycleResult:
     """Simulate from rest (η_1 = 0, joints on the gait from t = 0) for ``settle_cycles``
     cycles, then measure one full cycle T = 2π/ω (docs/model.md §6–7)."""
-    check_range("omega", omega, 0.0, low_open=True, units="rad/s")
-    check_count("settle_cycles", settle_cycles, 0)
+    check_range('omega', omega, 0.0, low_open=True, units='rad/s')
+    check_count('settle_cycles', settle_cycles, 0)
     serpenoid = SerpenoidGait(robot, gait)
     period = serpenoid.period(omega)
     dt = default_dt(omega) if dt is None else dt
@@ -60,5 +60,5 @@ def run_gait(robot: RobotParams, gait: GaitParams, omega: float, settle_cycles: 
 
 
 
-__all__ = ["NO_PLATEAU_SLIP", "SEPARATION_THRESHOLD_PP", "CycleResult", "find_separation",
-           "run_gait", "slip_factor"]
+__all__ = ['NO_PLATEAU_SLIP', 'SEPARATION_THRESHOLD_PP', 'CycleResult', 'find_separation',
+           'run_gait', 'slip_factor']

@@ -1,4 +1,5 @@
-"""Physical, gait and ground parameters of the snake robot (docs/model.md §5), validated.
+"""
+Physical, gait and ground parameters of the snake robot (docs/model.md §5), validated.
 
 Every value is SI (kg, m, s, rad).  A bad value raises ``ValueError`` naming the
 parameter, the value and what is allowed, so that nodes can hand the message back
@@ -18,7 +19,7 @@ import yaml
 from .validation import check_count, check_finite, check_range  # noqa: F401
 
 # Node names whose parameter sections the sweep and the adapt tool merge, in order.
-NODE_SECTIONS = ("snake_simulator", "snake_gait", "snake_adaptation")
+NODE_SECTIONS = ('snake_simulator', 'snake_gait', 'snake_adaptation')
 
 # Ranges the integrator can take (dynamics._advance). The stick regime of Eq. 1 is a
 # spring of stiffness mu_s m g / eps per wheel inside an implicit step; with mu up to
@@ -56,22 +57,22 @@ class RobotParams:
     friction_velocity_eps: float = 1.0e-3      # ε of Eq. 1, m/s
 
     def __post_init__(self):
-        check_count("num_modules", self.num_modules, 2)
-        check_range("module_mass", self.module_mass, 0.0, low_open=True, units="kg")
-        check_range("module_length", self.module_length, 0.0, low_open=True, units="m")
-        check_range("contact_offset", self.contact_offset, 0.0, self.module_length,
-                    units="m, within the module")
+        check_count('num_modules', self.num_modules, 2)
+        check_range('module_mass', self.module_mass, 0.0, low_open=True, units='kg')
+        check_range('module_length', self.module_length, 0.0, low_open=True, units='m')
+        check_range('contact_offset', self.contact_offset, 0.0, self.module_length,
+                    units='m, within the module')
         # The CoM inertia I_z - m L_c^2 must be positive for a physical body.
         inertia_floor = self.module_mass * self.contact_offset ** 2
-        check_range("module_inertia", self.module_inertia, inertia_floor, low_open=True,
-                    units="kg m^2 about the frame origin, above m*L_c^2")
-        check_range("gravity", self.gravity, 0.0, low_open=True, units="m/s^2")
-        check_range("mu_s", self.mu_s, 0.0, MU_MAX)
-        check_range("mu_k", self.mu_k, 0.0, self.mu_s, units="at most mu_s")
-        check_range("friction_velocity_eps", self.friction_velocity_eps, FRICTION_EPS_MIN,
-                    FRICTION_EPS_MAX, units="m/s")
+        check_range('module_inertia', self.module_inertia, inertia_floor, low_open=True,
+                    units='kg m^2 about the frame origin, above m*L_c^2')
+        check_range('gravity', self.gravity, 0.0, low_open=True, units='m/s^2')
+        check_range('mu_s', self.mu_s, 0.0, MU_MAX)
+        check_range('mu_k', self.mu_k, 0.0, self.mu_s, units='at most mu_s')
+        check_range('friction_velocity_eps', self.friction_velocity_eps, FRICTION_EPS_MIN,
+                    FRICTION_EPS_MAX, units='m/s')
 
-    def replace(self, **changes) -> "RobotParams":
+    def replace(self, **changes) -> 'RobotParams':
         """A validated copy with ``changes`` applied."""
         return replace(self, **changes)
 
@@ -86,7 +87,7 @@ class RobotParams:
 
     @property
     def joint_names(self) -> list[str]:
-        return [f"joint_{j}" for j in range(2, self.num_modules + 1)]
+        return [f'joint_{j}' for j in range(2, self.num_modules + 1)]
 
 
 @dataclass(frozen=True)
@@ -99,15 +100,15 @@ class GaitParams:
     direction: int = 1                          # +1 head-first (default), -1 literal Eq. 16
 
     def __post_init__(self):
-        check_range("omega", self.omega, 0.0, low_open=True, units="rad/s")
-        check_range("winding_angle", self.winding_angle, 0.0, math.pi / 2, low_open=True,
-                    units="rad")
-        check_range("wave_number", self.wave_number, 0.0, low_open=True)
+        check_range('omega', self.omega, 0.0, low_open=True, units='rad/s')
+        check_range('winding_angle', self.winding_angle, 0.0, math.pi / 2, low_open=True,
+                    units='rad')
+        check_range('wave_number', self.wave_number, 0.0, low_open=True)
         if self.direction not in (1, -1):
-            raise ValueError(f"direction = {self.direction!r} is not allowed: must be +1 "
-                             "(head-first) or -1 (literal Eq. 16)")
+            raise ValueError(f'direction = {self.direction!r} is not allowed: must be +1 '
+                             '(head-first) or -1 (literal Eq. 16)')
 
-    def replace(self, **changes) -> "GaitParams":
+    def replace(self, **changes) -> 'GaitParams':
         return replace(self, **changes)
 
 
@@ -133,14 +134,15 @@ GAIT_TIMEOUT_MAX = 60.0          # the adaptation node's gait_timeout
 
 def check_omega_bounds(omega_min: float, omega_max: float) -> None:
     """Raise ValueError unless 0 < omega_min <= omega_max <= OMEGA_LIMIT (rad/s)."""
-    check_range("omega_max", omega_max, 0.0, OMEGA_LIMIT, low_open=True, units="rad/s")
-    check_range("omega_min", omega_min, 0.0, omega_max, low_open=True,
-                units="rad/s, at most omega_max")
+    check_range('omega_max', omega_max, 0.0, OMEGA_LIMIT, low_open=True, units='rad/s')
+    check_range('omega_min', omega_min, 0.0, omega_max, low_open=True,
+                units='rad/s, at most omega_max')
 
 
 @dataclass(frozen=True)
 class GaitNodeParams:
-    """The gait node's own settings (node ``snake_gait``): ω bounds, ramps, messages.
+    """
+    The gait node's own settings (node ``snake_gait``): ω bounds, ramps, messages.
 
     The serpenoid itself is ``GaitParams``, the geometry ``RobotParams``.  Times in s of
     the node clock.
@@ -160,34 +162,35 @@ class GaitNodeParams:
 
     def __post_init__(self):
         check_omega_bounds(self.omega_min, self.omega_max)
-        check_range("omega_ramp_time", self.omega_ramp_time, 0.0, RAMP_TIME_MAX, units="s")
-        check_range("omega_lead_time", self.omega_lead_time, 0.0, RAMP_TIME_MAX, units="s")
-        check_range("publish_period", self.publish_period, 0.0, PUBLISH_PERIOD_MAX,
-                    low_open=True, units="s")
-        check_range("horizon", self.horizon, self.publish_period, HORIZON_MAX, low_open=True,
-                    units="s, above publish_period")
-        check_count("num_points", self.num_points, 2, NUM_POINTS_MAX)
-        check_range("max_phase_step", self.max_phase_step, MIN_PHASE_STEP, math.pi,
-                    units="rad")
+        check_range('omega_ramp_time', self.omega_ramp_time, 0.0, RAMP_TIME_MAX, units='s')
+        check_range('omega_lead_time', self.omega_lead_time, 0.0, RAMP_TIME_MAX, units='s')
+        check_range('publish_period', self.publish_period, 0.0, PUBLISH_PERIOD_MAX,
+                    low_open=True, units='s')
+        check_range('horizon', self.horizon, self.publish_period, HORIZON_MAX, low_open=True,
+                    units='s, above publish_period')
+        check_count('num_points', self.num_points, 2, NUM_POINTS_MAX)
+        check_range('max_phase_step', self.max_phase_step, MIN_PHASE_STEP, math.pi,
+                    units='rad')
 
     def check_omega(self, omega: float) -> float:
         """Return ``omega`` (the parameter or a command) if in [omega_min, omega_max]."""
-        return check_range("omega", omega, self.omega_min, self.omega_max, units="rad/s")
+        return check_range('omega', omega, self.omega_min, self.omega_max, units='rad/s')
 
-    def replace(self, **changes) -> "GaitNodeParams":
+    def replace(self, **changes) -> 'GaitNodeParams':
         return replace(self, **changes)
 
 
 @dataclass(frozen=True)
 class AdaptationParams:
-    """The adaptation node's settings (node ``snake_adaptation``), ω in rad/s.
+    """
+    The adaptation node's settings (node ``snake_adaptation``), ω in rad/s.
 
     ``strategy`` names one of ``snake_ros.control.strategy.STRATEGIES`` (checked
     there); config/snake.yaml selects 'ground_adaptive'.
     """
 
     enabled: bool = False
-    strategy: str = "ramp_and_hold"
+    strategy: str = 'ramp_and_hold'
     omega_start: float = OMEGA_START
     omega_min: float = OMEGA_START      # the ramp starts at the bottom of its range
     omega_max: float = OMEGA_MAX
@@ -200,18 +203,19 @@ class AdaptationParams:
 
     def __post_init__(self):
         check_omega_bounds(self.omega_min, self.omega_max)
-        check_range("omega_start", self.omega_start, self.omega_min, self.omega_max,
-                    units="rad/s, from omega_min to omega_max")
-        check_range("gait_timeout", self.gait_timeout, 0.0, GAIT_TIMEOUT_MAX, low_open=True,
-                    units="s")
+        check_range('omega_start', self.omega_start, self.omega_min, self.omega_max,
+                    units='rad/s, from omega_min to omega_max')
+        check_range('gait_timeout', self.gait_timeout, 0.0, GAIT_TIMEOUT_MAX, low_open=True,
+                    units='s')
 
-    def replace(self, **changes) -> "AdaptationParams":
+    def replace(self, **changes) -> 'AdaptationParams':
         return replace(self, **changes)
 
 
 @dataclass(frozen=True)
 class FrictionZones:
-    """Friction that varies along world x: zone i covers x_bounds[i-1] <= x < x_bounds[i].
+    """
+    Friction that varies along world x: zone i covers x_bounds[i-1] <= x < x_bounds[i].
 
     Empty tuples mean "use the robot's uniform mu_s/mu_k".
     """
@@ -221,26 +225,26 @@ class FrictionZones:
     mu_k: tuple = field(default_factory=tuple)
 
     def __post_init__(self):
-        for name in ("x_bounds", "mu_s", "mu_k"):
-            object.__setattr__(self, name, zone_array(f"friction_zones.{name}",
+        for name in ('x_bounds', 'mu_s', 'mu_k'):
+            object.__setattr__(self, name, zone_array(f'friction_zones.{name}',
                                                       getattr(self, name)))
         if not (self.x_bounds or self.mu_s or self.mu_k):
             return
         zones = len(self.x_bounds) + 1
-        for name, values in (("friction_zones.mu_s", self.mu_s),
-                             ("friction_zones.mu_k", self.mu_k)):
+        for name, values in (('friction_zones.mu_s', self.mu_s),
+                             ('friction_zones.mu_k', self.mu_k)):
             if len(values) != zones:
-                raise ValueError(f"{name} has {len(values)} entries {list(values)}: must have "
-                                 f"one more than friction_zones.x_bounds ({zones})")
+                raise ValueError(f'{name} has {len(values)} entries {list(values)}: must have '
+                                 f'one more than friction_zones.x_bounds ({zones})')
         for i, x in enumerate(self.x_bounds):
-            check_finite(f"friction_zones.x_bounds[{i}]", x, "m")
+            check_finite(f'friction_zones.x_bounds[{i}]', x, 'm')
             if i and x <= self.x_bounds[i - 1]:
-                raise ValueError(f"friction_zones.x_bounds = {list(self.x_bounds)} is not "
-                                 "allowed: must be strictly increasing (m)")
+                raise ValueError(f'friction_zones.x_bounds = {list(self.x_bounds)} is not '
+                                 'allowed: must be strictly increasing (m)')
         for i, (mu_s, mu_k) in enumerate(zip(self.mu_s, self.mu_k)):
-            check_range(f"friction_zones.mu_s[{i}]", mu_s, 0.0, MU_MAX)
-            check_range(f"friction_zones.mu_k[{i}]", mu_k, 0.0, mu_s,
-                        units=f"at most friction_zones.mu_s[{i}]")
+            check_range(f'friction_zones.mu_s[{i}]', mu_s, 0.0, MU_MAX)
+            check_range(f'friction_zones.mu_k[{i}]', mu_k, 0.0, mu_s,
+                        units=f'at most friction_zones.mu_s[{i}]')
 
     @property
     def is_uniform(self) -> bool:
@@ -255,7 +259,8 @@ class FrictionZones:
 
 
 def zone_array(name: str, value) -> tuple:
-    """A friction_zones.* value as a tuple of floats; None or any empty array -> ().
+    """
+    A friction_zones.* value as a tuple of floats; None or any empty array -> ().
 
     The one check of what a zone array may be, used by the simulator node (parameter
     values), the parameter files of the sweep and adapt tools and FrictionZones
@@ -264,34 +269,34 @@ def zone_array(name: str, value) -> tuple:
     """
     if value is None:
         return ()
-    if isinstance(value, (str, bytes, bool, int, float)) or not hasattr(value, "__len__"):
-        raise ValueError(f"{name} = {value!r} is not allowed: must be an array of numbers")
+    if isinstance(value, (str, bytes, bool, int, float)) or not hasattr(value, '__len__'):
+        raise ValueError(f'{name} = {value!r} is not allowed: must be an array of numbers')
     items = list(value)
     if not items:
         return ()
     if any(isinstance(v, (bool, str, bytes)) or not isinstance(v, (int, float))
-           and not hasattr(v, "__float__") for v in items):
-        raise ValueError(f"{name} = {items!r} is not allowed: must be an array of numbers")
+           and not hasattr(v, '__float__') for v in items):
+        raise ValueError(f'{name} = {items!r} is not allowed: must be an array of numbers')
     numbers = tuple(float(v) for v in items)
     for i, number in enumerate(numbers):
         if not math.isfinite(number):
-            raise ValueError(f"{name}[{i}] = {number!r} is not allowed: must be a finite number")
+            raise ValueError(f'{name}[{i}] = {number!r} is not allowed: must be a finite number')
     return numbers
 
 
-def _from_dict(cls, values: Mapping, prefix: str = ""):
+def _from_dict(cls, values: Mapping, prefix: str = ''):
     known = {f.name for f in fields(cls)}
     kwargs = {}
     for key, value in values.items():
         if key.startswith(prefix) and key[len(prefix):] in known:
             kwargs[key[len(prefix):]] = value
-    if cls is RobotParams and "num_modules" in kwargs:
-        kwargs["num_modules"] = int(kwargs["num_modules"])
-    if cls is GaitParams and "direction" in kwargs:
-        kwargs["direction"] = int(kwargs["direction"])
+    if cls is RobotParams and 'num_modules' in kwargs:
+        kwargs['num_modules'] = int(kwargs['num_modules'])
+    if cls is GaitParams and 'direction' in kwargs:
+        kwargs['direction'] = int(kwargs['direction'])
     for key, value in list(kwargs.items()):
         if cls is not FrictionZones and isinstance(value, int) and key not in (
-                "num_modules", "direction"):
+                'num_modules', 'direction'):
             kwargs[key] = float(value)
     return cls(**kwargs)
 
@@ -299,10 +304,10 @@ def _from_dict(cls, values: Mapping, prefix: str = ""):
 def robot_params_from(values: Mapping) -> RobotParams:
     """RobotParams from a flat parameter dict (unknown keys ignored)."""
     values = dict(values)
-    if "module_inertia" not in values and ("module_mass" in values or "module_length" in values):
-        mass = float(values.get("module_mass", RobotParams.module_mass))
-        length = float(values.get("module_length", RobotParams.module_length))
-        values["module_inertia"] = default_module_inertia(mass, length)
+    if 'module_inertia' not in values and ('module_mass' in values or 'module_length' in values):
+        mass = float(values.get('module_mass', RobotParams.module_mass))
+        length = float(values.get('module_length', RobotParams.module_length))
+        values['module_inertia'] = default_module_inertia(mass, length)
     return _from_dict(RobotParams, values)
 
 
@@ -313,56 +318,58 @@ def gait_params_from(values: Mapping) -> GaitParams:
 
 def zones_from(values: Mapping) -> FrictionZones:
     """FrictionZones from the ``friction_zones.*`` keys of a flat parameter dict."""
-    return _from_dict(FrictionZones, values, prefix="friction_zones.")
+    return _from_dict(FrictionZones, values, prefix='friction_zones.')
 
 
-def _flatten(tree: Mapping, prefix: str = "") -> dict:
+def _flatten(tree: Mapping, prefix: str = '') -> dict:
     flat = {}
     for key, value in tree.items():
-        name = f"{prefix}{key}"
+        name = f'{prefix}{key}'
         if isinstance(value, Mapping):
-            flat.update(_flatten(value, name + "."))
+            flat.update(_flatten(value, name + '.'))
         else:
             flat[name] = value
     return flat
 
 
 def read_yaml(path: str, what: str):
-    """The YAML document in ``path`` ({} when empty).
+    """
+    The YAML document in ``path`` ({} when empty).
 
     Raises ValueError naming ``what`` (e.g. "params file") and the path when the file
     cannot be read or is not valid YAML.
     """
     try:
-        with open(path, encoding="utf-8") as stream:
+        with open(path, encoding='utf-8') as stream:
             return yaml.safe_load(stream) or {}
     except OSError as error:
-        raise ValueError(f"{what} {path!r} cannot be read: {error.strerror}") from None
+        raise ValueError(f'{what} {path!r} cannot be read: {error.strerror}') from None
     except yaml.YAMLError as error:
-        raise ValueError(f"{what} {path!r} is not valid YAML: "
-                         f"{str(error).splitlines()[0]}") from None
+        raise ValueError(f'{what} {path!r} is not valid YAML: '
+                         f'{str(error).splitlines()[0]}') from None
 
 
 def load_param_file(path: str) -> dict:
-    """Merge the ``ros__parameters`` of a ROS 2 parameter file into one flat dict.
+    """
+    Merge the ``ros__parameters`` of a ROS 2 parameter file into one flat dict.
 
     The ``/**`` section is read first, then the sections of NODE_SECTIONS in order
     (with or without a leading ``/``); later sections win.
     """
-    document = read_yaml(path, "params file")
+    document = read_yaml(path, 'params file')
     if not isinstance(document, Mapping):
-        raise ValueError(f"params file {path!r} must map node names to ros__parameters")
+        raise ValueError(f'params file {path!r} must map node names to ros__parameters')
     merged = {}
-    for section in ("/**",) + NODE_SECTIONS:
-        for key in (section, "/" + section):
+    for section in ('/**',) + NODE_SECTIONS:
+        for key in (section, '/' + section):
             node = document.get(key)
-            if isinstance(node, Mapping) and isinstance(node.get("ros__parameters"), Mapping):
-                merged.update(_flatten(node["ros__parameters"]))
-    if any(key.startswith("friction_zones.") for key in merged):
+            if isinstance(node, Mapping) and isinstance(node.get('ros__parameters'), Mapping):
+                merged.update(_flatten(node['ros__parameters']))
+    if any(key.startswith('friction_zones.') for key in merged):
         try:   # the simulator's own check, so a file it would refuse is refused here too
             zones_from(merged)
         except ValueError as error:
-            raise ValueError(f"params file {path!r}: {error}") from None
+            raise ValueError(f'params file {path!r}: {error}') from None
     return merged
 
 
@@ -370,10 +377,10 @@ def default_config_path() -> str:
     """config/snake.yaml: the installed share directory if the package is installed."""
     try:
         from ament_index_python.packages import get_package_share_directory
-        path = os.path.join(get_package_share_directory("snake_ros"), "config", "snake.yaml")
+        path = os.path.join(get_package_share_directory('snake_ros'), 'config', 'snake.yaml')
         if os.path.exists(path):
             return path
     except (ImportError, LookupError, OSError):  # no ament index, or package not installed
         pass
     source_root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    return os.path.join(source_root, "config", "snake.yaml")
+    return os.path.join(source_root, 'config', 'snake.yaml')

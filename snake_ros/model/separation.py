@@ -1,4 +1,5 @@
-"""Slip factor (Eq. 21) and the point-of-separation rule, without the physics.
+"""
+Slip factor (Eq. 21) and the point-of-separation rule, without the physics.
 
 What the controller needs to judge a measured cycle: ε from the celerity and the cycle-mean
 forward speed, and the thresholds that mark separation.  Imports numpy and the range
@@ -20,12 +21,13 @@ NO_PLATEAU_SLIP = 50.0          # a lowest-ω slip above this (%) means no grip 
 
 def slip_factor(celerity: float, v1x: float) -> float:
     """ε = (c - |V_1x|) / c · 100 (Eq. 21), percent; celerity c and V_1x in m/s."""
-    check_range("celerity", celerity, 0.0, low_open=True, units="m/s")
+    check_range('celerity', celerity, 0.0, low_open=True, units='m/s')
     return (celerity - abs(v1x)) / celerity * 100.0
 
 
 def find_separation(omegas, slips, threshold_pp: float = SEPARATION_THRESHOLD_PP):
-    """Index of ω_sep on an increasing ω grid, or None.
+    """
+    Index of ω_sep on an increasing ω grid, or None.
 
     The plateau is the slip at the lowest ω; ω_sep is the last grid point before slip
     first exceeds plateau + ``threshold_pp``.  None when there is no plateau (the robot
@@ -35,9 +37,9 @@ def find_separation(omegas, slips, threshold_pp: float = SEPARATION_THRESHOLD_PP
     omegas = np.asarray(omegas, dtype=float)
     slips = np.asarray(slips, dtype=float)
     if omegas.shape != slips.shape or omegas.ndim != 1 or omegas.size < 2:
-        raise ValueError("omegas and slips must be 1-D arrays of the same length >= 2")
+        raise ValueError('omegas and slips must be 1-D arrays of the same length >= 2')
     if np.any(np.diff(omegas) <= 0):
-        raise ValueError("omegas must be strictly increasing")
+        raise ValueError('omegas must be strictly increasing')
     plateau = slips[0]
     if not math.isfinite(plateau) or plateau > NO_PLATEAU_SLIP:
         return None

@@ -1,4 +1,5 @@
-"""Node ``snake_adaptation``: slip factor per undulation cycle, and ω from a strategy.
+"""
+Node ``snake_adaptation``: slip factor per undulation cycle, and ω from a strategy.
 
 Subscribes to ``odom`` (forward head speed = twist.linear.x, head-first positive,
 at the odometry's header.stamp), ``gait/omega`` (the ω in use, which gives the gait

@@ -1,4 +1,5 @@
-"""Executable ``bringup``: snake_simulator, snake_gait and snake_adaptation in one process.
+"""
+Executable ``bringup``: snake_simulator, snake_gait and snake_adaptation in one process.
 
     bringup [--executor {single,threads,multi}] [--record DIR]
             [--ros-args --params-file other.yaml -p snake_gait:omega:=3.0 ...]
@@ -65,7 +66,8 @@ def bringup_args(argv, config_path):
 
 
 def node_factories(overrides=None, record=None):
-    """Builders of the three nodes, in start order (the clock source first).
+    """
+    Builders of the three nodes, in start order (the clock source first).
 
     ``overrides`` maps a node name to extra parameter values ({name: value}) that win
     over the command line and the parameter files (the user's global ``-p``, see

@@ -1,4 +1,5 @@
-"""Node ``snake_gait``: the serpenoid joint motion of Eqs. 16-18 as a joint trajectory.
+"""
+Node ``snake_gait``: the serpenoid joint motion of Eqs. 16-18 as a joint trajectory.
 
 Every ``publish_period`` (s of the node's clock, sim time under bringup) it publishes
 on ``joint_trajectory`` the motion over the next ``horizon`` seconds: points with

@@ -1,4 +1,5 @@
-"""Node ``snake_recorder``: the package's topics into a rosbag2 bag (MCAP, metadata.yaml).
+"""
+Node ``snake_recorder``: the package's topics into a rosbag2 bag (MCAP, metadata.yaml).
 
     recorder -o DIR [--ros-args -p topics:="['odom', 'slip_factor']"]
 
@@ -192,7 +193,8 @@ class RecorderNode(Node):
         self._bag.write(topic, stamp, data)
 
     def drain(self) -> int:
-        """Store every message already queued on the subscriptions; how many.
+        """
+        Store every message already queued on the subscriptions; how many.
 
         Called at close, after the executor has stopped: what the publishers sent before
         the stop signal is in the bag too (rcl still takes from a subscription after its
@@ -227,7 +229,8 @@ class RecorderNode(Node):
 
 
 def output_override(argv):
-    """(argv without -o/--output DIR, Parameter overrides); SystemExit(2) on a bad directory.
+    """
+    (argv without -o/--output DIR, Parameter overrides); SystemExit(2) on a bad directory.
 
     The option may stand before ``--ros-args`` or after its closing ``--``.
     """

@@ -56,7 +56,8 @@ def float_descriptor(
     read_only: bool = False,
     constraints: str = '',
 ) -> ParameterDescriptor:
-    """Descriptor of a double parameter.
+    """
+    Descriptor of a double parameter.
 
     ``from_value``/``to_value`` give a closed FloatingPointRange that rclpy itself
     enforces (it also refuses NaN). Give both or neither; open or exclusive bounds
@@ -124,7 +125,8 @@ def string_descriptor(
 def double_array_descriptor(
     description: str, units: str = '', *, read_only: bool = False, constraints: str = '',
 ) -> ParameterDescriptor:
-    """Descriptor of a double-array parameter.
+    """
+    Descriptor of a double-array parameter.
 
     Declare such a parameter with ``node.declare_parameter(name,
     Parameter.Type.DOUBLE_ARRAY, descriptor)`` when its default is empty: rclpy

@@ -1,4 +1,5 @@
-"""The standard simulation-control interface (simulation_interfaces) and /tf of ``snake_simulator``.
+"""
+The standard simulation-control interface (simulation_interfaces) and /tf of ``snake_simulator``.
 
 The simulator node creates one :class:`SimInterface` (``attach``) and delegates to it.
 Under the node's namespace, as Gazebo's ros_gz does (``/snake_simulator/...`` by default):
@@ -159,9 +160,9 @@ class SimInterface:
         response.features.spawn_formats = []
         response.features.custom_info = (
             f"snake_ros simulator: one entity '{ENTITY}' (head_link pose and twist in "
-            f"odom; joints follow the joint_trajectory in force); one step = one publish "
-            f"period = {pacer.period:g} s of sim time ({pacer.substeps} substeps of "
-            f"dt = {pacer.sim.dt:g} s); SetEntityState ignores acceleration")
+            f'odom; joints follow the joint_trajectory in force); one step = one publish '
+            f'period = {pacer.period:g} s of sim time ({pacer.substeps} substeps of '
+            f'dt = {pacer.sim.dt:g} s); SetEntityState ignores acceleration')
         return response
 
     def _on_get_state(self, request, response):

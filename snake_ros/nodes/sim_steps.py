@@ -93,12 +93,12 @@ class SimSteps:
         with self._pacer.lock:
             reason = self.not_steppable_reason()
             if reason is not None:
-                response.result = result_msg(self._msg, 
+                response.result = result_msg(self._msg,
                     codes.RESULT_OPERATION_FAILED, f'step_simulation refused: {reason}')
                 return response
         done, reason = await self._run_steps(steps, MOTION_BLOCK_PERIODS)
         if reason is not None:
-            response.result = result_msg(self._msg, 
+            response.result = result_msg(self._msg,
                 codes.RESULT_OPERATION_FAILED,
                 f'step_simulation stopped after {done} of {steps} steps: {reason}')
         else:
@@ -116,13 +116,13 @@ class SimSteps:
         while done < steps:
             if goal_handle.is_cancel_requested:
                 goal_handle.canceled()
-                result.result = result_msg(self._msg, 
+                result.result = result_msg(self._msg,
                     codes.RESULT_OK, f'canceled after {done} of {steps} steps')
                 return result
             _, reason = await self._run_steps(1, 1)
             if reason is not None:
                 goal_handle.abort()
-                result.result = result_msg(self._msg, 
+                result.result = result_msg(self._msg,
                     codes.RESULT_OPERATION_FAILED,
                     f'simulate_steps stopped after {done} of {steps} steps: {reason}')
                 return result

@@ -1,4 +1,5 @@
-"""Node ``snake_simulator``: the snake's dynamics (snake_ros.model.dynamics) on the ROS graph.
+"""
+Node ``snake_simulator``: the snake's dynamics (snake_ros.model.dynamics) on the ROS graph.
 
 It plays the joint motion received on ``joint_trajectory`` (interpolated as
 joint_trajectory_controller does, snake_ros.model.trajectory), advances the model and
