@@ -19,7 +19,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from snake_ros.tools import adapt, sweep  # noqa: E402
+from snake_ros.tools import adapt, sweep, sweep_report  # noqa: E402
 from snake_ros.model.dynamics import SnakeSimulation, module_frames  # noqa: E402
 from snake_ros.model.gait import SerpenoidGait  # noqa: E402
 from snake_ros.model.params import GaitParams, RobotParams  # noqa: E402
@@ -67,13 +67,13 @@ def main() -> int:
     os.makedirs(FIGURES, exist_ok=True)
     with tempfile.TemporaryDirectory() as out:
         _sweep(["--out", out, "--no-progress"])              # the default: ramp
-        for name in sweep.FIGURES:
+        for name in sweep_report.FIGURES:
             shutil.copy(os.path.join(out, name), FIGURES)
         shutil.copy(os.path.join(out, "separation.csv"),
                     os.path.join(FIGURES, "separation_default.csv"))
     with tempfile.TemporaryDirectory() as out:
         _sweep(["--compare", "--mu-s", "0.6", "--out", out, "--no-progress"])
-        shutil.copy(os.path.join(out, sweep.PROTOCOLS_FIGURE), FIGURES)
+        shutil.copy(os.path.join(out, sweep_report.PROTOCOLS_FIGURE), FIGURES)
     crawl_picture(os.path.join(FIGURES, "snake_crawl.png"))
     for scenario in () if skip_adapt else ("step", "patches"):
         with tempfile.TemporaryDirectory() as out:

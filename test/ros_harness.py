@@ -18,10 +18,7 @@ Typical use::
 import contextlib
 import math
 import os
-import signal
-import subprocess
 import sys
-import tempfile
 import time
 
 # Every ROS participant of the test process stays on loopback (set before rclpy.init).
@@ -38,12 +35,8 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,  # noqa: E40
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
 from install_env import source_install_setup  # noqa: E402
+from snake_ros.tools import node_process  # noqa: E402
 
-PACKAGE = 'snake_ros'
-REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-# Wall-clock limit (s) for a node to exit after SIGINT, before SIGTERM and SIGKILL.
-STOP_TIMEOUT = 15.0
 
 
 # --------------------------------------------------------------------------- locate
@@ -54,21 +47,16 @@ def package_prefix():
     If ``AMENT_PREFIX_PATH`` does not lead to the package (install/local_setup.bash not
     sourced), this checkout's install/local_setup.bash is sourced into the environment.
     """
-    from ament_index_python.packages import (PackageNotFoundError,
-                                             get_package_prefix)
     try:
-        return get_package_prefix(PACKAGE)
-    except (PackageNotFoundError, EnvironmentError):   # not found, or AMENT_PREFIX_PATH unset
+        return node_process.package_prefix()
+    except LookupError:   # not found, or AMENT_PREFIX_PATH unset
         source_install_setup()
-    return get_package_prefix(PACKAGE)
+    return node_process.package_prefix()
 
 
 def executable_path(name):
     """Path of the installed executable ``lib/snake_ros/<name>``."""
-    path = os.path.join(package_prefix(), 'lib', PACKAGE, name)
-    if not os.access(path, os.X_OK):
-        raise FileNotFoundError(f'{path} is not an installed executable of {PACKAGE}')
-    return path
+    return node_process.executable_path(name, package_prefix())
 
 
 def _site_packages(prefix):
@@ -86,12 +74,7 @@ def node_environment(domain):
     """Environment of a node process: the package's prefix on the paths, the domain,
     loopback discovery, unbuffered output."""
     prefix = package_prefix()
-    env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(int(domain))
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env.pop('ROS_STATIC_PEERS', None)
-    env.pop('ROS_LOCALHOST_ONLY', None)
-    env['PYTHONUNBUFFERED'] = '1'
+    env = node_process.loopback_environment(os.environ, domain)
     ament = [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
     if prefix not in ament:
         ament.insert(0, prefix)
@@ -104,100 +87,22 @@ def node_environment(domain):
     return env
 
 
-def format_parameter(value):
-    """A Python value as the YAML text that ``--ros-args -p name:=value`` parses."""
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return '.nan'
-        if math.isinf(value):
-            return '.inf' if value > 0 else '-.inf'
-        text = repr(value)
-        return text if ('.' in text or 'e' in text or 'E' in text) else text + '.0'
-    if isinstance(value, (list, tuple)):
-        return '[' + ', '.join(format_parameter(v) for v in value) + ']'
-    return str(value)
-
-
 # --------------------------------------------------------------------------- processes
 
-class NodeProcess:
-    """One installed executable running as a child process."""
+def _report_ignored(proc, sig, wait):
+    sys.stderr.write(f'[ros_harness] {proc.label} (pid {proc.pid}) ignored '
+                     f'{sig.name} for {wait} s\n')
+
+
+class NodeProcess(node_process.NodeProcess):
+    """One installed executable running as a child process in ``domain``, its
+    ``parameters`` given as ``-p name:=value``."""
 
     def __init__(self, executable, domain, parameters=None, ros_args=(), label=None):
-        self.executable = executable
         self.domain = domain
-        self.parameters = dict(parameters or {})
-        self.label = label or executable
-        self.path = executable_path(executable)
-        self.command = [self.path, '--ros-args']
-        for name, value in self.parameters.items():
-            self.command += ['-p', f'{name}:={format_parameter(value)}']
-        self.command += list(ros_args)
-        self._log = tempfile.NamedTemporaryFile(
-            prefix=f'snake_{self.label}_', suffix='.log', delete=False)
-        self.log_path = self._log.name
-        self.process = subprocess.Popen(
-            self.command, env=node_environment(domain), stdin=subprocess.DEVNULL,
-            stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True)
-        self.pid = self.process.pid
-        self.returncode = None
-        self.killed = False     # ended by kill(), on purpose
-
-    def alive(self):
-        return self.process.poll() is None
-
-    def output(self, tail=4000):
-        """Last ``tail`` characters of the process's stdout+stderr."""
-        try:
-            with open(self.log_path, 'r', errors='replace') as stream:
-                text = stream.read()
-        except OSError:
-            return ''
-        return text[-tail:]
-
-    def _wait(self, timeout):
-        try:
-            return self.process.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            return None
-
-    def stop(self, timeout=STOP_TIMEOUT):
-        """SIGINT, then SIGTERM, then SIGKILL on timeout. Returns the exit code
-        (negative signal number if a signal ended it)."""
-        if self.process.poll() is None:
-            for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 5.0),
-                              (signal.SIGKILL, 5.0)):
-                try:
-                    self.process.send_signal(sig)
-                except ProcessLookupError:
-                    pass
-                if self._wait(wait) is not None:
-                    break
-                sys.stderr.write(f'[ros_harness] {self.label} (pid {self.pid}) ignored '
-                                 f'{sig.name} for {wait} s\n')
-        self.returncode = self.process.wait()
-        self._log.close()
-        return self.returncode
-
-    def kill(self):
-        """SIGKILL (a crash, as far as the other nodes can tell). Returns the exit code."""
-        if self.process.poll() is None:
-            self.process.kill()
-            self.killed = True
-        self.returncode = self.process.wait()
-        self._log.close()
-        return self.returncode
-
-    def cpu_seconds(self):
-        """utime + stime of the process so far (s), from /proc/<pid>/stat."""
-        with open(f'/proc/{self.pid}/stat') as stream:
-            fields = stream.read().rsplit(')', 1)[1].split()
-        ticks = os.sysconf(os.sysconf_names['SC_CLK_TCK'])
-        return (int(fields[11]) + int(fields[12])) / ticks
+        super().__init__(executable, node_environment(domain), prefix=package_prefix(),
+                         parameters=parameters, ros_args=ros_args, label=label,
+                         on_escalate=_report_ignored)
 
 
 # --------------------------------------------------------------------------- messages

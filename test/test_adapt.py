@@ -25,9 +25,10 @@ import os
 import numpy as np
 import pytest
 
-from snake_ros.tools import adapt, sweep
-from snake_ros.tools.adapt import (CSV_COLUMNS, change_indices, first_hold_index, load_scenario,
-                                   mean_com_speed, run_model)
+from snake_ros.tools import adapt, adapt_report, ros_engine, sweep
+from snake_ros.tools.adapt_report import change_indices, first_hold_index, mean_com_speed
+from snake_ros.tools.closed_loop import CSV_COLUMNS, run_model
+from snake_ros.tools.scenario import load_scenario
 from snake_ros.control.strategy import FixedOmega
 
 REFERENCE_PROTOCOL = 'steady'
@@ -159,7 +160,7 @@ def test_cli_writes_csv_and_figure(tmp_path, capsys):
     assert ','.join(lines[0]) == 'time_s,omega_rad_s,celerity_m_s,v1x_m_s,slip_percent,' \
         'mu_s_head,state'
     assert len(lines) == 26
-    rows = adapt.read_csv(str(out / 'adapt.csv'))
+    rows = adapt_report.read_csv(str(out / 'adapt.csv'))
     assert {r.state for r in rows} <= STATES
     assert all(r.mu_s_head == 0.6 for r in rows)
     times = [r.time_s for r in rows]
@@ -200,6 +201,22 @@ def test_scenario_files_say_what_the_issue_asks():
         assert scenario.mu_k_ratio == 0.8 and scenario.strategy == 'ground_adaptive'
 
 
+def test_the_ros_engine_leaves_this_process_environment_as_it_was(monkeypatch):
+    """The nodes get their environment through env=; os.environ is the same after a run."""
+    from domain_coordinator import domain_id
+
+    # ros_env.sh exports the discovery range: unset here, an engine that set it would show.
+    monkeypatch.delenv('ROS_AUTOMATIC_DISCOVERY_RANGE', raising=False)
+    before = dict(os.environ)
+    info = {}
+    with domain_id() as domain:
+        rows = ros_engine.run_ros(load_scenario('constant', 0.6), cycles=2, domain=int(domain),
+                                  info=info, timeout=300.0)
+    assert dict(os.environ) == before
+    assert len(rows) == 2
+    assert info['exit_codes'] == {'adaptation': 0, 'gait': 0, 'simulator': 0}, info
+
+
 def test_ros_engine_matches_the_model_engine():
     """--engine ros (the three installed nodes) holds the ω the model engine holds."""
     from domain_coordinator import domain_id
@@ -208,8 +225,8 @@ def test_ros_engine_matches_the_model_engine():
     model = run_model(scenario, cycles=25)
     info = {}
     with domain_id() as domain:
-        ros = adapt.run_ros(scenario, cycles=25, domain=int(domain), info=info,
-                            timeout=600.0)
+        ros = ros_engine.run_ros(scenario, cycles=25, domain=int(domain), info=info,
+                                 timeout=600.0)
     assert info['exit_codes'] == {'adaptation': 0, 'gait': 0, 'simulator': 0}, info
 
     assert len(ros) == 25

@@ -15,7 +15,9 @@ import pytest
 from bag_readers import metadata, read_both
 from std_msgs.msg import Float64
 
-from snake_ros.tools import adapt
+from snake_ros.tools import adapt, ros_engine
+from snake_ros.tools.closed_loop import CSV_COLUMNS
+from snake_ros.tools.scenario import load_scenario
 from snake_ros.tools.output import format_float
 
 
@@ -40,7 +42,7 @@ def test_model_run_rebuilds_from_its_bag(tmp_path, capsys):
     assert len(a) == len(b) == 30
     for row_a, row_b in zip(a, b):
         assert row_a['state'] == row_b['state']
-        for column in adapt.CSV_COLUMNS[:-1]:
+        for column in CSV_COLUMNS[:-1]:
             assert format_float(float(row_a[column])) == format_float(float(row_b[column])), (
                 column, row_a, row_b)
     states = {r['state'] for r in a}
@@ -86,13 +88,13 @@ def test_ros_run_rebuilds_from_its_bag(tmp_path):
     from domain_coordinator import domain_id
     from snake_ros.tools.adapt_bag import custom_data, rows_from_bag
 
-    scenario = adapt.load_scenario('constant', 0.6)
+    scenario = load_scenario('constant', 0.6)
     bag = tmp_path / 'bag'
     options = adapt.build_parser().parse_args(['--scenario', 'constant', '--mu-s', '0.6',
                                                '--engine', 'ros', '--cycles', '8'])
     info = {}
     with domain_id() as domain:
-        live = adapt.run_ros(scenario, cycles=8, domain=int(domain), info=info,
+        live = ros_engine.run_ros(scenario, cycles=8, domain=int(domain), info=info,
                              real_time_factor=REAL_TIME_FACTOR,
                              bag=str(bag), bag_custom_data=custom_data(options, 'ros'))
     assert all(code == 0 for code in info['exit_codes'].values()), info

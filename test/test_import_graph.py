@@ -89,6 +89,6 @@ def test_layer_packages_import_nothing_on_their_own():
 
 def test_the_walk_sees_imports_inside_functions():
     # The check would pass vacuously if the walk missed function-level imports.
-    _, imports = _imports(PACKAGE_DIR / 'tools' / 'adapt.py')
-    assert 'snake_ros.nodes.ros_common' in imports  # imported inside run_ros
+    _, imports = _imports(PACKAGE_DIR / 'tools' / 'ros_engine.py')
+    assert 'snake_ros.nodes.ros_common' in imports  # imported inside RosEngine._subscribe
     assert 'snake_ros.model.params' in imports

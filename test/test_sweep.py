@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from snake_ros.model import protocols
-from snake_ros.tools import sweep
+from snake_ros.tools import sweep, sweep_report
 from snake_ros.model.measures import run_gait
 from snake_ros.tools.output import format_float
 from snake_ros.model.params import (GaitParams, RobotParams, default_config_path, gait_params_from,
@@ -81,7 +81,7 @@ def test_outputs_have_the_exact_headers_and_figures(request, fixture, protocol, 
     out = request.getfixturevalue(fixture)
     assert (out / "sweep.csv").read_text().splitlines()[0] == SWEEP_HEADER
     assert (out / "separation.csv").read_text().splitlines()[0] == SEPARATION_HEADER
-    for name in sweep.FIGURES:
+    for name in sweep_report.FIGURES:
         data = (out / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20000
     assert not [p for p in out.iterdir() if p.name.startswith(".")], "temporary files left"

@@ -1,6 +1,6 @@
 """snake-adapt and bags: the model engine's topics into a bag, and a bag back into rows.
 
-``ModelBagRecorder`` writes, straight from the model loop of ``adapt.run_model``, the
+``ModelBagRecorder`` writes, straight from the model loop of ``closed_loop.run_model``, the
 topics and types the nodes publish at their rates: ``joint_states``, ``odom``, ``com``
 at the simulator's publish_rate (100 Hz of sim time), ``gait/omega`` and
 ``gait/celerity`` at the gait's publish_period (0.1 s), ``slip_factor`` once per cycle,
@@ -196,7 +196,7 @@ def custom_data(args, engine: str) -> dict:
 
 def scenario_from_custom(custom: dict):
     """(scenario, options dict) of a bag written by snake-adapt."""
-    from .adapt import build_strategy, load_scenario
+    from .scenario import build_strategy, load_scenario
     options = {k[len(KEY):]: v for k, v in custom.items() if k.startswith(KEY)}
     if "scenario" not in options:
         raise ValueError("the bag has no snake_adapt.scenario in its custom_data: it was not "
@@ -215,7 +215,8 @@ def rows_from_bag(path: str, robot=None, gait=None, contact_offset: Optional[flo
     ``robot`` and ``gait`` default to those of the bag's ``--params`` file (the package's
     config/snake.yaml when it had none).
     """
-    from .adapt import CycleRow, _com_speed, build_strategy, noise_hook
+    from .closed_loop import CycleRow, com_speed_between, noise_hook
+    from .scenario import build_strategy
     from ..model.gait import SerpenoidGait
     from ..model.params import default_config_path, gait_params_from, load_param_file, \
         robot_params_from
@@ -276,7 +277,7 @@ def rows_from_bag(path: str, robot=None, gait=None, contact_offset: Optional[flo
                 slip_percent=slip,
                 mu_s_head=mu_head, state=state, t_start=time_s - period,
                 head_x=head_x, next_omega=decision.omega, next_state=decision.state))
-    rows = [replace(r, com_speed=_com_speed(com, r.t_start, r.time_s)) for r in rows]
+    rows = [replace(r, com_speed=com_speed_between(com, r.t_start, r.time_s)) for r in rows]
     return scenario, options, rows
 
 
@@ -284,7 +285,7 @@ def replay_main(parser, args) -> int:
     """snake-adapt --from-bag DIR --out OUT: adapt.csv and adapt.png from the bag."""
     import os
 
-    from .adapt import plot, reference_separations, summary, write_csv
+    from .adapt_report import plot, reference_separations, summary, write_csv
     from ..nodes.bag import BagError
     from .output import check_output_dir, OutputError
 

@@ -33,19 +33,17 @@ from dataclasses import asdict
 
 import numpy as np
 
-from ..model.measures import find_separation
-from .output import OutputError, atomic_open, check_output_dir, write_csv_atomic
+from . import study_results
+from .output import OutputError, atomic_open, check_output_dir
 from ..model.params import gait_params_from, load_param_file, robot_params_from
-from .study_exec import (DEFAULT_MAX_CYCLES, DEFAULT_PROTOCOL, DEFAULT_SETTLE, PROTOCOLS,
-                         Runner, Task, Unit, validate_protocol)
+from ..model.protocols import DEFAULT_MAX_CYCLES, DEFAULT_SETTLE, PROTOCOLS
+from .study_exec import Runner, Task, Unit, validate_protocol
+from .reporting import progress_bar
+from .sweep_grid import DEFAULT_PROTOCOL
+from .sweep_report import SWEEP_COLUMNS
 from .study_grid import (DEFAULT_OMEGA_DEG, OMEGA_AXIS, Axis, StudyGrid, format_value,
                          parse_spec)
 
-MEASURE_COLUMNS = ["mu_s", "mu_k", "omega_deg_s", "omega_rad_s", "celerity_m_s", "v1x_m_s",
-                   "slip_percent", "com_speed_m_s", "protocol", "cycles", "converged"]
-SEPARATION_COLUMNS = ["mu_s", "mu_k", "omega_sep_deg_s", "celerity_sep_m_s", "v1x_sep_m_s",
-                      "com_speed_sep_m_s"]
-GROUND_AXES = ("mu_s", "mu_k_ratio")
 JOURNAL = "journal.csv"
 MANIFEST = "study.json"
 STUDY_KEYS = ("grid", "protocol", "settle_cycles", "max_cycles", "params")
@@ -82,7 +80,7 @@ class Study:
         self.settle_cycles = settle_cycles
         self.max_cycles = max_cycles
         self.out_dir = out_dir
-        self.columns = grid.names + [c for c in MEASURE_COLUMNS if c not in grid.names]
+        self.columns = grid.names + [c for c in SWEEP_COLUMNS if c not in grid.names]
         n = grid.num_cells
         self.floats = np.full((n, _FLOATS), np.nan)
         self.cycles = np.zeros(n, dtype=np.int64)
@@ -280,7 +278,8 @@ class Study:
                     in_flight[runner.submit(task)] = task
                     next_task += 1
                 if bar is None:
-                    bar = _progress(total, int(self.done.sum()), progress)
+                    bar = progress_bar(total, "study", "cell", progress,
+                                       initial=int(self.done.sum()), smoothing=0.05)
                 finished, _ = cf.wait(list(in_flight), timeout=0.25,
                                       return_when=cf.FIRST_COMPLETED)
                 for future in finished:
@@ -301,96 +300,15 @@ class Study:
                 "processes": pids, "compute_s": compute, "compute_cpu_s": compute_cpu,
                 "tasks": num_tasks}
 
+    def write_results(self) -> dict:
+        """study.csv, separation.csv and best.csv (each atomically); returns the tables."""
+        return study_results.write_results(self)
+
     def _describe_cell(self, cell: int) -> str:
         group, omega_deg = self.grid.cell(cell)
         values = dict(group.values)
         values[OMEGA_AXIS] = omega_deg
         return ", ".join(f"{k} = {format_value(v)}" for k, v in values.items())
-
-    # ------------------------------------------------------------------ results
-    def write_study_csv(self) -> str:
-        """study.csv: every cell in grid order (atomically)."""
-        if not self.done.all():
-            raise RuntimeError(f"{int((~self.done).sum())} cells are not done")
-        path = os.path.join(self.out_dir, "study.csv")
-        with atomic_open(path, "w", encoding="utf-8") as stream:
-            stream.write(",".join(self.columns) + "\n")
-            for cell in range(self.grid.num_cells):
-                stream.write(self.lines[cell])
-        return path
-
-    def separations(self) -> list[dict]:
-        """One row per group: ω_sep (the measured protocol's) and the measures there."""
-        rows = []
-        omegas = list(self.grid.omega_deg)
-        for group in self.grid.groups:
-            cells = self.grid.group_cells(group.index)
-            block = self.floats[cells.start:cells.stop]
-            index = (find_separation(omegas, block[:, 4]) if len(omegas) >= 2 else None)
-            row = dict(group.values)
-            row.setdefault("mu_s", group.robot.mu_s)
-            row["mu_k"] = group.robot.mu_k
-            sep = None if index is None else block[index]
-            row["omega_sep_deg_s"] = None if sep is None else float(sep[0])
-            row["celerity_sep_m_s"] = None if sep is None else float(sep[2])
-            row["v1x_sep_m_s"] = None if sep is None else float(sep[3])
-            row["com_speed_sep_m_s"] = None if sep is None else float(sep[5])
-            row["protocol"] = self.protocol
-            unconverged = ~self.converged[cells.start:cells.stop]
-            row["unconverged_cells"] = int(unconverged.sum())
-            # Those that bear on ω_sep: at or below it (all of them when there is none).
-            row["unconverged_to_sep"] = int(unconverged[:len(omegas) if index is None
-                                                         else index + 1].sum())
-            rows.append(row)
-        return rows
-
-    def separation_columns(self) -> list[str]:
-        names = [a.name for a in self.grid.group_axes]
-        return names + [c for c in SEPARATION_COLUMNS if c not in names] + \
-            ["protocol", "unconverged_cells", "unconverged_to_sep"]
-
-    def best(self, separations: list[dict]) -> tuple[list[str], list[dict]]:
-        """For each ground (μ_s, and μ_k/μ_s if on the grid): the group with the highest
-        CoM speed at separation; ties go to the first in grid order."""
-        names = [a.name for a in self.grid.group_axes]
-        ground = [n for n in names if n in GROUND_AXES] or ["mu_s"]
-        others = [n for n in names if n not in GROUND_AXES]
-        columns = ground + [c for c in ("mu_k",) if c not in ground] + others + \
-            ["omega_sep_deg_s", "celerity_sep_m_s", "v1x_sep_m_s", "com_speed_sep_m_s",
-             "protocol", "groups", "groups_with_separation"]
-        by_ground: dict[tuple, list[dict]] = {}
-        for row in separations:
-            by_ground.setdefault(tuple(row[n] for n in ground), []).append(row)
-        table = []
-        for key, rows in by_ground.items():
-            found = [r for r in rows if r["com_speed_sep_m_s"] is not None]
-            winner = max(found, key=lambda r: r["com_speed_sep_m_s"]) if found else None
-            out = {n: v for n, v in zip(ground, key)}
-            out["mu_k"] = rows[0]["mu_k"]
-            for column in columns[len(ground) + (0 if "mu_k" in ground else 1):]:
-                out[column] = None if winner is None else winner.get(column)
-            out["protocol"] = self.protocol
-            out["groups"] = len(rows)
-            out["groups_with_separation"] = len(found)
-            table.append(out)
-        return columns, table
-
-    def write_results(self) -> dict:
-        """study.csv, separation.csv and best.csv (each atomically); returns the tables."""
-        self.write_study_csv()
-        seps = self.separations()
-        write_csv_atomic(os.path.join(self.out_dir, "separation.csv"),
-                         self.separation_columns(), seps)
-        best_columns, best = self.best(seps)
-        write_csv_atomic(os.path.join(self.out_dir, "best.csv"), best_columns, best)
-        return {"separation": seps, "best": best, "best_columns": best_columns}
-
-
-def _progress(total: int, initial: int, enabled: bool):
-    from tqdm import tqdm
-    return tqdm(total=total, initial=initial, desc="study", unit="cell", file=sys.stderr,
-                dynamic_ncols=True, disable=not enabled, smoothing=0.05)
-
 
 # ----------------------------------------------------------------------- the CLI
 
@@ -512,40 +430,6 @@ def _runner(args) -> Runner:
     return Runner("pool", jobs=args.jobs or os.cpu_count() or 1)
 
 
-def _summary(study: Study, stats: dict, runner: Runner) -> list[str]:
-    lines = []
-    n = stats["tasks"]
-    cells = sum(stats["processes"].values())
-    rate = cells / stats["wall_s"] if stats["wall_s"] > 0 else float("nan")
-    lines.append(f"study: {cells} cells in {n} tasks ({study.protocol} protocol) in "
-                 f"{stats['wall_s']:.1f} s wall on {runner.address}: {rate:.1f} cells/s; "
-                 f"{len(stats['processes'])} worker processes ran them")
-    warm = dict(stats["warm_ups"])
-    if runner.parent_warm_up_s > 0:
-        lines.append(f"numba warm-up: {runner.parent_warm_up_s:.2f} s once in the study "
-                     "process, inherited by the forked pool workers")
-    elif warm:
-        values = list(warm.values())
-        lines.append(f"numba warm-up: {len(values)} worker processes, "
-                     f"{sum(values) / len(values):.2f} s each on average (max "
-                     f"{max(values):.2f} s), once per process, not per task")
-    else:
-        lines.append("numba warm-up: none needed (the workers were already warm)")
-    return lines
-
-
-def _print_best(study: Study, tables: dict) -> None:
-    for row in tables["best"]:
-        ground = ", ".join(f"{k} = {format_value(row[k])}" for k in tables["best_columns"]
-                           if k in GROUND_AXES and k in row)
-        if row["omega_sep_deg_s"] is None:
-            print(f"{ground}: no separation on the grid for any gait")
-            continue
-        gait = ", ".join(f"{a.name} = {format_value(row[a.name])}"
-                         for a in study.grid.group_axes if a.name not in GROUND_AXES)
-        print(f"{ground}: fastest {gait or 'gait'}: omega_sep = {row['omega_sep_deg_s']:.1f} "
-              f"deg/s, CoM speed {row['com_speed_sep_m_s']:.4f} m/s ({study.protocol})")
-
 
 def main(argv=None) -> int:
     parser = build_parser()
@@ -599,9 +483,9 @@ def main(argv=None) -> int:
                       "run again with --resume to finish", flush=True)
                 return 128 + signal.SIGINT
         tables = study.write_results()
-        for line in _summary(study, stats, runner):
+        for line in study_results.run_summary(study, stats, runner) + \
+                study_results.best_lines(study, tables):
             print(line)
-        _print_best(study, tables)
         print(f"wrote {study.grid.num_cells} cells to {os.path.join(study.out_dir, 'study.csv')}, "
               "separation.csv, best.csv")
         return 0

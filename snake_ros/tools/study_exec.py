@@ -13,25 +13,16 @@ reports the cost.  No rclpy.
 from __future__ import annotations
 
 import concurrent.futures as cf
-import math
 import multiprocessing
 import os
 import signal
 import time
 from dataclasses import dataclass
 
-from ..model.measures import run_gait
 from ..model.params import GaitParams, RobotParams
 
-try:  # the sweep protocols (ramp, steady, rest); without them only today's `rest` runs
-    from ..model import protocols as _protocols
-except ImportError:  # pragma: no cover - depends on which branches are merged
-    _protocols = None
-
-PROTOCOLS = tuple(_protocols.PROTOCOLS) if _protocols is not None else ("rest",)
-DEFAULT_PROTOCOL = "ramp" if "ramp" in PROTOCOLS else PROTOCOLS[0]   # as the sweep
-DEFAULT_SETTLE = dict(_protocols.DEFAULT_SETTLE) if _protocols is not None else {"rest": 1}
-DEFAULT_MAX_CYCLES = _protocols.DEFAULT_MAX_CYCLES if _protocols is not None else None
+from ..model import protocols as _protocols
+from ..model.protocols import PROTOCOLS
 
 
 @dataclass(frozen=True)
@@ -77,38 +68,21 @@ def validate_protocol(protocol: str, omega_deg, settle_cycles, max_cycles) -> No
     if protocol not in PROTOCOLS:
         raise ValueError(f"--protocol = {protocol!r} is not allowed: use one of "
                          f"{', '.join(PROTOCOLS)}")
-    if _protocols is not None:
-        _protocols.validate_protocol_options(protocol, list(omega_deg), settle_cycles,
-                                             max_cycles)
-        return
-    if settle_cycles is not None and (isinstance(settle_cycles, bool) or
-                                      not isinstance(settle_cycles, int) or settle_cycles < 0):
-        raise ValueError(f"--settle-cycles = {settle_cycles!r} is not allowed: must be an "
-                         "integer >= 0")
-    if max_cycles is not None:
-        raise ValueError("--max-cycles is not allowed with the rest protocol: it measures "
-                         "a fixed number of cycles")
+    _protocols.validate_protocol_options(protocol, list(omega_deg), settle_cycles,
+                                         max_cycles)
 
 
 def simulate(robot: RobotParams, gait: GaitParams, protocol: str, omega_deg, settle_cycles,
              max_cycles) -> list[tuple]:
     """Measures of each ω (deg/s) under ``protocol``: a list of tuples as in TaskResult."""
-    if _protocols is not None:
-        if protocol == "ramp":
-            cells = _protocols.run_ramp(robot, gait, list(omega_deg),
-                                        settle_cycles=settle_cycles or 0)
-        else:
-            cells = [_protocols.run_cell(robot, gait, protocol, w, settle_cycles=settle_cycles,
-                                         max_cycles=max_cycles) for w in omega_deg]
-        return [(c.omega_deg_s, c.omega_rad_s, c.celerity_m_s, c.v1x_m_s, c.slip_percent,
-                 c.com_speed_m_s, int(c.cycles), bool(c.converged)) for c in cells]
-    settle = 1 if settle_cycles is None else settle_cycles
-    out = []
-    for w in omega_deg:  # today's protocol: from rest, `settle` cycles, one measured cycle
-        r = run_gait(robot, gait, math.radians(w), settle)
-        out.append((float(w), r.omega, r.celerity, r.v1x, r.slip_percent, r.com_speed,
-                    settle + 1, True))
-    return out
+    if protocol == "ramp":
+        cells = _protocols.run_ramp(robot, gait, list(omega_deg),
+                                    settle_cycles=settle_cycles or 0)
+    else:
+        cells = [_protocols.run_cell(robot, gait, protocol, w, settle_cycles=settle_cycles,
+                                     max_cycles=max_cycles) for w in omega_deg]
+    return [(c.omega_deg_s, c.omega_rad_s, c.celerity_m_s, c.v1x_m_s, c.slip_percent,
+             c.com_speed_m_s, int(c.cycles), bool(c.converged)) for c in cells]
 
 
 _WARM_PID = None        # pid of the process whose kernels are compiled (a fork inherits it)
@@ -125,11 +99,9 @@ def warm_up() -> float:
         return 0.0
     start = time.perf_counter()
     robot, gait = RobotParams(), GaitParams()
-    simulate(robot, gait, "rest" if "rest" in PROTOCOLS else PROTOCOLS[0], (2000.0,), 0, None)
-    if "ramp" in PROTOCOLS:
-        simulate(robot, gait, "ramp", (1500.0, 2000.0), 0, None)
-    if "steady" in PROTOCOLS:
-        simulate(robot, gait, "steady", (2000.0,), None, 3)
+    simulate(robot, gait, "rest", (2000.0,), 0, None)
+    simulate(robot, gait, "ramp", (1500.0, 2000.0), 0, None)
+    simulate(robot, gait, "steady", (2000.0,), None, 3)
     _WARM_PID = os.getpid()
     return time.perf_counter() - start
 

@@ -18,7 +18,7 @@ from ..nodes import stop_signals
 # Run as ``python -m snake_ros.tools.sweep``: a Ctrl-C while the heavy modules below are still
 # importing is noted, not a traceback.  (The ``sweep`` console script does this in
 # snake_ros.entry before it imports this module; a plain import installs nothing.)
-if __name__ == "__main__":
+if __name__ == '__main__':
     stop_signals.hold_tool_signals()
 
 import argparse  # noqa: E402
@@ -32,25 +32,21 @@ from dataclasses import dataclass  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..model import protocols  # noqa: E402
-from ..model.measures import find_separation  # noqa: E402
-from .output import OutputError, check_output_dir, savefig_atomic, write_csv_atomic  # noqa: E402
+from .output import OutputError, check_output_dir, write_csv_atomic  # noqa: E402
 from ..model.params import (GaitParams, RobotParams, check_range, gait_params_from,  # noqa: E402
                             load_param_file, robot_params_from)
+from .reporting import progress_bar  # noqa: E402
+from .sweep_grid import (DEFAULT_MU_K_RATIO, DEFAULT_PROTOCOL, parse_list,  # noqa: E402
+                         parse_omega_grid)
+from .sweep_report import (PROTOCOLS_FIGURE, SEPARATION_COLUMNS, SWEEP_COLUMNS,  # noqa: E402
+                           Separation, plot_figures, plot_protocols, separation_lines,
+                           separation_table, separations, unconverged_summary)
 
-MEASURE_COLUMNS = ["mu_s", "mu_k", "omega_deg_s", "omega_rad_s", "celerity_m_s", "v1x_m_s",
-                   "slip_percent", "com_speed_m_s"]
-SWEEP_COLUMNS = MEASURE_COLUMNS + ["protocol", "cycles", "converged"]
-SEPARATION_COLUMNS = ["mu_s", "mu_k", "omega_sep_deg_s", "celerity_sep_m_s", "v1x_sep_m_s",
-                      "com_speed_sep_m_s"]
-FIGURES = ("fig3_propulsion_speed.png", "fig4_slip_factor.png", "fig5_com_speed.png")
-PROTOCOLS_FIGURE = "protocols.png"
-DEFAULT_PROTOCOL = "ramp"
-DEFAULT_MU_S = "0,0.2,0.4,0.6,0.8,1.0"
+DEFAULT_MU_S = '0,0.2,0.4,0.6,0.8,1.0'
 # 20, 40, ..., 3000 deg/s: the paper's range in steps of 20 deg/s.  The ramp adds a start-up
 # slip of about (step)^2/mu_s after each step of omega; at 20 deg/s steps it stays well below
 # the 1 percentage point separation rule down to mu_s 0.2.
 DEFAULT_OMEGA_DEG = protocols.DEFAULT_OMEGA_DEG
-MAX_GRID_POINTS = 10000          # ω values per μ
 
 
 @dataclass(frozen=True)
@@ -65,71 +61,9 @@ class SweepPoint:
     v1x_m_s: float
     slip_percent: float
     com_speed_m_s: float
-    protocol: str = "rest"
+    protocol: str = 'rest'
     cycles: int = 0
     converged: bool = True
-
-
-@dataclass(frozen=True)
-class Separation:
-    """Point of separation for one μ; the ω fields are None when there is none."""
-
-    mu_s: float
-    mu_k: float
-    omega_sep_deg_s: float | None
-    celerity_sep_m_s: float | None
-    v1x_sep_m_s: float | None
-    com_speed_sep_m_s: float | None
-
-
-# ------------------------------------------------------------------- grid parsing
-
-
-def parse_list(text: str, name: str) -> list[float]:
-    """'a,b,c' -> [a, b, c] (finite numbers, no empty entries)."""
-    items = text.split(",")
-    if not text.strip():
-        raise ValueError(f"{name} = {text!r} is empty: give at least one value")
-    if any(not item.strip() for item in items):
-        raise ValueError(f"{name} = {text!r} is not allowed: it has an empty entry")
-    try:
-        values = [float(item) for item in items]
-    except ValueError:
-        raise ValueError(f"{name} = {text!r} is not a comma-separated list of numbers") from None
-    if not all(math.isfinite(v) for v in values):
-        raise ValueError(f"{name} = {text!r} is not allowed: values must be finite")
-    return values
-
-
-def parse_omega_grid(text: str) -> np.ndarray:
-    """'start:stop:count' (inclusive, linear) or a comma list, in deg/s.
-
-    A comma list is taken in its order (``ramp`` refuses one that is not increasing);
-    values must be distinct, > 0, and at most MAX_GRID_POINTS.
-    """
-    if ":" in text:
-        parts = text.split(":")
-        if len(parts) != 3:
-            raise ValueError(f"--omega-deg = {text!r} is not start:stop:count")
-        try:
-            start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
-        except ValueError:
-            raise ValueError(f"--omega-deg = {text!r} is not start:stop:count with a whole "
-                             "count") from None
-        if not 2 <= count <= MAX_GRID_POINTS or not (math.isfinite(start) and
-                                                      math.isfinite(stop)) or stop <= start:
-            raise ValueError(f"--omega-deg = {text!r} is not allowed: need stop > start and "
-                             f"2 <= count <= {MAX_GRID_POINTS}")
-        grid = np.linspace(start, stop, count)
-    else:
-        grid = np.array(parse_list(text, "--omega-deg"))
-        if grid.size > MAX_GRID_POINTS:
-            raise ValueError(f"--omega-deg has {grid.size} values: at most {MAX_GRID_POINTS}")
-        if np.unique(grid).size != grid.size:
-            raise ValueError(f"--omega-deg = {text!r} is not allowed: values repeat")
-    if np.any(grid <= 0):
-        raise ValueError(f"--omega-deg = {text!r} is not allowed: every ω must be > 0 deg/s")
-    return grid
 
 
 # --------------------------------------------------------------------- the sweep
@@ -153,7 +87,7 @@ def _run_task(task):
     kind, robot, gait, mu_s, mu_k, omegas, settle, max_cycles, report = task
     report = report or _report
     robot = robot.replace(mu_s=mu_s, mu_k=mu_k)
-    if kind == "ramp":
+    if kind == 'ramp':
         cells = protocols.run_ramp(robot, gait, omegas, settle, progress=report)
     else:
         cells = [protocols.run_cell(robot, gait, kind, omegas[0], settle, max_cycles)]
@@ -173,7 +107,7 @@ def _warm_up(robot: RobotParams, gait: GaitParams) -> None:
 class SweepStopped(Exception):
     """The sweep was stopped; ``points`` holds the μ values that completed, whole."""
 
-    def __init__(self, signal: "stop_signals.Stopped", points: list[SweepPoint],
+    def __init__(self, signal: 'stop_signals.Stopped', points: list[SweepPoint],
                  mu_done: list, mu_total: int):
         super().__init__(signal.name)
         self.signal = signal
@@ -184,13 +118,13 @@ class SweepStopped(Exception):
 
 def check_friction(robot: RobotParams, mu_s_values, mu_k_ratio: float) -> None:
     """Refuse a μ_s list or μ_k ratio the robot cannot take (ValueError, one line)."""
-    check_range("--mu-k-ratio", mu_k_ratio, 0.0, 1.0, units="mu_k = ratio * mu_s")
+    check_range('--mu-k-ratio', mu_k_ratio, 0.0, 1.0, units='mu_k = ratio * mu_s')
     for mu_s in mu_s_values:
-        check_range("--mu-s", mu_s, 0.0)
+        check_range('--mu-s', mu_s, 0.0)
         robot.replace(mu_s=mu_s, mu_k=mu_s * mu_k_ratio)      # the robot's own checks
     if len(set(mu_s_values)) != len(mu_s_values):
         raise ValueError(f"--mu-s = {','.join(f'{m:g}' for m in mu_s_values)} is not "
-                         "allowed: values repeat")
+                         'allowed: values repeat')
 
 
 def run_sweep(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: float,
@@ -208,24 +142,24 @@ def run_sweep(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: flo
     omega_deg = [float(w) for w in omega_deg]
     check_friction(robot, mu_s_values, mu_k_ratio)
     protocols.validate_protocol_options(protocol, omega_deg, settle_cycles, max_cycles)
-    if protocol != "ramp":
+    if protocol != 'ramp':
         omega_deg = sorted(omega_deg)
     settle = protocols.DEFAULT_SETTLE[protocol] if settle_cycles is None else settle_cycles
-    if protocol == "ramp":
-        tasks = [("ramp", robot, gait, mu, mu * mu_k_ratio, omega_deg, settle, None, None)
+    if protocol == 'ramp':
+        tasks = [('ramp', robot, gait, mu, mu * mu_k_ratio, omega_deg, settle, None, None)
                  for mu in mu_s_values]
-        units, unit = [len(omega_deg) * (settle + 1)] * len(tasks), "cycle"
+        units, unit = [len(omega_deg) * (settle + 1)] * len(tasks), 'cycle'
         order = list(range(len(tasks)))
     else:
         tasks = [(protocol, robot, gait, mu, mu * mu_k_ratio, [w], settle, max_cycles, None)
                  for mu in mu_s_values for w in omega_deg]
-        units, unit = [1] * len(tasks), "cell"
+        units, unit = [1] * len(tasks), 'cell'
         # Low ω cells simulate the longest: start them first so the workers finish together.
         order = sorted(range(len(tasks)), key=lambda i: tasks[i][5][0])
     total = sum(units)
     _warm_up(robot, gait)
     results: list[list[SweepPoint] | None] = [None] * len(tasks)
-    bar = _progress(total, progress, protocol, unit)
+    bar = progress_bar(total, f'sweep ({protocol})', unit, progress)
     jobs = max(1, min(int(jobs), len(tasks)))
     try:
         try:
@@ -249,7 +183,7 @@ def run_sweep(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: flo
 
 
 def _run_parallel(tasks, order, jobs, results, bar) -> None:
-    context = multiprocessing.get_context("fork")
+    context = multiprocessing.get_context('fork')
     progress_queue = context.Queue()
     pool = None
     try:
@@ -277,255 +211,63 @@ def _run_parallel(tasks, order, jobs, results, bar) -> None:
             pool.join()
 
 
-def _progress(total: int, enabled: bool, protocol: str, unit: str):
-    try:
-        from tqdm import tqdm
-    except ImportError:  # tqdm is a declared dependency; fall back to a silent counter
-        enabled = False
-    if not enabled:
-        class _Silent:
-            def update(self, n):
-                pass
-
-            def close(self):
-                pass
-        return _Silent()
-    return tqdm(total=total, desc=f"sweep ({protocol})", unit=unit, file=sys.stderr,
-                dynamic_ncols=True)
-
-
-def separations(points: list[SweepPoint]) -> list[Separation]:
-    """ω_sep and the measures there, one row per μ_s (the rule of measures.find_separation)."""
-    table = []
-    for mu_s in sorted({p.mu_s for p in points}):
-        row = sorted((p for p in points if p.mu_s == mu_s), key=lambda p: p.omega_deg_s)
-        index = (find_separation([p.omega_deg_s for p in row], [p.slip_percent for p in row])
-                 if len(row) >= 2 else None)
-        if index is None:
-            table.append(Separation(mu_s, row[0].mu_k, None, None, None, None))
-        else:
-            p = row[index]
-            table.append(Separation(mu_s, p.mu_k, p.omega_deg_s, p.celerity_m_s, p.v1x_m_s,
-                                    p.com_speed_m_s))
-    return table
-
-
-def sqrt_mu_exponent(seps: list[Separation]) -> float | None:
-    """Least-squares slope of log ω_sep against log μ_s over the μ with a separation."""
-    pairs = [(s.mu_s, s.omega_sep_deg_s) for s in seps
-             if s.omega_sep_deg_s is not None and s.mu_s > 0]
-    if len(pairs) < 2:
-        return None
-    mus, omegas = np.array(pairs).T
-    return float(np.polyfit(np.log(mus), np.log(omegas), 1)[0])
-
-
-def unconverged_summary(points: list[SweepPoint]) -> list[str]:
-    """One warning line per μ_s with steady cells that did not converge."""
-    lines = []
-    for mu_s in sorted({p.mu_s for p in points}):
-        bad = sorted(p.omega_deg_s for p in points if p.mu_s == mu_s and not p.converged)
-        if bad:
-            cycles = max(p.cycles for p in points if p.mu_s == mu_s)
-            listed = ", ".join(f"{w:g}" for w in bad[:6]) + (", ..." if len(bad) > 6 else "")
-            lines.append(f"sweep: warning: mu_s = {mu_s:g}: {len(bad)} of "
-                         f"{sum(p.mu_s == mu_s for p in points)} cells did not reach a steady "
-                         f"cycle in {cycles} cycles (omega_deg_s {listed}); flagged "
-                         "converged=false in sweep.csv")
-    return lines
-
-
 # ------------------------------------------------------------------------ output
 
 
 def write_results(out_dir: str, points: list[SweepPoint], seps: list[Separation]) -> None:
     """sweep.csv and separation.csv, each written atomically."""
-    write_csv_atomic(os.path.join(out_dir, "sweep.csv"), SWEEP_COLUMNS, points)
-    write_csv_atomic(os.path.join(out_dir, "separation.csv"), SEPARATION_COLUMNS, seps)
-
-
-def _pyplot():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
-def plot_figures(points: list[SweepPoint], seps: list[Separation], out_dir: str) -> list[str]:
-    """Figs. 3-5 of the paper with the separation points marked; returns the paths."""
-    plt = _pyplot()
-    protocol = points[0].protocol if points else ""
-    mus = sorted({p.mu_s for p in points})
-    colours = plt.cm.viridis(np.linspace(0.0, 0.9, len(mus)))
-    specs = [("v1x_m_s", "speed of propulsion $V_{1x}$ (m/s)",
-              "Fig. 3  Speed of propulsion vs joint angular frequency", FIGURES[0]),
-             ("slip_percent", "slip factor $\\varepsilon$ (%)",
-              "Fig. 4  Slip factor vs joint angular frequency", FIGURES[1]),
-             ("com_speed_m_s", "average CoM velocity $D/T$ (m/s)",
-              "Fig. 5  Average velocity of the robot vs joint angular frequency", FIGURES[2])]
-    paths = []
-    for field, ylabel, title, name in specs:
-        fig, ax = plt.subplots(figsize=(8, 5.2), dpi=110)
-        try:
-            if field == "v1x_m_s":
-                row = sorted((p for p in points if p.mu_s == mus[0]),
-                             key=lambda p: p.omega_deg_s)
-                ax.plot([p.omega_deg_s for p in row], [p.celerity_m_s for p in row], ":",
-                        color="black", lw=1.5, label="celerity $c = \\omega/k$")
-            for colour, mu in zip(colours, mus):
-                row = sorted((p for p in points if p.mu_s == mu), key=lambda p: p.omega_deg_s)
-                ax.plot([p.omega_deg_s for p in row], [getattr(p, field) for p in row], "-",
-                        color=colour, lw=1.6, label=f"$\\mu_s$ = {mu:g}")
-                sep = next(s for s in seps if s.mu_s == mu)
-                if sep.omega_sep_deg_s is not None:
-                    point = next(p for p in row if p.omega_deg_s == sep.omega_sep_deg_s)
-                    ax.plot(point.omega_deg_s, getattr(point, field), "o", color=colour,
-                            markersize=8, markeredgecolor="black", zorder=5)
-            ax.plot([], [], "o", color="white", markeredgecolor="black",
-                    label=f"point of separation $\\omega_{{sep}}$ ({protocol})")
-            if field == "v1x_m_s":
-                top = max(p.v1x_m_s for p in points)
-                ax.set_ylim(0.0, 1.35 * top)
-            ax.set_xlabel("joint angular frequency $\\omega$ (deg/s)")
-            ax.set_ylabel(ylabel)
-            ax.set_title(f"{title}\n({protocol} protocol)", fontsize=11)
-            ax.grid(True, alpha=0.3)
-            ax.legend(fontsize=8, loc="best")
-            fig.tight_layout()
-            path = os.path.join(out_dir, name)
-            savefig_atomic(fig, path)
-        finally:
-            plt.close(fig)
-        paths.append(path)
-    return paths
-
-
-def plot_protocols(points_by_protocol: dict, seps_by_protocol: dict, mu_s: float,
-                   path: str) -> str:
-    """Slip factor against ω at one μ_s for each protocol, each ω_sep marked."""
-    plt = _pyplot()
-    styles = {"ramp": ("tab:blue", "-"), "steady": ("tab:green", "-"),
-              "rest": ("tab:red", "--")}
-    fig, ax = plt.subplots(figsize=(8, 5.2), dpi=110)
-    try:
-        omegas = sorted({p.omega_deg_s for points in points_by_protocol.values()
-                         for p in points if p.mu_s == mu_s})
-        for rank, (name, points) in enumerate(points_by_protocol.items()):
-            colour, line = styles.get(name, ("black", "-"))
-            row = sorted((p for p in points if p.mu_s == mu_s), key=lambda p: p.omega_deg_s)
-            ax.plot([p.omega_deg_s for p in row], [p.slip_percent for p in row], line,
-                    color=colour, lw=1.6, label=name)
-            sep = next((s for s in seps_by_protocol[name] if s.mu_s == mu_s), None)
-            if sep is not None and sep.omega_sep_deg_s is not None:
-                point = next(p for p in row if p.omega_deg_s == sep.omega_sep_deg_s)
-                ax.plot(point.omega_deg_s, point.slip_percent, "o", color=colour,
-                        markersize=12 - 2.5 * rank, markeredgecolor="black", zorder=5 + rank,
-                        label=f"$\\omega_{{sep}}$ ({name}) = {sep.omega_sep_deg_s:.0f}°/s")
-            unconverged = [p for p in row if not p.converged]
-            if unconverged:
-                ax.plot([p.omega_deg_s for p in unconverged],
-                        [p.slip_percent for p in unconverged], "x", color=colour,
-                        markersize=4, label=f"{name}: not steady within its max cycles")
-        ax.set_xlabel("joint angular frequency $\\omega$ (deg/s)")
-        ax.set_ylabel("slip factor $\\varepsilon$ (%)")
-        ax.set_title(f"Slip factor by sweep protocol, $\\mu_s$ = {mu_s:g}\n"
-                     f"({len(omegas)} values of $\\omega$, {omegas[0]:g}–{omegas[-1]:g}°/s)",
-                     fontsize=11)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, loc="lower right")
-        fig.tight_layout()
-        savefig_atomic(fig, path)
-    finally:
-        plt.close(fig)
-    return path
-
-
-def separation_table(seps_by_protocol: dict) -> list[str]:
-    """Markdown table: ω_sep (deg/s) per μ_s, one column per protocol, and the exponent."""
-    names = list(seps_by_protocol)
-    mus = sorted({s.mu_s for seps in seps_by_protocol.values() for s in seps})
-    lines = ["| μ_s | " + " | ".join(f"ω_sep {n} (°/s)" for n in names) + " |",
-             "|---|" + "---|" * len(names)]
-    for mu in mus:
-        cells = []
-        for name in names:
-            sep = next((s for s in seps_by_protocol[name] if s.mu_s == mu), None)
-            cells.append("none" if sep is None or sep.omega_sep_deg_s is None
-                         else f"{sep.omega_sep_deg_s:.0f}")
-        lines.append(f"| {mu:g} | " + " | ".join(cells) + " |")
-    exponents = []
-    for name in names:
-        slope = sqrt_mu_exponent(seps_by_protocol[name])
-        exponents.append("–" if slope is None else f"{slope:.3f}")
-    lines.append("| fitted exponent of ω_sep ∝ μ_s^x | " + " | ".join(exponents) + " |")
-    return lines
+    write_csv_atomic(os.path.join(out_dir, 'sweep.csv'), SWEEP_COLUMNS, points)
+    write_csv_atomic(os.path.join(out_dir, 'separation.csv'), SEPARATION_COLUMNS, seps)
 
 
 # --------------------------------------------------------------------------- CLI
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors."""
-
-    def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
-        prog="sweep", description="Sweep friction and gait frequency on the snake model and "
+    from ..nodes.startup import OneLineArgumentParser
+    parser = OneLineArgumentParser(
+        prog='sweep', description='Sweep friction and gait frequency on the snake model and '
         "reproduce the paper's Figs. 3-5.")
-    parser.add_argument("--protocol", default=None, choices=protocols.PROTOCOLS,
+    parser.add_argument('--protocol', default=None, choices=protocols.PROTOCOLS,
                         help="how each cell is measured: ramp (the paper's: one run per mu, "
-                        "omega raised after each cycle), steady (each cell from rest until "
-                        "two cycles agree) or rest (each cell from rest, settle cycles, one "
-                        f"measured cycle); default {DEFAULT_PROTOCOL}")
-    parser.add_argument("--compare", action="store_true",
-                        help="run all three protocols into DIR/<protocol>/, draw "
-                        "DIR/protocols.png and print the omega_sep table")
-    parser.add_argument("--mu-s", default=DEFAULT_MU_S,
-                        help=f"comma list of static friction coefficients (default {DEFAULT_MU_S})")
-    parser.add_argument("--mu-k-ratio", type=float, default=0.8,
-                        help="mu_k = ratio * mu_s, in [0, 1] (default 0.8)")
-    parser.add_argument("--omega-deg", default=DEFAULT_OMEGA_DEG,
-                        help="gait frequencies in deg/s: start:stop:count (inclusive) or a "
-                        f"comma list (default {DEFAULT_OMEGA_DEG}: 20, 40, ..., 3000); "
-                        "each in "
-                        f"[{protocols.OMEGA_DEG_MIN:g}, {protocols.OMEGA_DEG_MAX:g}]")
-    parser.add_argument("--settle-cycles", type=int, default=None,
-                        help="ramp and rest: cycles before the measured one at each omega "
-                        "(default: ramp 0, rest 1)")
-    parser.add_argument("--max-cycles", type=int, default=None,
-                        help=f"steady: cycles at most per cell (default "
-                        f"{protocols.DEFAULT_MAX_CYCLES})")
-    parser.add_argument("--out", default="sweep_out", help="output directory (default sweep_out)")
-    parser.add_argument("--params", default=None,
-                        help="ROS 2 parameter file for the robot and gait (default: the "
+                        'omega raised after each cycle), steady (each cell from rest until '
+                        'two cycles agree) or rest (each cell from rest, settle cycles, one '
+                        f'measured cycle); default {DEFAULT_PROTOCOL}')
+    parser.add_argument('--compare', action='store_true',
+                        help='run all three protocols into DIR/<protocol>/, draw '
+                        'DIR/protocols.png and print the omega_sep table')
+    parser.add_argument('--mu-s', default=DEFAULT_MU_S,
+                        help=f'comma list of static friction coefficients (default {DEFAULT_MU_S})')
+    parser.add_argument('--mu-k-ratio', type=float, default=DEFAULT_MU_K_RATIO,
+                        help=f'mu_k = ratio * mu_s, in [0, 1] (default {DEFAULT_MU_K_RATIO:g})')
+    parser.add_argument('--omega-deg', default=DEFAULT_OMEGA_DEG,
+                        help='gait frequencies in deg/s: start:stop:count (inclusive) or a '
+                        f'comma list (default {DEFAULT_OMEGA_DEG}: 20, 40, ..., 3000); '
+                        'each in '
+                        f'[{protocols.OMEGA_DEG_MIN:g}, {protocols.OMEGA_DEG_MAX:g}]')
+    parser.add_argument('--settle-cycles', type=int, default=None,
+                        help='ramp and rest: cycles before the measured one at each omega '
+                        '(default: ramp 0, rest 1)')
+    parser.add_argument('--max-cycles', type=int, default=None,
+                        help=f'steady: cycles at most per cell (default '
+                        f'{protocols.DEFAULT_MAX_CYCLES})')
+    parser.add_argument('--out', default='sweep_out', help='output directory (default sweep_out)')
+    parser.add_argument('--params', default=None,
+                        help='ROS 2 parameter file for the robot and gait (default: the '
                         "package's config/snake.yaml)")
-    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
-                        help="worker processes (default: all cores)")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
+                        help='worker processes (default: all cores)')
+    parser.add_argument('--no-progress', action='store_true', help='no progress bar')
     return parser
-
-
-def _separation_lines(protocol: str, seps: list[Separation]) -> list[str]:
-    lines = []
-    for sep in seps:
-        text = ("no separation (no grip plateau or none on the grid)"
-                if sep.omega_sep_deg_s is None else
-                f"omega_sep ({protocol}) = {sep.omega_sep_deg_s:7.1f} deg/s, "
-                f"c = {sep.celerity_sep_m_s:.3f} m/s, v1x = {sep.v1x_sep_m_s:.3f} m/s")
-        lines.append(f"mu_s = {sep.mu_s:4.2f}: {text}")
-    return lines
 
 
 def _stopped_message(stopped: SweepStopped, out_dir: str, protocol: str) -> str:
     if not stopped.points:
-        return (f"sweep: stopped by {stopped.signal.name} ({protocol}) before any mu_s "
-                "value was complete; nothing written")
-    done = ", ".join(f"{m:g}" for m in stopped.mu_done)
-    return (f"sweep: stopped by {stopped.signal.name} ({protocol}); wrote the "
-            f"{len(stopped.mu_done)} of {stopped.mu_total} mu_s values that completed "
+        return (f'sweep: stopped by {stopped.signal.name} ({protocol}) before any mu_s '
+                'value was complete; nothing written')
+    done = ', '.join(f'{m:g}' for m in stopped.mu_done)
+    return (f'sweep: stopped by {stopped.signal.name} ({protocol}); wrote the '
+            f'{len(stopped.mu_done)} of {stopped.mu_total} mu_s values that completed '
             f"({done}) to {os.path.join(out_dir, 'sweep.csv')} and separation.csv, no figures")
 
 
@@ -553,22 +295,22 @@ def _run_protocol(args, robot, gait, mu_s_values, omega_deg, protocol, out_dir,
             try:
                 plot_figures(points, seps, out_dir)
             except stop_signals.Stopped as stop:
-                print(f"sweep: stopped by {stop.name} ({protocol}) while drawing; "
+                print(f'sweep: stopped by {stop.name} ({protocol}) while drawing; '
                       f"{os.path.join(out_dir, 'sweep.csv')} and separation.csv are "
-                      "complete, some figures were not written", file=sys.stderr)
+                      'complete, some figures were not written', file=sys.stderr)
                 stop.reported = True
                 raise
     for line in unconverged_summary(points):
         print(line, file=sys.stderr)
     if not quiet:
-        for line in _separation_lines(protocol, seps):
+        for line in separation_lines(protocol, seps):
             print(line)
     if stop_signals.tool_signal_received() is not None:
         signum = stop_signals.tool_signal_received()
         stop = stop_signals.Stopped(signum)
-        print(f"sweep: stopped by {stop.name} ({protocol}) while writing; "
+        print(f'sweep: stopped by {stop.name} ({protocol}) while writing; '
               f"{os.path.join(out_dir, 'sweep.csv')} and separation.csv are complete, "
-              "no figures", file=sys.stderr)
+              'no figures', file=sys.stderr)
         stop.reported = True
         raise stop
     return points, seps
@@ -582,8 +324,8 @@ def main(argv=None) -> int:
     try:
         return _main(argv)
     except stop_signals.Stopped as stop:
-        if not getattr(stop, "reported", False):
-            print(f"sweep: stopped by {stop.name}", file=sys.stderr)
+        if not getattr(stop, 'reported', False):
+            print(f'sweep: stopped by {stop.name}', file=sys.stderr)
         return stop.exit_code
     finally:
         if held_here:
@@ -593,7 +335,7 @@ def main(argv=None) -> int:
 def _main(argv) -> int:
     if stop_signals.tool_signal_received() is not None:      # stopped while starting up
         stop = stop_signals.Stopped(stop_signals.tool_signal_received())
-        print(f"sweep: stopped by {stop.name} while starting; nothing written", file=sys.stderr)
+        print(f'sweep: stopped by {stop.name} while starting; nothing written', file=sys.stderr)
         return stop.exit_code
     parser = build_parser()
     with stop_signals.raising():
@@ -601,13 +343,13 @@ def _main(argv) -> int:
     try:
         if args.compare and (args.protocol or args.settle_cycles is not None
                              or args.max_cycles is not None):
-            raise ValueError("--compare runs each protocol with its defaults: drop "
-                             "--protocol, --settle-cycles and --max-cycles")
+            raise ValueError('--compare runs each protocol with its defaults: drop '
+                             '--protocol, --settle-cycles and --max-cycles')
         protocol = args.protocol or DEFAULT_PROTOCOL
-        mu_s_values = parse_list(args.mu_s, "--mu-s")
+        mu_s_values = parse_list(args.mu_s, '--mu-s')
         omega_deg = parse_omega_grid(args.omega_deg)
         if args.jobs < 1:
-            raise ValueError(f"--jobs = {args.jobs} is not allowed: must be >= 1")
+            raise ValueError(f'--jobs = {args.jobs} is not allowed: must be >= 1')
         for name in ((protocol,) if not args.compare else protocols.PROTOCOLS):
             protocols.validate_protocol_options(name, omega_deg, args.settle_cycles,
                                                 args.max_cycles)
@@ -623,7 +365,7 @@ def _main(argv) -> int:
         parser.error(str(error))
     if not args.compare:
         points, _ = _run_protocol(args, robot, gait, mu_s_values, omega_deg, protocol, out_dir)
-        print(f"wrote {len(points)} cells ({protocol} protocol) to {out_dir}")
+        print(f'wrote {len(points)} cells ({protocol} protocol) to {out_dir}')
         return 0
     points_by, seps_by = {}, {}
     for name in protocols.PROTOCOLS:
@@ -636,9 +378,9 @@ def _main(argv) -> int:
     for line in separation_table(seps_by):
         print(line)
     print(f"wrote the three protocols to {out_dir}/{{{','.join(protocols.PROTOCOLS)}}} and "
-          f"{os.path.join(out_dir, PROTOCOLS_FIGURE)} (mu_s = {figure_mu:g})")
+          f'{os.path.join(out_dir, PROTOCOLS_FIGURE)} (mu_s = {figure_mu:g})')
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())
