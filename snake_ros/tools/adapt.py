@@ -53,7 +53,8 @@ from ..model.gait import SerpenoidGait
 from ..model.params import check_range, gait_params_from, load_param_file, robot_params_from
 from .adapt_report import (first_hold_index, mean_com_speed, plot, reference_separations,
                            summary, write_csv)
-from .closed_loop import DEFAULT_DT, DEFAULT_LEAD_TIME, DEFAULT_RAMP_TIME, noise_hook, run_model
+from .closed_loop import (DEFAULT_DT, DEFAULT_GAIT_PERIOD, DEFAULT_LEAD_TIME,
+                          DEFAULT_PUBLISH_RATE, DEFAULT_RAMP_TIME, noise_hook, run_model)
 from .ros_cycles import ROS_REAL_TIME_FACTOR
 from .scenario import SCENARIOS, build_strategy, load_scenario, positive_int
 
@@ -165,8 +166,10 @@ def main(argv=None) -> int:
                 from .adapt_bag import custom_data, ModelBagRecorder
                 bag = ModelBagRecorder(args.bag, robot, SerpenoidGait(robot, gait),
                                        custom_data(args, 'model'),
-                                       publish_rate=float(params.get('publish_rate', 100.0)),
-                                       gait_period=float(params.get('publish_period', 0.1)),
+                                       publish_rate=float(params.get('publish_rate',
+                                                                      DEFAULT_PUBLISH_RATE)),
+                                       gait_period=float(params.get('publish_period',
+                                                                     DEFAULT_GAIT_PERIOD)),
                                        dt=dt)
             try:
                 run_model(scenario, robot, gait, dt=dt, ramp_time=ramp_time,

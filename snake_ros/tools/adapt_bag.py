@@ -29,11 +29,13 @@ import numpy as np
 
 from ..nodes.bag import BagWriter, OfferedQos, read_messages
 from ..model.dynamics import joint_torques, module_frames
+from .closed_loop import (DEFAULT_DT, DEFAULT_GAIT_PERIOD, DEFAULT_PUBLISH_RATE, CycleRow,
+                          com_speed_between, noise_hook)
 
 # The nodes' QoS (snake_ros.nodes.qos), as the ROS engine's bag records them as offered.
 _STATE = OfferedQos(depth=10)
 _COMMAND = OfferedQos(depth=10)
-KEY = "snake_adapt."                       # prefix of the custom_data keys
+KEY = 'snake_adapt.'                       # prefix of the custom_data keys
 
 
 class _CdrTemplate:
@@ -50,17 +52,17 @@ class _CdrTemplate:
         self._stamped = stamped
         self._views = {}
         for name, sentinels in fields.items():
-            raw = np.asarray(sentinels, dtype="<f8").tobytes()
+            raw = np.asarray(sentinels, dtype='<f8').tobytes()
             offset = bytes(self._buffer).find(raw)
             if offset < 0 or bytes(self._buffer).find(raw, offset + 1) >= 0:
-                raise ValueError(f"{msgtype}.{name}: sentinels not found once in the CDR")
-            self._views[name] = np.frombuffer(self._buffer, dtype="<f8",
+                raise ValueError(f'{msgtype}.{name}: sentinels not found once in the CDR')
+            self._views[name] = np.frombuffer(self._buffer, dtype='<f8',
                                               count=len(sentinels), offset=offset)
 
     def fill(self, t: float, **values) -> bytes:
         if self._stamped:
             sec, nanosec = _stamp(t)
-            struct.pack_into("<iI", self._buffer, 4, sec, nanosec)
+            struct.pack_into('<iI', self._buffer, 4, sec, nanosec)
         for name, value in values.items():
             self._views[name][:] = value
         return bytes(self._buffer)
@@ -86,7 +88,8 @@ class ModelBagRecorder:
     """A bag of the model engine's run (see the module docstring)."""
 
     def __init__(self, path: str, robot, serpenoid, custom_data: dict,
-                 publish_rate: float = 100.0, gait_period: float = 0.1, dt: float = 1e-3):
+                 publish_rate: float = DEFAULT_PUBLISH_RATE,
+                 gait_period: float = DEFAULT_GAIT_PERIOD, dt: float = DEFAULT_DT):
         self._bag = BagWriter(path, {KEY + k: v for k, v in custom_data.items()}).open()
         self._serpenoid = serpenoid
         self._joint_names = list(robot.joint_names)
@@ -97,12 +100,12 @@ class ModelBagRecorder:
         self._T = types
         self._build_templates(robot)
         for topic, msgtype, qos in (
-                ("/joint_states", "sensor_msgs/msg/JointState", _STATE),
-                ("/odom", "nav_msgs/msg/Odometry", _STATE),
-                ("/com", "geometry_msgs/msg/PointStamped", _STATE),
-                ("/gait/omega", "std_msgs/msg/Float64", _COMMAND),
-                ("/gait/celerity", "std_msgs/msg/Float64", _COMMAND),
-                ("/slip_factor", "std_msgs/msg/Float64", _COMMAND)):
+                ('/joint_states', 'sensor_msgs/msg/JointState', _STATE),
+                ('/odom', 'nav_msgs/msg/Odometry', _STATE),
+                ('/com', 'geometry_msgs/msg/PointStamped', _STATE),
+                ('/gait/omega', 'std_msgs/msg/Float64', _COMMAND),
+                ('/gait/celerity', 'std_msgs/msg/Float64', _COMMAND),
+                ('/slip_factor', 'std_msgs/msg/Float64', _COMMAND)):
             self._bag.add_topic(topic, msgtype, [qos])
 
     @property
@@ -112,41 +115,41 @@ class ModelBagRecorder:
     def _build_templates(self, robot):
         T, store = self._T, self._bag._types
         n = robot.num_joints
-        vec, pnt = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Point"]
+        vec, pnt = T['geometry_msgs/msg/Vector3'], T['geometry_msgs/msg/Point']
         position, velocity, effort = (_sentinels(1e300 * k, n) for k in (1, 2, 3))
-        self._joints = _CdrTemplate(store, T["sensor_msgs/msg/JointState"](
-            header=self._header(0.0, ""), name=self._joint_names,
+        self._joints = _CdrTemplate(store, T['sensor_msgs/msg/JointState'](
+            header=self._header(0.0, ''), name=self._joint_names,
             position=np.array(position), velocity=np.array(velocity),
-            effort=np.array(effort)), "sensor_msgs/msg/JointState",
-            {"position": position, "velocity": velocity, "effort": effort})
+            effort=np.array(effort)), 'sensor_msgs/msg/JointState',
+            {'position': position, 'velocity': velocity, 'effort': effort})
         pose, quat, twist = _sentinels(4e300, 2), _sentinels(5e300, 2), _sentinels(6e300, 3)
-        self._odom = _CdrTemplate(store, T["nav_msgs/msg/Odometry"](
-            header=self._header(0.0, "odom"), child_frame_id="head_link",
-            pose=T["geometry_msgs/msg/PoseWithCovariance"](
-                pose=T["geometry_msgs/msg/Pose"](
+        self._odom = _CdrTemplate(store, T['nav_msgs/msg/Odometry'](
+            header=self._header(0.0, 'odom'), child_frame_id='head_link',
+            pose=T['geometry_msgs/msg/PoseWithCovariance'](
+                pose=T['geometry_msgs/msg/Pose'](
                     position=pnt(x=pose[0], y=pose[1], z=0.0),
-                    orientation=T["geometry_msgs/msg/Quaternion"](
+                    orientation=T['geometry_msgs/msg/Quaternion'](
                         x=0.0, y=0.0, z=quat[0], w=quat[1])),
                 covariance=np.zeros(36)),
-            twist=T["geometry_msgs/msg/TwistWithCovariance"](
-                twist=T["geometry_msgs/msg/Twist"](
+            twist=T['geometry_msgs/msg/TwistWithCovariance'](
+                twist=T['geometry_msgs/msg/Twist'](
                     linear=vec(x=twist[0], y=twist[1], z=0.0),
                     angular=vec(x=0.0, y=0.0, z=twist[2])),
-                covariance=np.zeros(36))), "nav_msgs/msg/Odometry",
-            {"position": pose, "orientation": quat, "linear": twist[:2], "angular": twist[2:]})
+                covariance=np.zeros(36))), 'nav_msgs/msg/Odometry',
+            {'position': pose, 'orientation': quat, 'linear': twist[:2], 'angular': twist[2:]})
         com = _sentinels(7e300, 2)
-        self._com = _CdrTemplate(store, T["geometry_msgs/msg/PointStamped"](
-            header=self._header(0.0, "odom"), point=pnt(x=com[0], y=com[1], z=0.0)),
-            "geometry_msgs/msg/PointStamped", {"point": com})
+        self._com = _CdrTemplate(store, T['geometry_msgs/msg/PointStamped'](
+            header=self._header(0.0, 'odom'), point=pnt(x=com[0], y=com[1], z=0.0)),
+            'geometry_msgs/msg/PointStamped', {'point': com})
         value = _sentinels(8e300, 1)
-        self._scalar = _CdrTemplate(store, T["std_msgs/msg/Float64"](data=value[0]),
-                                    "std_msgs/msg/Float64", {"data": value}, stamped=False)
+        self._scalar = _CdrTemplate(store, T['std_msgs/msg/Float64'](data=value[0]),
+                                    'std_msgs/msg/Float64', {'data': value}, stamped=False)
 
     def _header(self, t: float, frame_id: str):
         T = self._T
         sec, nanosec = _stamp(t)
-        return T["std_msgs/msg/Header"](
-            stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec), frame_id=frame_id)
+        return T['std_msgs/msg/Header'](
+            stamp=T['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec), frame_id=frame_id)
 
     def _float(self, topic: str, t: float, value: float):
         self._bag.write(topic, _ns(t), self._scalar.fill(t, data=float(value)))
@@ -164,22 +167,22 @@ class ModelBagRecorder:
             x, y, theta = (float(v) for v in pose)
             stamp = _ns(t)
             torques = joint_torques(robot, eta, q[i], qd[i], qdd[i])
-            self._bag.write("/joint_states", stamp, self._joints.fill(
+            self._bag.write('/joint_states', stamp, self._joints.fill(
                 t, position=q[i], velocity=qd[i], effort=torques))
             # head_link = F_1 turned by π about z; twist in head_link.
             yaw = theta + math.pi
-            self._bag.write("/odom", stamp, self._odom.fill(
+            self._bag.write('/odom', stamp, self._odom.fill(
                 t, position=(x, y), orientation=(math.sin(0.5 * yaw), math.cos(0.5 * yaw)),
                 linear=(-eta[0], -eta[1]), angular=(eta[2],)))
             centres = module_frames(pose, q[i], robot.module_length, robot.contact_offset)[2]
-            self._bag.write("/com", stamp, self._com.fill(t, point=centres.mean(axis=0)))  # Eq. 28
+            self._bag.write('/com', stamp, self._com.fill(t, point=centres.mean(axis=0)))  # Eq. 28
             if n % self._gait_every == 0:
-                self._float("/gait/omega", t, omega[i])
-                self._float("/gait/celerity", t, self._serpenoid.celerity(float(omega[i])))
+                self._float('/gait/omega', t, omega[i])
+                self._float('/gait/celerity', t, self._serpenoid.celerity(float(omega[i])))
 
     def cycle(self, t: float, slip_percent: float) -> None:
         """slip_factor of the cycle that ended at sim time ``t`` (s)."""
-        self._float("/slip_factor", t, slip_percent)
+        self._float('/slip_factor', t, slip_percent)
 
     def close(self) -> None:
         self._bag.close()
@@ -187,24 +190,24 @@ class ModelBagRecorder:
 
 def custom_data(args, engine: str) -> dict:
     """The snake-adapt options that rebuild a run's rows (custom_data, without prefix)."""
-    return {"engine": engine, "scenario": str(args.scenario),
-            "mu_s": "" if args.mu_s is None else repr(float(args.mu_s)),
-            "strategy": args.strategy or "", "cycles": "" if args.cycles is None else
-            str(args.cycles), "noise_pp": repr(float(args.noise_pp)),
-            "seed": str(int(args.seed)), "params": args.params or ""}
+    return {'engine': engine, 'scenario': str(args.scenario),
+            'mu_s': '' if args.mu_s is None else repr(float(args.mu_s)),
+            'strategy': args.strategy or '', 'cycles': '' if args.cycles is None else
+            str(args.cycles), 'noise_pp': repr(float(args.noise_pp)),
+            'seed': str(int(args.seed)), 'params': args.params or ''}
 
 
 def scenario_from_custom(custom: dict):
     """(scenario, options dict) of a bag written by snake-adapt."""
     from .scenario import build_strategy, load_scenario
     options = {k[len(KEY):]: v for k, v in custom.items() if k.startswith(KEY)}
-    if "scenario" not in options:
-        raise ValueError("the bag has no snake_adapt.scenario in its custom_data: it was not "
-                         "recorded by snake-adapt --bag")
-    scenario = load_scenario(options["scenario"],
-                             float(options["mu_s"]) if options.get("mu_s") else None)
-    if options.get("strategy"):
-        scenario = replace(scenario, strategy=options["strategy"])
+    if 'scenario' not in options:
+        raise ValueError('the bag has no snake_adapt.scenario in its custom_data: it was not '
+                         'recorded by snake-adapt --bag')
+    scenario = load_scenario(options['scenario'],
+                             float(options['mu_s']) if options.get('mu_s') else None)
+    if options.get('strategy'):
+        scenario = replace(scenario, strategy=options['strategy'])
         build_strategy(scenario)
     return scenario, options
 
@@ -215,60 +218,59 @@ def rows_from_bag(path: str, robot=None, gait=None, contact_offset: Optional[flo
     ``robot`` and ``gait`` default to those of the bag's ``--params`` file (the package's
     config/snake.yaml when it had none).
     """
-    from .closed_loop import CycleRow, com_speed_between, noise_hook
     from .scenario import build_strategy
     from ..model.gait import SerpenoidGait
     from ..model.params import default_config_path, gait_params_from, load_param_file, \
         robot_params_from
     from ..control.strategy import CycleMeasurement
 
-    topics = ("/slip_factor", "/gait/omega", "/odom", "/com", "/clock", "/joint_states")
+    topics = ('/slip_factor', '/gait/omega', '/odom', '/com', '/clock', '/joint_states')
     custom, messages = read_messages(path, topics)
     scenario, options = scenario_from_custom(custom)
     if robot is None or gait is None:
-        values = load_param_file(options.get("params") or default_config_path())
+        values = load_param_file(options.get('params') or default_config_path())
         robot = robot or robot_params_from(values)
         gait = gait or gait_params_from(values)
     serpenoid = SerpenoidGait(robot, gait)
     offset = robot.contact_offset if contact_offset is None else contact_offset
-    hook = noise_hook(float(options.get("noise_pp") or 0.0), int(options.get("seed") or 0))
+    hook = noise_hook(float(options.get('noise_pp') or 0.0), int(options.get('seed') or 0))
     twin = build_strategy(scenario)
     twin.reset(scenario.omega_start)
-    total = int(options["cycles"]) if options.get("cycles") else scenario.cycles
+    total = int(options['cycles']) if options.get('cycles') else scenario.cycles
     schedule = list(scenario.schedule)
     mu_now = scenario.mu_s
-    live = {"omega": None, "seen": set(), "t": None, "x": 0.0}
+    live = {'omega': None, 'seen': set(), 't': None, 'x': 0.0}
     com = []
     rows = []
     for item in messages:
         msg, t = item.message, item.log_time_ns * 1e-9
-        if item.topic == "/gait/omega":
-            live["omega"] = float(msg.data)
-            live["seen"].add(float(msg.data))
-        elif item.topic == "/odom":
+        if item.topic == '/gait/omega':
+            live['omega'] = float(msg.data)
+            live['seen'].add(float(msg.data))
+        elif item.topic == '/odom':
             pose = msg.pose.pose
             yaw = 2.0 * math.atan2(pose.orientation.z, pose.orientation.w)
-            live["x"] = pose.position.x - offset * math.cos(yaw)     # head wheel G_1
-            live["t"] = t
-        elif item.topic == "/com":
+            live['x'] = pose.position.x - offset * math.cos(yaw)     # head wheel G_1
+            live['t'] = t
+        elif item.topic == '/com':
             com.append((t, msg.point.x, msg.point.y))
-        elif item.topic == "/slip_factor":
-            if live["omega"] is None or len(rows) >= total:
+        elif item.topic == '/slip_factor':
+            if live['omega'] is None or len(rows) >= total:
                 continue
             while schedule and t >= schedule[0][0] - 1e-9:
                 mu_now = schedule.pop(0)[1]
-            omega = twin.omega if twin.omega in live["seen"] else live["omega"]
+            omega = twin.omega if twin.omega in live['seen'] else live['omega']
             celerity = serpenoid.celerity(omega)                          # Eq. 13
             slip = float(msg.data)
             v1x = celerity * (1.0 - slip / 100.0)                         # Eq. 21 inverted
-            time_s = t if options.get("engine") == "model" or live["t"] is None \
-                else max(live["t"], t)
+            time_s = t if options.get('engine') == 'model' or live['t'] is None \
+                else max(live['t'], t)
             state = twin.state
             measurement = CycleMeasurement(time_s, omega, celerity, v1x)
             decision = twin.update(hook(measurement) if hook else measurement)
             if decision.omega != omega:
-                live["seen"] = set()
-            head_x = live["x"]
+                live['seen'] = set()
+            head_x = live['x']
             mu_head = (scenario.zones.lookup(head_x)[0] if not scenario.zones.is_uniform
                        else mu_now)
             period = 2.0 * math.pi / omega
@@ -290,37 +292,37 @@ def replay_main(parser, args) -> int:
     from .output import check_output_dir, OutputError
 
     if args.bag is not None:
-        parser.error("--bag and --from-bag exclude each other")
-    if not os.path.isfile(os.path.join(args.from_bag, "metadata.yaml")):
-        parser.error(f"--from-bag = {args.from_bag!r} is not allowed: no metadata.yaml there "
-                     "(give a rosbag2 directory)")
+        parser.error('--bag and --from-bag exclude each other')
+    if not os.path.isfile(os.path.join(args.from_bag, 'metadata.yaml')):
+        parser.error(f'--from-bag = {args.from_bag!r} is not allowed: no metadata.yaml there '
+                     '(give a rosbag2 directory)')
     try:
-        out = check_output_dir(args.out, "--out")
+        out = check_output_dir(args.out, '--out')
         scenario, options, rows = rows_from_bag(args.from_bag)
     except (BagError, OutputError, ValueError) as error:
         parser.error(str(error))
     if not rows:
-        print(f"snake-adapt: the bag {args.from_bag} holds no complete cycle", file=sys.stderr)
+        print(f'snake-adapt: the bag {args.from_bag} holds no complete cycle', file=sys.stderr)
         return 1
-    write_csv(os.path.join(out, "adapt.csv"), rows)
+    write_csv(os.path.join(out, 'adapt.csv'), rows)
     seps = {} if args.no_reference else reference_separations(
         *_robot_gait(options), scenario.course_mu_s(), scenario.mu_k_ratio)
-    engine = options.get("engine", "?")
-    plot(rows, scenario, os.path.join(out, "adapt.png"), seps,
-         title=f"snake-adapt --scenario {scenario.name} --engine {engine} (from bag)"
-               + (f" (mu_s = {scenario.mu_s:g})" if scenario.uniform else ""))
+    engine = options.get('engine', '?')
+    plot(rows, scenario, os.path.join(out, 'adapt.png'), seps,
+         title=f'snake-adapt --scenario {scenario.name} --engine {engine} (from bag)'
+               + (f' (mu_s = {scenario.mu_s:g})' if scenario.uniform else ''))
     for line in summary(scenario, rows, seps):
         print(line)
-    print(f"rebuilt {len(rows)} cycles from {os.path.abspath(args.from_bag)} into {out}")
+    print(f'rebuilt {len(rows)} cycles from {os.path.abspath(args.from_bag)} into {out}')
     return 0
 
 
 def _robot_gait(options):
     from ..model.params import default_config_path, gait_params_from, load_param_file, \
         robot_params_from
-    values = load_param_file(options.get("params") or default_config_path())
+    values = load_param_file(options.get('params') or default_config_path())
     return robot_params_from(values), gait_params_from(values)
 
 
-__all__ = ["ModelBagRecorder", "custom_data", "scenario_from_custom", "rows_from_bag",
-           "replay_main"]
+__all__ = ['ModelBagRecorder', 'custom_data', 'scenario_from_custom', 'rows_from_bag',
+           'replay_main']

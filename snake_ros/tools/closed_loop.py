@@ -24,11 +24,14 @@ from ..model.params import GaitParams, RobotParams
 from .reporting import progress_bar
 from .scenario import Scenario, build_strategy
 
-# The nodes' defaults of the loop's timing.  No parameter dataclass holds them yet, so
-# each is written here once for the tools (the nodes declare the same values):
-DEFAULT_DT = 1.0e-3            # s, the simulator node's default dt
-DEFAULT_RAMP_TIME = 0.1        # s, the gait node's default omega_ramp_time
-DEFAULT_LEAD_TIME = 0.2        # s, the gait node's default omega_lead_time
+# The nodes' defaults of the loop's timing, for the tools.  No parameter dataclass in
+# model/params.py holds them yet (the nodes declare the same literals), so each is written
+# here once, and every tool takes it from here:
+DEFAULT_DT = 1.0e-3            # s, the simulator node's dt
+DEFAULT_PUBLISH_RATE = 100.0   # Hz, the simulator node's publish_rate
+DEFAULT_RAMP_TIME = 0.1        # s, the gait node's omega_ramp_time
+DEFAULT_LEAD_TIME = 0.2        # s, the gait node's omega_lead_time
+DEFAULT_GAIT_PERIOD = 0.1      # s, the gait node's publish_period
 CSV_COLUMNS = ['time_s', 'omega_rad_s', 'celerity_m_s', 'v1x_m_s', 'slip_percent',
                'mu_s_head', 'state']
 

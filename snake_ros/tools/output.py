@@ -17,38 +17,38 @@ class OutputError(ValueError):
     """An output path that cannot be used; the message is one line naming the path."""
 
 
-def check_output_dir(path: str, option: str = "--out") -> str:
+def check_output_dir(path: str, option: str = '--out') -> str:
     """Make sure ``path`` is (or can be made) a writable directory; return its absolute path.
 
     Raises OutputError naming ``option``, the path and the reason: an existing file, a
     location that cannot be created or written (e.g. under /proc).
     """
     if not path:
-        raise OutputError(f"{option} = {path!r} is not allowed: give a directory")
+        raise OutputError(f'{option} = {path!r} is not allowed: give a directory')
     absolute = os.path.abspath(path)
     if os.path.exists(absolute) and not os.path.isdir(absolute):
-        raise OutputError(f"{option} = {path!r} is not allowed: it exists and is not a "
-                          "directory")
+        raise OutputError(f'{option} = {path!r} is not allowed: it exists and is not a '
+                          'directory')
     try:
         os.makedirs(absolute, exist_ok=True)
-        probe = tempfile.NamedTemporaryFile(dir=absolute, prefix=".write-test-", delete=True)
+        probe = tempfile.NamedTemporaryFile(dir=absolute, prefix='.write-test-', delete=True)
         probe.close()
     except OSError as error:
-        raise OutputError(f"{option} = {path!r} is not allowed: cannot write there "
-                          f"({error.strerror or error})") from None
+        raise OutputError(f'{option} = {path!r} is not allowed: cannot write there '
+                          f'({error.strerror or error})') from None
     return absolute
 
 
 @contextlib.contextmanager
-def atomic_open(path: str, mode: str = "w", **kwargs):
+def atomic_open(path: str, mode: str = 'w', **kwargs):
     """Open a temporary file beside ``path``; rename it onto ``path`` only on success.
 
     On any exception (KeyboardInterrupt included) the temporary file is removed and
     ``path`` keeps its previous content.
     """
     directory = os.path.dirname(os.path.abspath(path))
-    descriptor, temporary = tempfile.mkstemp(dir=directory, prefix=f".{os.path.basename(path)}.",
-                                             suffix=".tmp")
+    descriptor, temporary = tempfile.mkstemp(dir=directory, prefix=f'.{os.path.basename(path)}.',
+                                             suffix='.tmp')
     try:
         # mkstemp makes the file 0600; give it the mode open() would have (0666 less umask).
         umask = os.umask(0)
@@ -73,9 +73,9 @@ def format_float(value) -> str:
     CSVs carry no float noise while keeping far more precision than any measure has.
     """
     if value is None:
-        return ""
+        return ''
     number = float(value)
-    rounded = float(f"{number:.12g}")
+    rounded = float(f'{number:.12g}')
     return repr(rounded)
 
 
@@ -84,7 +84,7 @@ def write_csv_atomic(path: str, columns: list[str], rows) -> None:
 
     Floats go through :func:`format_float`; str and bool values are written as they are.
     """
-    with atomic_open(path, "w", newline="", encoding="utf-8") as stream:
+    with atomic_open(path, 'w', newline='', encoding='utf-8') as stream:
         writer = csv.writer(stream)
         writer.writerow(columns)
         for row in rows:
@@ -94,7 +94,7 @@ def write_csv_atomic(path: str, columns: list[str], rows) -> None:
 
 def _cell_text(value) -> str:
     if value is None:
-        return ""
+        return ''
     if isinstance(value, (bool, str)):
         return str(value).lower() if isinstance(value, bool) else value
     if isinstance(value, int):
@@ -104,6 +104,6 @@ def _cell_text(value) -> str:
 
 def savefig_atomic(fig, path: str, **kwargs) -> None:
     """``fig.savefig`` through a temporary file, so a figure is whole or absent."""
-    extension = os.path.splitext(path)[1].lstrip(".") or "png"
-    with atomic_open(path, "wb") as stream:
+    extension = os.path.splitext(path)[1].lstrip('.') or 'png'
+    with atomic_open(path, 'wb') as stream:
         fig.savefig(stream, format=extension, **kwargs)

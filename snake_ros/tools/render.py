@@ -20,10 +20,10 @@ def module_segments(centres: np.ndarray, headings: np.ndarray, module_length: fl
 
 
 def render_snapshots(path: str, snapshots, module_length: float, contact_offset: float,
-                     com_path=None, title: str = "", times=None) -> str:
+                     com_path=None, title: str = '', times=None) -> str:
     """Write a PNG of the robot at each snapshot (a list of (centres (p,2), headings (p,)))."""
     import matplotlib
-    matplotlib.use("Agg")
+    matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
 
@@ -35,23 +35,23 @@ def render_snapshots(path: str, snapshots, module_length: float, contact_offset:
                                    contact_offset)
         colour = plt.cm.Greens(shade)
         ax.add_collection(LineCollection(segments, colors=[colour], linewidths=5,
-                                         capstyle="round"))
-        ax.plot(centres[:, 0], centres[:, 1], "o", color="black", markersize=2)
-        ax.plot(*segments[0, 0], "o", color="firebrick", markersize=5)   # the nose
+                                         capstyle='round'))
+        ax.plot(centres[:, 0], centres[:, 1], 'o', color='black', markersize=2)
+        ax.plot(*segments[0, 0], 'o', color='firebrick', markersize=5)   # the nose
         if times is not None:
-            ax.annotate(f"{times[index]:.1f} s", segments[0, 0], textcoords="offset points",
-                        xytext=(0, 8), ha="center", fontsize=7)
+            ax.annotate(f'{times[index]:.1f} s', segments[0, 0], textcoords='offset points',
+                        xytext=(0, 8), ha='center', fontsize=7)
     if com_path is not None:
         com_path = np.asarray(com_path, dtype=float)
-        ax.plot(com_path[:, 0], com_path[:, 1], "--", color="steelblue", lw=1,
-                label="path of the CoM")
-    ax.plot([], [], "o", color="firebrick", label="head (nose)")
-    ax.legend(loc="upper right", fontsize=8)
-    ax.set_aspect("equal")
+        ax.plot(com_path[:, 0], com_path[:, 1], '--', color='steelblue', lw=1,
+                label='path of the CoM')
+    ax.plot([], [], 'o', color='firebrick', label='head (nose)')
+    ax.legend(loc='upper right', fontsize=8)
+    ax.set_aspect('equal')
     ax.autoscale_view()
     ax.margins(0.08)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
+    ax.set_xlabel('x (m)')
+    ax.set_ylabel('y (m)')
     ax.grid(True, alpha=0.3)
     if title:
         ax.set_title(title)

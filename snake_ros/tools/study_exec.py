@@ -66,7 +66,7 @@ class TaskResult:
 def validate_protocol(protocol: str, omega_deg, settle_cycles, max_cycles) -> None:
     """ValueError naming the option when the protocol or its options are not allowed."""
     if protocol not in PROTOCOLS:
-        raise ValueError(f"--protocol = {protocol!r} is not allowed: use one of "
+        raise ValueError(f'--protocol = {protocol!r} is not allowed: use one of '
                          f"{', '.join(PROTOCOLS)}")
     _protocols.validate_protocol_options(protocol, list(omega_deg), settle_cycles,
                                          max_cycles)
@@ -75,7 +75,7 @@ def validate_protocol(protocol: str, omega_deg, settle_cycles, max_cycles) -> No
 def simulate(robot: RobotParams, gait: GaitParams, protocol: str, omega_deg, settle_cycles,
              max_cycles) -> list[tuple]:
     """Measures of each ω (deg/s) under ``protocol``: a list of tuples as in TaskResult."""
-    if protocol == "ramp":
+    if protocol == 'ramp':
         cells = _protocols.run_ramp(robot, gait, list(omega_deg),
                                     settle_cycles=settle_cycles or 0)
     else:
@@ -99,9 +99,9 @@ def warm_up() -> float:
         return 0.0
     start = time.perf_counter()
     robot, gait = RobotParams(), GaitParams()
-    simulate(robot, gait, "rest", (2000.0,), 0, None)
-    simulate(robot, gait, "ramp", (1500.0, 2000.0), 0, None)
-    simulate(robot, gait, "steady", (2000.0,), None, 3)
+    simulate(robot, gait, 'rest', (2000.0,), 0, None)
+    simulate(robot, gait, 'ramp', (1500.0, 2000.0), 0, None)
+    simulate(robot, gait, 'steady', (2000.0,), None, 3)
     _WARM_PID = os.getpid()
     return time.perf_counter() - start
 
@@ -136,32 +136,32 @@ class Runner:
         self.parent_warm_up_s = 0.0
         self._cluster = None
         self._client = None
-        if mode == "pool":
+        if mode == 'pool':
             # Forked workers inherit the kernels compiled here: one compile for the pool.
             self.parent_warm_up_s = warm_up()
             self._jobs = jobs
             self.executor = cf.ProcessPoolExecutor(
-                max_workers=jobs, mp_context=multiprocessing.get_context("fork"),
+                max_workers=jobs, mp_context=multiprocessing.get_context('fork'),
                 initializer=_pool_worker_init)
-            self.address = f"local process pool of {jobs}"
+            self.address = f'local process pool of {jobs}'
             return
         import logging
 
         from distributed import Client, LocalCluster
-        if mode == "local-cluster":
+        if mode == 'local-cluster':
             # Loopback only, on ports the OS picks; the scheduler's HTTP routes (which
             # it always serves) too, instead of its default 8787.
             self._cluster = LocalCluster(
-                n_workers=jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
+                n_workers=jobs, threads_per_worker=1, processes=True, host='127.0.0.1',
                 dashboard_address=None, silence_logs=logging.ERROR,
-                scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
+                scheduler_kwargs={'dashboard': False, 'dashboard_address': '127.0.0.1:0'})
             self._client = Client(self._cluster)
-            self.address = f"Dask LocalCluster of {jobs} at {self._cluster.scheduler_address}"
-        elif mode == "scheduler":
-            self._client = Client(scheduler, timeout="20s")
-            self.address = f"Dask scheduler {scheduler}"
+            self.address = f'Dask LocalCluster of {jobs} at {self._cluster.scheduler_address}'
+        elif mode == 'scheduler':
+            self._client = Client(scheduler, timeout='20s')
+            self.address = f'Dask scheduler {scheduler}'
         else:
-            raise ValueError(f"mode = {mode!r} is not allowed: pool, local-cluster or scheduler")
+            raise ValueError(f'mode = {mode!r} is not allowed: pool, local-cluster or scheduler')
         # pure=False: every submission is a new task, never deduplicated by argument hash.
         self.executor = self._client.get_executor(pure=False)
 

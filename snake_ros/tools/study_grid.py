@@ -19,16 +19,16 @@ from ..model.params import GaitParams, RobotParams, check_range
 
 from ..model.protocols import DEFAULT_OMEGA_DEG, OMEGA_DEG_MAX, OMEGA_DEG_MIN
 
-OMEGA_AXIS = "omega_deg"
+OMEGA_AXIS = 'omega_deg'
 # Parameters that are not plain RobotParams/GaitParams fields.
 DERIVED_AXES = {
-    "mu_k_ratio": "mu_k = mu_k_ratio * mu_s, in [0, 1]",
-    OMEGA_AXIS: "gait frequency in deg/s, strictly increasing",
-    "winding_angle_deg": "winding angle alpha_o in degrees, in (0, 90]",
+    'mu_k_ratio': 'mu_k = mu_k_ratio * mu_s, in [0, 1]',
+    OMEGA_AXIS: 'gait frequency in deg/s, strictly increasing',
+    'winding_angle_deg': 'winding angle alpha_o in degrees, in (0, 90]',
 }
 # Fields that a grid cannot name directly, and what to use instead.
-REPLACED = {"mu_k": "mu_k_ratio", "omega": OMEGA_AXIS}
-INTEGER_AXES = ("num_modules", "direction")
+REPLACED = {'mu_k': 'mu_k_ratio', 'omega': OMEGA_AXIS}
+INTEGER_AXES = ('num_modules', 'direction')
 ROBOT_AXES = tuple(f.name for f in fields(RobotParams) if f.name not in REPLACED)
 GAIT_AXES = tuple(f.name for f in fields(GaitParams) if f.name not in REPLACED)
 AXIS_NAMES = ROBOT_AXES + GAIT_AXES + tuple(DERIVED_AXES)
@@ -54,58 +54,58 @@ class Axis:
 def parse_spec(name: str, text) -> tuple:
     """``start:stop:count`` (inclusive) or a comma list (str, or a YAML list / number)
     -> the axis values.  Raises ValueError naming ``--grid NAME``, the value and the form."""
-    label = f"--grid {name}"
+    label = f'--grid {name}'
     if isinstance(text, (list, tuple)):
         items = list(text)
     elif isinstance(text, (int, float)) and not isinstance(text, bool):
         items = [text]
-    elif isinstance(text, str) and text.count(":") == 2:
-        start, stop, count = text.split(":")
+    elif isinstance(text, str) and text.count(':') == 2:
+        start, stop, count = text.split(':')
         try:
             start, stop, count = float(start), float(stop), int(count)
         except ValueError:
-            raise ValueError(f"{label} = {text!r} is not start:stop:count with numbers and a "
-                             "whole count") from None
+            raise ValueError(f'{label} = {text!r} is not start:stop:count with numbers and a '
+                             'whole count') from None
         if not (math.isfinite(start) and math.isfinite(stop)) or count < 1 or \
                 (count == 1 and stop != start) or (count > 1 and stop <= start):
-            raise ValueError(f"{label} = {text!r} is not allowed: need stop > start and count "
-                             ">= 2 (or count 1 with start = stop)")
+            raise ValueError(f'{label} = {text!r} is not allowed: need stop > start and count '
+                             '>= 2 (or count 1 with start = stop)')
         items = list(np.linspace(start, stop, count))
     elif isinstance(text, str):
-        items = [item for item in text.split(",") if item.strip()]
+        items = [item for item in text.split(',') if item.strip()]
     else:
-        raise ValueError(f"{label} = {text!r} is not start:stop:count or a comma list")
+        raise ValueError(f'{label} = {text!r} is not start:stop:count or a comma list')
     values = []
     for item in items:
         try:
             number = float(item)
         except (TypeError, ValueError):
-            raise ValueError(f"{label} = {text!r} is not allowed: {item!r} is not a "
-                             "number") from None
+            raise ValueError(f'{label} = {text!r} is not allowed: {item!r} is not a '
+                             'number') from None
         if not math.isfinite(number):
-            raise ValueError(f"{label} = {text!r} is not allowed: values must be finite")
+            raise ValueError(f'{label} = {text!r} is not allowed: values must be finite')
         values.append(number)
     if not values:
-        raise ValueError(f"{label} = {text!r} is empty: give at least one value")
+        raise ValueError(f'{label} = {text!r} is empty: give at least one value')
     if name in INTEGER_AXES:
         if any(v != round(v) for v in values):
-            raise ValueError(f"{label} = {text!r} is not allowed: {name} takes whole numbers")
+            raise ValueError(f'{label} = {text!r} is not allowed: {name} takes whole numbers')
         values = [int(round(v)) for v in values]
     else:
         values = [clean(v) for v in values]
     if len(set(values)) != len(values):
-        raise ValueError(f"{label} = {text!r} is not allowed: values must be distinct")
+        raise ValueError(f'{label} = {text!r} is not allowed: values must be distinct')
     if name == OMEGA_AXIS and any(b <= a for a, b in zip(values, values[1:])):
-        raise ValueError(f"{label} = {text!r} is not allowed: must be strictly increasing")
+        raise ValueError(f'{label} = {text!r} is not allowed: must be strictly increasing')
     return tuple(values)
 
 
 def check_axis_name(name: str) -> None:
     """Raise ValueError unless ``name`` is a parameter a grid can vary."""
     if name in REPLACED:
-        raise ValueError(f"--grid {name} is not allowed: vary {REPLACED[name]} instead")
+        raise ValueError(f'--grid {name} is not allowed: vary {REPLACED[name]} instead')
     if name not in AXIS_NAMES:
-        raise ValueError(f"--grid {name} is not a study parameter: use one of "
+        raise ValueError(f'--grid {name} is not a study parameter: use one of '
                          f"{', '.join(AXIS_NAMES)}")
 
 
@@ -114,18 +114,18 @@ def check_axis_values(axis: Axis, robot: RobotParams, gait: GaitParams) -> None:
     the allowed range (the message of the parameter's own check)."""
     for value in axis.values:
         try:
-            if axis.name == "mu_k_ratio":
-                check_range("mu_k_ratio", value, 0.0, 1.0, units="mu_k = mu_k_ratio * mu_s")
+            if axis.name == 'mu_k_ratio':
+                check_range('mu_k_ratio', value, 0.0, 1.0, units='mu_k = mu_k_ratio * mu_s')
             elif axis.name == OMEGA_AXIS:
-                check_range(OMEGA_AXIS, value, OMEGA_DEG_MIN, OMEGA_DEG_MAX, units="deg/s")
-            elif axis.name == "winding_angle_deg":
-                check_range("winding_angle_deg", value, 0.0, 90.0, low_open=True, units="deg")
+                check_range(OMEGA_AXIS, value, OMEGA_DEG_MIN, OMEGA_DEG_MAX, units='deg/s')
+            elif axis.name == 'winding_angle_deg':
+                check_range('winding_angle_deg', value, 0.0, 90.0, low_open=True, units='deg')
             elif axis.name in ROBOT_AXES:
                 scaled_robot(robot, {axis.name: value}, ())
             else:
                 gait.replace(**{axis.name: value})
         except (TypeError, ValueError) as error:
-            raise ValueError(f"--grid {axis.name}: {error}") from None
+            raise ValueError(f'--grid {axis.name}: {error}') from None
 
 
 def scaled_robot(base: RobotParams, values: dict, grid_names) -> RobotParams:
@@ -135,18 +135,18 @@ def scaled_robot(base: RobotParams, values: dict, grid_names) -> RobotParams:
     themselves, ``module_inertia`` scales with m·L² and ``contact_offset`` with L.
     """
     changes = {k: v for k, v in values.items() if k in ROBOT_AXES}
-    mass = changes.get("module_mass", base.module_mass)
-    length = changes.get("module_length", base.module_length)
-    if "module_inertia" not in grid_names and "module_inertia" not in changes and \
+    mass = changes.get('module_mass', base.module_mass)
+    length = changes.get('module_length', base.module_length)
+    if 'module_inertia' not in grid_names and 'module_inertia' not in changes and \
             (mass, length) != (base.module_mass, base.module_length):
-        changes["module_inertia"] = base.module_inertia * (mass / base.module_mass) * \
+        changes['module_inertia'] = base.module_inertia * (mass / base.module_mass) * \
             (length / base.module_length) ** 2
-    if "contact_offset" not in grid_names and "contact_offset" not in changes and \
+    if 'contact_offset' not in grid_names and 'contact_offset' not in changes and \
             length != base.module_length:
-        changes["contact_offset"] = base.contact_offset * length / base.module_length
-    mu_s = changes.get("mu_s", base.mu_s)
-    ratio = values.get("mu_k_ratio", base_ratio(base))
-    changes["mu_k"] = clean(ratio * mu_s)
+        changes['contact_offset'] = base.contact_offset * length / base.module_length
+    mu_s = changes.get('mu_s', base.mu_s)
+    ratio = values.get('mu_k_ratio', base_ratio(base))
+    changes['mu_k'] = clean(ratio * mu_s)
     return base.replace(**changes)
 
 
@@ -158,8 +158,8 @@ def base_ratio(robot: RobotParams) -> float:
 def scaled_gait(base: GaitParams, values: dict) -> GaitParams:
     """The base gait with the grid's gait ``values`` applied (validated); ω is per cell."""
     changes = {k: v for k, v in values.items() if k in GAIT_AXES}
-    if "winding_angle_deg" in values:
-        changes["winding_angle"] = math.radians(values["winding_angle_deg"])
+    if 'winding_angle_deg' in values:
+        changes['winding_angle'] = math.radians(values['winding_angle_deg'])
     return base.replace(**changes)
 
 
@@ -182,10 +182,10 @@ class StudyGrid:
             check_axis_name(name)
         if len(set(names)) != len(names):
             twice = sorted({n for n in names if names.count(n) > 1})
-            raise ValueError(f"--grid {twice[0]} is given twice: give each parameter once")
-        if "winding_angle" in names and "winding_angle_deg" in names:
-            raise ValueError("--grid winding_angle and winding_angle_deg are both given: "
-                             "give one")
+            raise ValueError(f'--grid {twice[0]} is given twice: give each parameter once')
+        if 'winding_angle' in names and 'winding_angle_deg' in names:
+            raise ValueError('--grid winding_angle and winding_angle_deg are both given: '
+                             'give one')
         if OMEGA_AXIS not in names:
             axes = list(axes) + [Axis(OMEGA_AXIS, parse_spec(OMEGA_AXIS, DEFAULT_OMEGA_DEG))]
         for axis in axes:
@@ -210,8 +210,8 @@ class StudyGrid:
                 robot = scaled_robot(self.base_robot, values, names)
                 gait = scaled_gait(self.base_gait, values)
             except ValueError as error:
-                where = ", ".join(f"{k} = {format_value(v)}" for k, v in values.items())
-                raise ValueError(f"--grid cell ({where}): {error}") from None
+                where = ', '.join(f'{k} = {format_value(v)}' for k, v in values.items())
+                raise ValueError(f'--grid cell ({where}): {error}') from None
             groups.append(Group(index, values, robot, gait))
         return groups
 
@@ -237,7 +237,7 @@ class StudyGrid:
 def format_value(value) -> str:
     """A grid value as it is written in the CSVs."""
     if isinstance(value, (bool, np.bool_)):
-        return "true" if value else "false"
+        return 'true' if value else 'false'
     if isinstance(value, (int, np.integer)):
         return str(int(value))
     return format_float(value)
