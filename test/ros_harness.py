@@ -38,8 +38,8 @@ from install_env import source_install_setup  # noqa: E402
 from snake_ros.tools import node_process  # noqa: E402
 
 
-
 # --------------------------------------------------------------------------- locate
+
 
 def package_prefix():
     """Install prefix of snake_ros as ament_index_python finds it.
@@ -89,6 +89,7 @@ def node_environment(domain):
 
 # --------------------------------------------------------------------------- processes
 
+
 def _report_ignored(proc, sig, wait):
     sys.stderr.write(f'[ros_harness] {proc.label} (pid {proc.pid}) ignored '
                      f'{sig.name} for {wait} s\n')
@@ -106,6 +107,7 @@ class NodeProcess(node_process.NodeProcess):
 
 
 # --------------------------------------------------------------------------- messages
+
 
 class Recorder:
     """Subscription callback that keeps every message with its wall receipt time."""
@@ -322,6 +324,7 @@ class ParameterClient:
 
 # --------------------------------------------------------------------------- session
 
+
 class RosSession:
     """One domain: the test node plus the processes started in it."""
 
@@ -412,6 +415,7 @@ def assert_clean_exit(proc):
 
 
 # --------------------------------------------------------------------------- robot state
+
 
 def joint_positions(msg, names):
     """Positions of ``names`` from a JointState (by name, in that order), as a list."""

@@ -95,8 +95,8 @@ def test_ros_run_rebuilds_from_its_bag(tmp_path):
     info = {}
     with domain_id() as domain:
         live = ros_engine.run_ros(scenario, cycles=8, domain=int(domain), info=info,
-                             real_time_factor=REAL_TIME_FACTOR,
-                             bag=str(bag), bag_custom_data=custom_data(options, 'ros'))
+                                  real_time_factor=REAL_TIME_FACTOR,
+                                  bag=str(bag), bag_custom_data=custom_data(options, 'ros'))
     assert all(code == 0 for code in info['exit_codes'].values()), info
     assert len(live) == 8
     _, _, rebuilt = rows_from_bag(str(bag))

@@ -164,13 +164,11 @@ def main(argv=None) -> int:
             bag = None
             if args.bag is not None:
                 from .adapt_bag import custom_data, ModelBagRecorder
+                publish_rate = float(params.get('publish_rate', DEFAULT_PUBLISH_RATE))
+                gait_period = float(params.get('publish_period', DEFAULT_GAIT_PERIOD))
                 bag = ModelBagRecorder(args.bag, robot, SerpenoidGait(robot, gait),
-                                       custom_data(args, 'model'),
-                                       publish_rate=float(params.get('publish_rate',
-                                                                      DEFAULT_PUBLISH_RATE)),
-                                       gait_period=float(params.get('publish_period',
-                                                                     DEFAULT_GAIT_PERIOD)),
-                                       dt=dt)
+                                       custom_data(args, 'model'), publish_rate=publish_rate,
+                                       gait_period=gait_period, dt=dt)
             try:
                 run_model(scenario, robot, gait, dt=dt, ramp_time=ramp_time,
                           lead_time=lead_time, progress=not args.no_progress,

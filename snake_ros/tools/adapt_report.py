@@ -72,7 +72,6 @@ def change_indices(scenario: Scenario, rows: Sequence[CycleRow]) -> list[int]:
     return indices
 
 
-
 def write_csv(path: str, rows: Sequence[CycleRow]) -> None:
     """DIR/adapt.csv, header CSV_COLUMNS, written atomically (whole or absent), floats
     without float noise."""

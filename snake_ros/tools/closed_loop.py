@@ -176,8 +176,6 @@ def noise_hook(sigma_pp: float, seed: int = 0) -> Optional[Callable]:
     return hook
 
 
-
-
 def com_speed_between(samples, t0: float, t1: float) -> float:
     """|CoM(t1) − CoM(t0)| / (t1 − t0) from stamped samples (nan if they do not cover it)."""
     if len(samples) < 2 or samples[0][0] > t0 or samples[-1][0] < t1 - 0.02:
@@ -188,5 +186,3 @@ def com_speed_between(samples, t0: float, t1: float) -> float:
     x0, y0 = np.interp(t0, times, xs), np.interp(t0, times, ys)
     x1, y1 = np.interp(t1, times, xs), np.interp(t1, times, ys)
     return float(math.hypot(x1 - x0, y1 - y0) / (t1 - t0))
-
-

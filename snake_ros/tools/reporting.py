@@ -73,4 +73,3 @@ def read_rows(path: str) -> list[dict]:
 def ground_line(mu_s: float, text: str) -> str:
     """A summary line about the ground of static friction ``mu_s``."""
     return f'mu_s = {mu_s:4.2f}: {text}'
-

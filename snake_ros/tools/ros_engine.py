@@ -67,7 +67,6 @@ def _discovery_for_init(env: dict):
                 os.environ[name] = value
 
 
-
 class RosEngine:
     """
     The scenario in closed loop through the installed nodes, one run per engine.
@@ -315,10 +314,10 @@ class RosEngine:
         while time.monotonic() < spin_end and \
                 len(distinct(log.commands)) < len(log.wanted_commands()):
             self.executor.spin_once(timeout_sec=SPIN_STEP)
-        distinct, wanted = distinct(log.commands), log.wanted_commands()
-        self.info['command_mismatches'] = sum(1 for a, b in zip(distinct, wanted)
+        commands, wanted = distinct(log.commands), log.wanted_commands()
+        self.info['command_mismatches'] = sum(1 for a, b in zip(commands, wanted)
                                               if abs(a - b) > 1e-9 * b)
-        self.info['commands'] = distinct
+        self.info['commands'] = commands
 
     # ------------------------------------------------------------------- stop
     def stop(self) -> dict:

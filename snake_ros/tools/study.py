@@ -159,7 +159,6 @@ def _runner(args) -> Runner:
     return Runner('pool', jobs=args.jobs or os.cpu_count() or 1)
 
 
-
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -28,6 +28,7 @@ def write_study_csv(study) -> str:
             stream.write(study.lines[cell])
     return path
 
+
 def separations(study) -> list[dict]:
     """One row per group: ω_sep (the measured protocol's) and the measures there."""
     rows = []
@@ -49,15 +50,17 @@ def separations(study) -> list[dict]:
         row['unconverged_cells'] = int(unconverged.sum())
         # Those that bear on ω_sep: at or below it (all of them when there is none).
         row['unconverged_to_sep'] = int(unconverged[:len(omegas) if index is None
-                                                     else index + 1].sum())
+                                                    else index + 1].sum())
         rows.append(row)
     return rows
+
 
 def separation_columns(study) -> list[str]:
     """Columns of separation.csv: the group axes, the separation measures, the flags."""
     names = [a.name for a in study.grid.group_axes]
     return names + [c for c in SEPARATION_COLUMNS if c not in names] + \
         ['protocol', 'unconverged_cells', 'unconverged_to_sep']
+
 
 def best(study, separations: list[dict]) -> tuple[list[str], list[dict]]:
     """For each ground (μ_s, and μ_k/μ_s if on the grid): the group with the highest
@@ -84,6 +87,7 @@ def best(study, separations: list[dict]) -> tuple[list[str], list[dict]]:
         out['groups_with_separation'] = len(found)
         table.append(out)
     return columns, table
+
 
 def write_results(study) -> dict:
     """study.csv, separation.csv and best.csv (each atomically); returns the tables."""

@@ -27,9 +27,7 @@ import multiprocessing  # noqa: E402
 import os  # noqa: E402
 import queue as queue_module  # noqa: E402
 import sys  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
-
-import numpy as np  # noqa: E402
+from dataclasses import asdict, dataclass  # noqa: E402
 
 from ..model import protocols  # noqa: E402
 from .output import OutputError, check_output_dir, write_csv_atomic  # noqa: E402
@@ -50,20 +48,13 @@ DEFAULT_OMEGA_DEG = protocols.DEFAULT_OMEGA_DEG
 
 
 @dataclass(frozen=True)
-class SweepPoint:
-    """One cell of the sweep (SI units, ω also in deg/s), measured by ``protocol``."""
+class SweepPoint(protocols.CellResult):
+    """One cell of the sweep: its measured cycle (``protocols.CellResult``: SI units, ω
+    also in deg/s) on the ground ``mu_s``, ``mu_k``, measured by ``protocol``."""
 
-    mu_s: float
-    mu_k: float
-    omega_deg_s: float
-    omega_rad_s: float
-    celerity_m_s: float
-    v1x_m_s: float
-    slip_percent: float
-    com_speed_m_s: float
+    mu_s: float = math.nan
+    mu_k: float = math.nan
     protocol: str = 'rest'
-    cycles: int = 0
-    converged: bool = True
 
 
 # --------------------------------------------------------------------- the sweep
@@ -92,9 +83,7 @@ def _run_task(task):
     else:
         cells = [protocols.run_cell(robot, gait, kind, omegas[0], settle, max_cycles)]
         report(1)
-    return [SweepPoint(mu_s, mu_k, c.omega_deg_s, c.omega_rad_s, c.celerity_m_s, c.v1x_m_s,
-                       c.slip_percent, c.com_speed_m_s, kind, c.cycles, c.converged)
-            for c in cells]
+    return [SweepPoint(**asdict(c), mu_s=mu_s, mu_k=mu_k, protocol=kind) for c in cells]
 
 
 def _warm_up(robot: RobotParams, gait: GaitParams) -> None:
@@ -237,7 +226,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help='run all three protocols into DIR/<protocol>/, draw '
                         'DIR/protocols.png and print the omega_sep table')
     parser.add_argument('--mu-s', default=DEFAULT_MU_S,
-                        help=f'comma list of static friction coefficients (default {DEFAULT_MU_S})')
+                        help='comma list of static friction coefficients (default '
+                        f'{DEFAULT_MU_S})')
     parser.add_argument('--mu-k-ratio', type=float, default=DEFAULT_MU_K_RATIO,
                         help=f'mu_k = ratio * mu_s, in [0, 1] (default {DEFAULT_MU_K_RATIO:g})')
     parser.add_argument('--omega-deg', default=DEFAULT_OMEGA_DEG,

@@ -46,8 +46,8 @@ def parse_omega_grid(text: str) -> np.ndarray:
         except ValueError:
             raise ValueError(f'--omega-deg = {text!r} is not start:stop:count with a whole '
                              'count') from None
-        if not 2 <= count <= MAX_GRID_POINTS or not (math.isfinite(start) and
-                                                      math.isfinite(stop)) or stop <= start:
+        if not 2 <= count <= MAX_GRID_POINTS or not (math.isfinite(start)
+                                                     and math.isfinite(stop)) or stop <= start:
             raise ValueError(f'--omega-deg = {text!r} is not allowed: need stop > start and '
                              f'2 <= count <= {MAX_GRID_POINTS}')
         grid = np.linspace(start, stop, count)

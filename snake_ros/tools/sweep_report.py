@@ -78,7 +78,6 @@ def unconverged_summary(points: list) -> list[str]:
     return lines
 
 
-
 def separation_lines(protocol: str, seps: list[Separation]) -> list[str]:
     """One line per μ_s: ω_sep by ``protocol`` and the speeds there (or why there is none)."""
     lines = []
@@ -187,4 +186,3 @@ def separation_table(seps_by_protocol: dict) -> list[str]:
         exponents.append('–' if slope is None else f'{slope:.3f}')
     lines.append('| fitted exponent of ω_sep ∝ μ_s^x | ' + ' | '.join(exponents) + ' |')
     return lines
-
