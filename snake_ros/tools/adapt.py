@@ -1,4 +1,5 @@
-"""``snake-adapt``: the ground-adaptive gait in closed loop on a named scenario.
+"""
+``snake-adapt``: the ground-adaptive gait in closed loop on a named scenario.
 
     snake-adapt --scenario constant|step|patches [--mu-s X] --engine model|ros --out DIR
                 [--params FILE.yaml] [--cycles N] [--noise-pp SIGMA --seed S]
@@ -109,9 +110,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """``snake-adapt``: check everything (``--out`` last of the checks), run, write
-    DIR/adapt.csv and DIR/adapt.png atomically; or, with ``--from-bag``, rebuild them
-    from a recorded bag.
+    """
+    Run ``snake-adapt``; returns the exit code.
+
+    Checks everything (``--out`` last of the checks), runs, writes DIR/adapt.csv and
+    DIR/adapt.png atomically; or, with ``--from-bag``, rebuilds them from a recorded bag.
 
     Every refusal is one line, exit code 2. A stop signal (``stop_signals.Stopped``,
     raised by the entry point's handlers) or Ctrl-C ends the run with one line: the
@@ -215,8 +218,11 @@ def main(argv=None) -> int:
 
 
 def _stopped(stop, stage: str, rows, scenario, out, title: str) -> int:
-    """After a stop signal or Ctrl-C: write the cycles that finished, say so in one line,
-    return 128 + the signal number."""
+    """
+    Write the cycles that finished after a stop signal or Ctrl-C.
+
+    Says so in one line and returns 128 + the signal number.
+    """
     import signal as _signal
     signum = getattr(stop, 'signum', int(_signal.SIGINT))
     name = _signal.Signals(signum).name

@@ -1,4 +1,5 @@
-"""What ``snake-adapt`` reports: adapt.csv, adapt.png, the summary and its references.
+"""
+What ``snake-adapt`` reports: adapt.csv, adapt.png, the summary and its references.
 
 ``write_csv``/``read_csv`` are adapt.csv (one row per cycle, header ``CSV_COLUMNS``);
 ``plot`` draws ω, the speeds and the slip against time over the ground under the head;
@@ -26,7 +27,8 @@ REFERENCE_PROTOCOL = 'steady'   # sweep protocol of the reference ω_sep
 def reference_separations(robot: RobotParams, gait: GaitParams, mu_s_values,
                           mu_k_ratio: float, protocol: str = REFERENCE_PROTOCOL,
                           omega_deg: Optional[Sequence[float]] = None) -> dict:
-    """ω_sep (rad/s) per μ_s by the sweep ``protocol`` on a fine grid (None: no plateau).
+    """
+    ω_sep (rad/s) per μ_s by the sweep ``protocol`` on a fine grid (None: no plateau).
 
     The default grid is 20°/s (the plateau) and 2 % steps from 60 to 2000°/s.
     """
@@ -57,8 +59,11 @@ def mean_com_speed(rows: Sequence[CycleRow]) -> float:
 
 
 def change_indices(scenario: Scenario, rows: Sequence[CycleRow]) -> list[int]:
-    """Index of the first cycle that ends after each change of ground (schedule time, or
-    the head entering a new zone)."""
+    """
+    Find the first cycle that ends after each change of ground.
+
+    A change is a schedule time, or the head entering a new zone; returns the indices.
+    """
     indices = []
     if scenario.schedule:
         for time_s, _ in scenario.schedule:
@@ -73,8 +78,11 @@ def change_indices(scenario: Scenario, rows: Sequence[CycleRow]) -> list[int]:
 
 
 def write_csv(path: str, rows: Sequence[CycleRow]) -> None:
-    """DIR/adapt.csv, header CSV_COLUMNS, written atomically (whole or absent), floats
-    without float noise."""
+    """
+    Write DIR/adapt.csv, header CSV_COLUMNS.
+
+    Written atomically (whole or absent), floats without float noise.
+    """
     write_csv_atomic(path, CSV_COLUMNS, rows)
 
 

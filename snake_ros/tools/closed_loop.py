@@ -1,4 +1,5 @@
-"""The closed loop on the model: ``SnakeSimulation`` and a strategy, one cycle at a time.
+"""
+The closed loop on the model: ``SnakeSimulation`` and a strategy, one cycle at a time.
 
 ``run_model`` runs a scenario as the nodes do it: the gait's phase integral
 (``OmegaSchedule``) reaches a new ω by the gait node's smoothstep ramp of
@@ -55,7 +56,8 @@ class CycleRow:
 
 
 def crawl_pose(robot: RobotParams, gait: GaitParams, heading: float = 0.0):
-    """Head pose (x, y, θ_1) at phase 0 that makes the robot crawl along ``heading``.
+    """
+    Head pose (x, y, θ_1) at phase 0 that makes the robot crawl along ``heading``.
 
     Head-first, the robot moves along the chord from the tail end to the nose (one
     full wave on the body for K_n = 1), so θ_1 turns that chord onto ``heading``.
@@ -78,7 +80,8 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
               progress: bool = False,
               measurement_hook: Optional[Callable] = None,
               rows: Optional[list] = None, bag=None) -> list[CycleRow]:
-    """Closed loop on the model, one cycle at a time.
+    """
+    Run the closed loop on the model, one cycle at a time.
 
     After each cycle the strategy's ω is commanded as the gait node does it: a
     smoothstep ramp of ``ramp_time`` starting ``lead_time`` after the command
@@ -166,7 +169,7 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
 
 
 def noise_hook(sigma_pp: float, seed: int = 0) -> Optional[Callable]:
-    """A measurement_hook adding N(0, sigma_pp²) percentage points to the slip."""
+    """Make a measurement_hook that adds N(0, sigma_pp²) percentage points to the slip."""
     if not sigma_pp:
         return None
     rng = np.random.default_rng(seed)

@@ -1,4 +1,5 @@
-"""One installed snake_ros executable as a child process, as ``ros2 run`` would start it.
+"""
+One installed snake_ros executable as a child process, as ``ros2 run`` would start it.
 
 Shared by ``snake-adapt --engine ros`` (``ros_engine.RosEngine``) and the process-level
 tests (test/ros_harness.py): the executable is ``lib/snake_ros/<name>`` under the install
@@ -32,7 +33,8 @@ def package_prefix() -> str:
 
 
 def executable_path(name: str, prefix: Optional[str] = None) -> str:
-    """Path of ``lib/snake_ros/<name>`` under ``prefix`` (default: ``package_prefix()``).
+    """
+    Path of ``lib/snake_ros/<name>`` under ``prefix`` (default: ``package_prefix()``).
 
     Raises FileNotFoundError when it is not an installed executable.
     """
@@ -43,7 +45,8 @@ def executable_path(name: str, prefix: Optional[str] = None) -> str:
 
 
 def loopback_environment(base: Mapping[str, str], domain: int) -> dict:
-    """A copy of ``base`` for a ROS process on ``domain`` that stays on loopback.
+    """
+    Copy ``base`` into the environment of a ROS process on ``domain`` kept on loopback.
 
     Sets ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and PYTHONUNBUFFERED, and
     drops ROS_STATIC_PEERS and ROS_LOCALHOST_ONLY.
@@ -58,7 +61,7 @@ def loopback_environment(base: Mapping[str, str], domain: int) -> dict:
 
 
 def format_parameter(value) -> str:
-    """A Python value as the YAML text that ``--ros-args -p name:=value`` parses."""
+    """Write a Python value as the YAML text that ``--ros-args -p name:=value`` parses."""
     if isinstance(value, bool):
         return 'true' if value else 'false'
     if isinstance(value, int):
@@ -164,7 +167,7 @@ class NodeProcess:
         return self.returncode
 
     def cpu_seconds(self) -> float:
-        """utime + stime of the process so far (s), from /proc/<pid>/stat."""
+        """Return the CPU time (utime + stime, s) of the process so far, from /proc/<pid>/stat."""
         with open(f'/proc/{self.pid}/stat') as stream:
             fields = stream.read().rsplit(')', 1)[1].split()
         ticks = os.sysconf(os.sysconf_names['SC_CLK_TCK'])

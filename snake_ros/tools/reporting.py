@@ -1,4 +1,5 @@
-"""What the tools' reports share: progress bars, figures, CSV rows and summary lines.
+"""
+What the tools' reports share: progress bars, figures, CSV rows and summary lines.
 
 The sweep, ``snake-adapt`` and the study write their results through these, so that every
 progress bar goes to stderr the same way, every figure is drawn off-screen (Agg) and saved
@@ -29,8 +30,12 @@ class _Silent:
 
 def progress_bar(total: int, desc: str, unit: str, enabled: bool = True, initial: int = 0,
                  smoothing: Optional[float] = None):
-    """A tqdm bar on stderr (``update(n)``, ``close()``), or a silent one when not
-    ``enabled`` or without tqdm (a declared dependency)."""
+    """
+    Make a progress bar: ``update(n)`` and ``close()``.
+
+    A tqdm bar on stderr, or a silent one when not ``enabled`` or without tqdm (a
+    declared dependency).
+    """
     try:
         from tqdm import tqdm
     except ImportError:
@@ -52,8 +57,12 @@ def pyplot():
 
 @contextlib.contextmanager
 def saved_figure(path: str, *subplots, **options):
-    """``plt.subplots(*subplots, **options)`` as (plt, fig, axes); on leaving the block
-    the figure is laid out and saved atomically to ``path``, and always closed."""
+    """
+    Draw a figure for ``path``: ``plt.subplots(*subplots, **options)`` as (plt, fig, axes).
+
+    On leaving the block the figure is laid out and saved atomically to ``path``; it is
+    closed in any case.
+    """
     plt = pyplot()
     fig, axes = plt.subplots(*subplots, **options)
     try:
@@ -65,11 +74,11 @@ def saved_figure(path: str, *subplots, **options):
 
 
 def read_rows(path: str) -> list[dict]:
-    """The rows of a CSV file with a header line, as dicts of text."""
+    """Read the rows of a CSV file with a header line, as dicts of text."""
     with open(path, newline='', encoding='utf-8') as stream:
         return list(csv.DictReader(stream))
 
 
 def ground_line(mu_s: float, text: str) -> str:
-    """A summary line about the ground of static friction ``mu_s``."""
+    """Start a summary line about the ground of static friction ``mu_s``."""
     return f'mu_s = {mu_s:4.2f}: {text}'

@@ -1,4 +1,5 @@
-"""What the ROS engine sends the nodes and how it reads their topics back as cycles.
+"""
+What the ROS engine sends the nodes and how it reads their topics back as cycles.
 
 ``ros_parameters`` turns a scenario into a parameter file for the simulator, gait and
 adaptation nodes; ``CycleLog`` keeps what the engine's node receives (``slip_factor``,
@@ -29,7 +30,7 @@ ROS_REAL_TIME_FACTOR = 5.0
 def ros_parameters(scenario: Scenario, robot: RobotParams, gait: GaitParams,
                    real_time_factor: float = ROS_REAL_TIME_FACTOR,
                    horizon: float = 4.0) -> dict:
-    """The scenario as a ROS 2 parameter file (on top of config/snake.yaml)."""
+    """Write the scenario as a ROS 2 parameter file (on top of config/snake.yaml)."""
     robot = robot.replace(mu_s=scenario.mu_s, mu_k=scenario.mu_k(scenario.mu_s))
     x, y, theta = crawl_pose(robot, gait)
     yaw = theta + math.pi                   # head_link = F_1 turned by π about z
@@ -141,7 +142,7 @@ class CycleLog:
             rows and self.scenario.finished(rows[-1].time_s, rows[-1].head_x))
 
     def wanted_commands(self) -> list:
-        """The twin's commands: the start ω, then each decision, without repeats."""
+        """Return the twin's commands: the start ω, then each decision, without repeats."""
         return distinct([self.scenario.omega_start] + [r.next_omega for r in self.rows])
 
     def finish(self) -> None:

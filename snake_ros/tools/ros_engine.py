@@ -1,4 +1,5 @@
-"""``snake-adapt --engine ros``: the closed loop through the installed nodes.
+"""
+``snake-adapt --engine ros``: the closed loop through the installed nodes.
 
 ``RosEngine`` starts the installed ``simulator`` (paused until the others listen),
 ``gait`` and ``adaptation`` executables (and ``recorder`` for a bag) as child processes on
@@ -34,7 +35,7 @@ SPIN_STEP = 0.05              # s wall of one executor.spin_once while waiting
 
 
 def installed_prefix() -> str:
-    """The install prefix of snake_ros, or RuntimeError saying how to install it."""
+    """Return the install prefix of snake_ros (RuntimeError saying how to install it)."""
     try:
         return package_prefix()
     except LookupError as error:
@@ -44,7 +45,8 @@ def installed_prefix() -> str:
 
 @contextlib.contextmanager
 def _discovery_for_init(env: dict):
-    """The discovery variables of ``env`` in os.environ for one ``rclpy.init``, then back.
+    """
+    Put the discovery variables of ``env`` in os.environ for one ``rclpy.init``, then back.
 
     rcl reads ROS_AUTOMATIC_DISCOVERY_RANGE and ROS_STATIC_PEERS from the environment in
     ``rcl_init``, and rclpy's ``init`` has no option for them; the engine's own node must
@@ -180,7 +182,7 @@ class RosEngine:
         self._call_empty('unpause_physics')
 
     def _reserve_domain(self) -> int:
-        """A domain from domain_coordinator when it is there, else ROS_DOMAIN_ID or 42."""
+        """Hold a domain from domain_coordinator when it is there, else ROS_DOMAIN_ID or 42."""
         try:
             from domain_coordinator import domain_id
         except ImportError:
@@ -230,7 +232,7 @@ class RosEngine:
 
     # ------------------------------------------------------------------- wait
     def check_alive(self) -> None:
-        """RuntimeError with its output if one of the nodes has exited."""
+        """Raise RuntimeError with its output if one of the nodes has exited."""
         for proc in self.processes:
             if not proc.alive():
                 raise RuntimeError(f'--engine ros: {proc.label} exited with code '
@@ -257,7 +259,8 @@ class RosEngine:
 
     # -------------------------------------------------------------------- run
     def run(self) -> list[CycleRow]:
-        """Record cycles until enough are in; the μ changes at their sim times.
+        """
+        Record cycles until enough are in; the μ changes at their sim times.
 
         ``step`` changes μ through SetParameters on ``snake_simulator`` (one parameter
         per call, as ``ros2 param set``, in the order that keeps μ_k ≤ μ_s).  Raises
@@ -307,8 +310,12 @@ class RosEngine:
         return None
 
     def _compare_commands(self) -> None:
-        """The node's gait/omega_cmd against its twin's decisions (a short wait for late
-        ones); ``info['command_mismatches']`` counts those that differ."""
+        """
+        Compare the node's gait/omega_cmd with its twin's decisions.
+
+        Waits a little for late ones; ``info['command_mismatches']`` counts those that
+        differ.
+        """
         log = self.log
         spin_end = time.monotonic() + 2.0
         while time.monotonic() < spin_end and \
@@ -321,7 +328,8 @@ class RosEngine:
 
     # ------------------------------------------------------------------- stop
     def stop(self) -> dict:
-        """Stop the nodes, the engine's node and its context, release the domain.
+        """
+        Stop the nodes, the engine's node and its context, release the domain.
 
         The simulator goes first: with its odom stream gone the others stop while idle
         (the recorder last, so that it has everything the others sent).  Returns (and
@@ -354,7 +362,8 @@ def run_ros(scenario: Scenario, params_path: Optional[str] = None, cycles: Optio
             info: Optional[dict] = None, rows: Optional[list] = None,
             bag: Optional[str] = None,
             bag_custom_data: Optional[dict] = None) -> list[CycleRow]:
-    """Closed loop through the installed executables: ``RosEngine`` started, run, stopped.
+    """
+    Run the closed loop through the installed executables: start, run, stop a RosEngine.
 
     The nodes are stopped whatever happens (an exception, a stop signal raised as
     ``stop_signals.Stopped``); see ``RosEngine`` for the arguments.

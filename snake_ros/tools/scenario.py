@@ -1,4 +1,5 @@
-"""The scenarios of ``snake-adapt``: what a closed-loop run is, read from YAML.
+"""
+The scenarios of ``snake-adapt``: what a closed-loop run is, read from YAML.
 
 A scenario file ``config/scenarios/NAME.yaml`` (or any path to such a file) gives the
 ground (a uniform μ_s, a ``schedule`` of μ_s changes at sim times, or friction ``zones``
@@ -58,8 +59,12 @@ class Scenario:
         return [self.mu_s] + [mu for _, mu in self.schedule]
 
     def finished(self, t: float, head_x: float) -> bool:
-        """Whether a run whose last cycle ended at sim time ``t`` (s), with the head at
-        world ``head_x`` (m), has run its course (``duration`` or ``stop_x``)."""
+        """
+        Tell whether the run has run its course (``duration`` or ``stop_x``).
+
+        ``t`` (s) is the sim time its last cycle ended at, ``head_x`` (m) the world x of
+        the head then.
+        """
         if self.duration is not None and t >= self.duration:
             return True
         return self.stop_x is not None and head_x >= self.stop_x
@@ -91,7 +96,8 @@ def scenario_path(name: str) -> str:
 
 
 def load_scenario(name: str, mu_s: Optional[float] = None) -> Scenario:
-    """Read and check a scenario; ``mu_s`` replaces the uniform μ_s (constant only).
+    """
+    Read and check a scenario; ``mu_s`` replaces the uniform μ_s (constant only).
 
     Raises ValueError naming the scenario, the key and what is allowed.
     """
@@ -169,7 +175,7 @@ def positive_int(name: str, value) -> int:
 
 
 def strategy_kwargs(scenario: Scenario) -> dict:
-    """The scenario's strategy parameters, with its start ω and an ω floor filled in."""
+    """Return the scenario's strategy parameters, its start ω and an ω floor filled in."""
     kwargs = dict(scenario.strategy_params)
     kwargs.setdefault('omega_start', scenario.omega_start)
     kwargs.setdefault('omega_min', min(OMEGA_MIN, scenario.omega_start))
@@ -177,7 +183,7 @@ def strategy_kwargs(scenario: Scenario) -> dict:
 
 
 def build_strategy(scenario: Scenario, **overrides) -> Strategy:
-    """The scenario's strategy (``overrides`` replace its parameters)."""
+    """Make the scenario's strategy (``overrides`` replace its parameters)."""
     kwargs = strategy_kwargs(scenario)
     kwargs.update(overrides)
     name = kwargs.pop('name', scenario.strategy)

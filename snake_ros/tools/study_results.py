@@ -1,4 +1,5 @@
-"""What a study writes and prints: study.csv, separation.csv, best.csv and the summary.
+"""
+What a study writes and prints: study.csv, separation.csv, best.csv and the summary.
 
 Functions of a ``study.Study`` whose cells are all done: ``write_results`` writes the three
 tables (each atomically, through ``output``), ``separations`` and ``best`` compute them, and
@@ -63,8 +64,12 @@ def separation_columns(study) -> list[str]:
 
 
 def best(study, separations: list[dict]) -> tuple[list[str], list[dict]]:
-    """For each ground (μ_s, and μ_k/μ_s if on the grid): the group with the highest
-    CoM speed at separation; ties go to the first in grid order."""
+    """
+    Find, for each ground, the group with the highest CoM speed at separation.
+
+    A ground is a μ_s, and μ_k/μ_s if it is on the grid; ties go to the first in grid
+    order.
+    """
     names = [a.name for a in study.grid.group_axes]
     ground = [n for n in names if n in GROUND_AXES] or ['mu_s']
     others = [n for n in names if n not in GROUND_AXES]
@@ -101,7 +106,7 @@ def write_results(study) -> dict:
 
 
 def run_summary(study, stats: dict, runner) -> list[str]:
-    """What the run cost: cells, tasks, wall time and rate, worker processes, warm-ups."""
+    """Say what the run cost: cells, tasks, wall time and rate, worker processes, warm-ups."""
     lines = []
     n = stats['tasks']
     cells = sum(stats['processes'].values())

@@ -1,4 +1,5 @@
-"""One study in memory and on disk: its cells, their journal, and the loop that runs them.
+"""
+One study in memory and on disk: its cells, their journal, and the loop that runs them.
 
 ``Study`` holds the grid, the protocol and the measures of every cell done so far; its
 journal (``journal.csv``, appended and flushed as each task ends, with ``study.json``
@@ -81,8 +82,12 @@ class Study:
         return ','.join(['cell'] + self.columns) + '\n'
 
     def row(self, cell: int, measures: tuple) -> str:
-        """The study.csv line of one cell: grid values (as written), then its measures
-        (floats as ``repr``, which reads back as the same bits)."""
+        """
+        Write the study.csv line of one cell.
+
+        The grid values (as written), then its measures (floats as ``repr``, which reads
+        back as the same bits).
+        """
         group, omega_deg = self.grid.cell(cell)
         values = dict(group.values)
         values[OMEGA_AXIS] = omega_deg
@@ -112,9 +117,12 @@ class Study:
         self.lines[cell] = line if line is not None else self.row(cell, measures)
 
     def open_journal(self, resume: bool):
-        """Start (or, with ``resume``, reload and compact) the journal; return it open for
-        appending.  Raises ValueError when ``resume`` is not given but DIR holds a study,
-        or when ``resume`` finds a different study there."""
+        """
+        Start (or, with ``resume``, reload and compact) the journal.
+
+        Returns it open for appending.  Raises ValueError when ``resume`` is not given
+        but DIR holds a study, or when ``resume`` finds a different study there.
+        """
         manifest_path = os.path.join(self.out_dir, MANIFEST)
         existing = self._journal_lines()
         if existing and not resume:
@@ -175,9 +183,12 @@ class Study:
 
     # -------------------------------------------------------------------- tasks
     def pending(self, seed: int = 0) -> np.ndarray:
-        """What is left to run, in a fixed shuffled order (so that the rate of finished
-        cells, hence the ETA, is unbiased while long and short cells mix): cell indices,
-        or group indices for the ramp protocol."""
+        """
+        List what is left to run: cell indices, or group indices for the ramp protocol.
+
+        They come in a fixed shuffled order, so that the rate of finished cells, hence
+        the ETA, is unbiased while long and short cells mix.
+        """
         if self.protocol == 'ramp':
             n = len(self.grid.omega_deg)
             units = np.flatnonzero(~self.done.reshape(-1, n).all(axis=1))
@@ -196,14 +207,16 @@ class Study:
         return Unit((int(index),), group.robot, group.gait, (omega_deg,))
 
     def task(self, indices) -> Task:
-        """A task of the units ``indices`` (see ``pending``)."""
+        """Make a task of the units ``indices`` (see ``pending``)."""
         return Task(tuple(self.unit(i) for i in indices), self.protocol, self.settle_cycles,
                     self.max_cycles if self.protocol == 'steady' else None)
 
     def run(self, runner: Runner, journal, stop: StopRequest | None = None,
             progress: bool = True, batch: int = 1) -> dict:
-        """Run every pending unit on ``runner``, ``batch`` units per task, appending each
-        result to ``journal``.
+        """
+        Run every pending unit on ``runner``, ``batch`` units per task.
+
+        Each result is appended to ``journal``.
 
         Returns statistics (wall time, warm-ups, worker processes).  Raises StudyStopped
         when ``stop`` is requested (finished results are kept), RuntimeError naming the

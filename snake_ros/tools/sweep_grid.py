@@ -1,4 +1,5 @@
-"""The sweep's command-line grids and defaults: comma lists and ``start:stop:count`` ω grids.
+"""
+The sweep's command-line grids and defaults: comma lists and ``start:stop:count`` ω grids.
 
 Each parser raises ValueError naming the option, the text and what is allowed.  The
 defaults are shared by the sweep, the study and the scenarios of snake-adapt.  No rclpy.
@@ -32,7 +33,8 @@ def parse_list(text: str, name: str) -> list[float]:
 
 
 def parse_omega_grid(text: str) -> np.ndarray:
-    """'start:stop:count' (inclusive, linear) or a comma list, in deg/s.
+    """
+    'start:stop:count' (inclusive, linear) or a comma list, in deg/s.
 
     A comma list is taken in its order (``ramp`` refuses one that is not increasing);
     values must be distinct, > 0, and at most MAX_GRID_POINTS.

@@ -1,4 +1,5 @@
-"""The sweep's analysis and reports: ω_sep per μ, Figs. 3-5, the protocol comparison.
+"""
+The sweep's analysis and reports: ω_sep per μ, Figs. 3-5, the protocol comparison.
 
 ``separations`` applies the separation rule of ``measures.find_separation`` to the cells
 of each μ_s; ``plot_figures`` draws the paper's Figs. 3-5 and ``plot_protocols`` the slip of
