@@ -30,7 +30,6 @@ from .ros_cycles import (ROS_REAL_TIME_FACTOR, CycleLog, distinct, recorder_para
                          ros_parameters)
 from .scenario import Scenario
 
-ROS_NODES = ('simulator', 'gait', 'adaptation')
 SPIN_STEP = 0.05              # s wall of one executor.spin_once while waiting
 
 
