@@ -21,18 +21,18 @@ from ..control.strategy import CycleMeasurement, Strategy
 from ..model.dynamics import SnakeSimulation, module_frames
 from ..model.gait import OmegaSchedule, SerpenoidGait
 from ..model.measures import slip_factor
-from ..model.params import GaitParams, RobotParams
+from ..model.params import GaitNodeParams, GaitParams, RobotParams
 from .reporting import progress_bar
 from .scenario import Scenario, build_strategy
 
-# The nodes' defaults of the loop's timing, for the tools.  No parameter dataclass in
-# model/params.py holds them yet (the nodes declare the same literals), so each is written
-# here once, and every tool takes it from here:
+# The nodes' defaults of the loop's timing.  The gait node's come from its dataclass:
+DEFAULT_RAMP_TIME = GaitNodeParams.omega_ramp_time     # s
+DEFAULT_LEAD_TIME = GaitNodeParams.omega_lead_time     # s
+DEFAULT_GAIT_PERIOD = GaitNodeParams.publish_period    # s
+# No dataclass in model/params.py holds the simulator node's yet (it declares the same
+# literals), so they are written here once, and every tool takes them from here:
 DEFAULT_DT = 1.0e-3            # s, the simulator node's dt
 DEFAULT_PUBLISH_RATE = 100.0   # Hz, the simulator node's publish_rate
-DEFAULT_RAMP_TIME = 0.1        # s, the gait node's omega_ramp_time
-DEFAULT_LEAD_TIME = 0.2        # s, the gait node's omega_lead_time
-DEFAULT_GAIT_PERIOD = 0.1      # s, the gait node's publish_period
 CSV_COLUMNS = ['time_s', 'omega_rad_s', 'celerity_m_s', 'v1x_m_s', 'slip_percent',
                'mu_s_head', 'state']
 

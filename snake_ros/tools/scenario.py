@@ -17,8 +17,8 @@ from typing import Optional
 
 import yaml
 
-from ..control.strategy import OMEGA_MIN, OMEGA_START, Strategy, make_strategy
-from ..model.params import FrictionZones, RobotParams, check_range
+from ..control.strategy import Strategy, make_strategy
+from ..model.params import AdaptationParams, FrictionZones, RobotParams, check_range
 from .sweep_grid import DEFAULT_MU_K_RATIO
 
 SCENARIOS = ('constant', 'step', 'patches')
@@ -33,7 +33,7 @@ class Scenario:
     description: str = ''
     mu_s: float = RobotParams.mu_s           # uniform μ_s at t = 0
     mu_k_ratio: float = DEFAULT_MU_K_RATIO   # μ_k = ratio μ_s
-    omega_start: float = OMEGA_START         # rad/s
+    omega_start: float = AdaptationParams.omega_start   # rad/s
     cycles: int = 40                         # most cycles to run
     duration: Optional[float] = None         # s of sim time; stop after the cycle past it
     stop_x: Optional[float] = None           # m; stop after the cycle the head passes it
@@ -178,7 +178,7 @@ def strategy_kwargs(scenario: Scenario) -> dict:
     """Return the scenario's strategy parameters, its start ω and an ω floor filled in."""
     kwargs = dict(scenario.strategy_params)
     kwargs.setdefault('omega_start', scenario.omega_start)
-    kwargs.setdefault('omega_min', min(OMEGA_MIN, scenario.omega_start))
+    kwargs.setdefault('omega_min', min(AdaptationParams.omega_min, scenario.omega_start))
     return kwargs
 
 
