@@ -195,8 +195,11 @@ def test_snake_adapt_stop_signal_keeps_the_finished_cycles(tmp_path):
              'model', '--cycles', '100000', '--no-progress', '--out', str(out)],
             env=node_environment(domain), stdout=log, stderr=subprocess.STDOUT)
         try:
-            # until the entry point's handlers are in place and the model runs
+            # until the entry point's handlers are in place and the model runs (--out is
+            # made by the last check before the run; the imports before it take seconds
+            # on a loaded machine)
             wait_until(lambda: catches(process.pid, signal.SIGTERM), 60.0, 'handlers')
+            wait_until(out.exists, 60.0, 'the output directory')
             time.sleep(3.0)        # a few hundred cycles of the model
             process.send_signal(signal.SIGTERM)
             code = process.wait(timeout=60.0)
