@@ -82,7 +82,7 @@ def test_node_patterns(pattern, node, namespace, matches):
 
 def test_a_section_for_no_node_is_named_with_the_nearest_node():
     lines = startup.unmatched_section_warnings('p.yaml', [('snake_simulatr', {}),
-                                                         ('/**', {}), ('snake_gait', {})])
+                                                          ('/**', {}), ('snake_gait', {})])
     assert lines == ["--params-file p.yaml: section 'snake_simulatr' applies to no snake_ros "
                      "node and is ignored; did you mean 'snake_simulator'?"]
 
@@ -102,7 +102,7 @@ def test_unknown_parameters_are_named_with_the_nearest_declared_name():
         "parameter 'mu_sk' (f.yaml (section /**)) is not a parameter of snake_simulator and "
         "is ignored; did you mean 'mu_s'?",
         "parameter 'gravity_x' (f.yaml (section x)) is not a parameter of snake_simulator and "
-        "is ignored"]
+        'is ignored']
 
 
 def test_the_last_word_for_a_node_decides_whether_bringup_passes_a_global_value():
