@@ -13,25 +13,16 @@ reports the cost.  No rclpy.
 from __future__ import annotations
 
 import concurrent.futures as cf
-import math
 import multiprocessing
 import os
 import signal
 import time
 from dataclasses import dataclass
 
-from ..model.measures import run_gait
 from ..model.params import GaitParams, RobotParams
 
-try:  # the sweep protocols (ramp, steady, rest); without them only today's `rest` runs
-    from ..model import protocols as _protocols
-except ImportError:  # pragma: no cover - depends on which branches are merged
-    _protocols = None
-
-PROTOCOLS = tuple(_protocols.PROTOCOLS) if _protocols is not None else ("rest",)
-DEFAULT_PROTOCOL = "ramp" if "ramp" in PROTOCOLS else PROTOCOLS[0]   # as the sweep
-DEFAULT_SETTLE = dict(_protocols.DEFAULT_SETTLE) if _protocols is not None else {"rest": 1}
-DEFAULT_MAX_CYCLES = _protocols.DEFAULT_MAX_CYCLES if _protocols is not None else None
+from ..model import protocols as _protocols
+from ..model.protocols import PROTOCOLS
 
 
 @dataclass(frozen=True)
@@ -75,40 +66,23 @@ class TaskResult:
 def validate_protocol(protocol: str, omega_deg, settle_cycles, max_cycles) -> None:
     """ValueError naming the option when the protocol or its options are not allowed."""
     if protocol not in PROTOCOLS:
-        raise ValueError(f"--protocol = {protocol!r} is not allowed: use one of "
+        raise ValueError(f'--protocol = {protocol!r} is not allowed: use one of '
                          f"{', '.join(PROTOCOLS)}")
-    if _protocols is not None:
-        _protocols.validate_protocol_options(protocol, list(omega_deg), settle_cycles,
-                                             max_cycles)
-        return
-    if settle_cycles is not None and (isinstance(settle_cycles, bool) or
-                                      not isinstance(settle_cycles, int) or settle_cycles < 0):
-        raise ValueError(f"--settle-cycles = {settle_cycles!r} is not allowed: must be an "
-                         "integer >= 0")
-    if max_cycles is not None:
-        raise ValueError("--max-cycles is not allowed with the rest protocol: it measures "
-                         "a fixed number of cycles")
+    _protocols.validate_protocol_options(protocol, list(omega_deg), settle_cycles,
+                                         max_cycles)
 
 
 def simulate(robot: RobotParams, gait: GaitParams, protocol: str, omega_deg, settle_cycles,
              max_cycles) -> list[tuple]:
     """Measures of each ω (deg/s) under ``protocol``: a list of tuples as in TaskResult."""
-    if _protocols is not None:
-        if protocol == "ramp":
-            cells = _protocols.run_ramp(robot, gait, list(omega_deg),
-                                        settle_cycles=settle_cycles or 0)
-        else:
-            cells = [_protocols.run_cell(robot, gait, protocol, w, settle_cycles=settle_cycles,
-                                         max_cycles=max_cycles) for w in omega_deg]
-        return [(c.omega_deg_s, c.omega_rad_s, c.celerity_m_s, c.v1x_m_s, c.slip_percent,
-                 c.com_speed_m_s, int(c.cycles), bool(c.converged)) for c in cells]
-    settle = 1 if settle_cycles is None else settle_cycles
-    out = []
-    for w in omega_deg:  # today's protocol: from rest, `settle` cycles, one measured cycle
-        r = run_gait(robot, gait, math.radians(w), settle)
-        out.append((float(w), r.omega, r.celerity, r.v1x, r.slip_percent, r.com_speed,
-                    settle + 1, True))
-    return out
+    if protocol == 'ramp':
+        cells = _protocols.run_ramp(robot, gait, list(omega_deg),
+                                    settle_cycles=settle_cycles or 0)
+    else:
+        cells = [_protocols.run_cell(robot, gait, protocol, w, settle_cycles=settle_cycles,
+                                     max_cycles=max_cycles) for w in omega_deg]
+    return [(c.omega_deg_s, c.omega_rad_s, c.celerity_m_s, c.v1x_m_s, c.slip_percent,
+             c.com_speed_m_s, int(c.cycles), bool(c.converged)) for c in cells]
 
 
 _WARM_PID = None        # pid of the process whose kernels are compiled (a fork inherits it)
@@ -125,11 +99,9 @@ def warm_up() -> float:
         return 0.0
     start = time.perf_counter()
     robot, gait = RobotParams(), GaitParams()
-    simulate(robot, gait, "rest" if "rest" in PROTOCOLS else PROTOCOLS[0], (2000.0,), 0, None)
-    if "ramp" in PROTOCOLS:
-        simulate(robot, gait, "ramp", (1500.0, 2000.0), 0, None)
-    if "steady" in PROTOCOLS:
-        simulate(robot, gait, "steady", (2000.0,), None, 3)
+    simulate(robot, gait, 'rest', (2000.0,), 0, None)
+    simulate(robot, gait, 'ramp', (1500.0, 2000.0), 0, None)
+    simulate(robot, gait, 'steady', (2000.0,), None, 3)
     _WARM_PID = os.getpid()
     return time.perf_counter() - start
 
@@ -164,32 +136,32 @@ class Runner:
         self.parent_warm_up_s = 0.0
         self._cluster = None
         self._client = None
-        if mode == "pool":
+        if mode == 'pool':
             # Forked workers inherit the kernels compiled here: one compile for the pool.
             self.parent_warm_up_s = warm_up()
             self._jobs = jobs
             self.executor = cf.ProcessPoolExecutor(
-                max_workers=jobs, mp_context=multiprocessing.get_context("fork"),
+                max_workers=jobs, mp_context=multiprocessing.get_context('fork'),
                 initializer=_pool_worker_init)
-            self.address = f"local process pool of {jobs}"
+            self.address = f'local process pool of {jobs}'
             return
         import logging
 
         from distributed import Client, LocalCluster
-        if mode == "local-cluster":
+        if mode == 'local-cluster':
             # Loopback only, on ports the OS picks; the scheduler's HTTP routes (which
             # it always serves) too, instead of its default 8787.
             self._cluster = LocalCluster(
-                n_workers=jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
+                n_workers=jobs, threads_per_worker=1, processes=True, host='127.0.0.1',
                 dashboard_address=None, silence_logs=logging.ERROR,
-                scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
+                scheduler_kwargs={'dashboard': False, 'dashboard_address': '127.0.0.1:0'})
             self._client = Client(self._cluster)
-            self.address = f"Dask LocalCluster of {jobs} at {self._cluster.scheduler_address}"
-        elif mode == "scheduler":
-            self._client = Client(scheduler, timeout="20s")
-            self.address = f"Dask scheduler {scheduler}"
+            self.address = f'Dask LocalCluster of {jobs} at {self._cluster.scheduler_address}'
+        elif mode == 'scheduler':
+            self._client = Client(scheduler, timeout='20s')
+            self.address = f'Dask scheduler {scheduler}'
         else:
-            raise ValueError(f"mode = {mode!r} is not allowed: pool, local-cluster or scheduler")
+            raise ValueError(f'mode = {mode!r} is not allowed: pool, local-cluster or scheduler')
         # pure=False: every submission is a new task, never deduplicated by argument hash.
         self.executor = self._client.get_executor(pure=False)
 
