@@ -1,4 +1,5 @@
-"""Process-level test harness for the snake_ros executables.
+"""
+Process-level test harness for the snake_ros executables.
 
 Starts the installed executables (``lib/snake_ros/<exe>`` under the prefix that
 ``ament_index_python`` reports for ``snake_ros``) as separate processes on one
@@ -42,7 +43,8 @@ from snake_ros.tools import node_process  # noqa: E402
 
 
 def package_prefix():
-    """Install prefix of snake_ros as ament_index_python finds it.
+    """
+    Install prefix of snake_ros as ament_index_python finds it.
 
     If ``AMENT_PREFIX_PATH`` does not lead to the package (install/local_setup.bash not
     sourced), this checkout's install/local_setup.bash is sourced into the environment.
@@ -202,7 +204,8 @@ class TestNode:
                 break
 
     def spin_until(self, predicate, timeout, what='condition', processes=()):
-        """Spin until ``predicate()`` is true or ``timeout`` (wall s) passes.
+        """
+        Spin until ``predicate()`` is true or ``timeout`` (wall s) passes.
 
         Raises AssertionError naming ``what`` on timeout, or as soon as one of
         ``processes`` (NodeProcess) has exited, with the tail of its log.
@@ -244,9 +247,12 @@ class TestNode:
 
     def subscribe(self, topic, msg_type, qos=None, depth=1000, keep=None, timeout=60.0,
                   processes=()):
-        """Record ``topic``. With ``qos=None`` the QoS is matched to the topic's
-        publishers (waits until one exists), so the subscription is compatible with
-        whatever profile the node declared."""
+        """
+        Record ``topic``.
+
+        With ``qos=None`` the QoS is matched to the topic's publishers (waits until one exists), so
+        the subscription is compatible with whatever profile the node declared.
+        """
         if qos is None:
             self.spin_until(lambda: len(self.publishers_of(topic)) > 0, timeout,
                             f'a publisher on {topic}', processes)
@@ -367,9 +373,12 @@ class RosSession:
         return self.node.parameters(remote_node, timeout, self._running())
 
     def cleanup(self):
-        """Stop whatever a failed test left running; returns {label: exit code}.
-        Logs of processes that exited with 0 (or were killed on purpose) are removed; the
-        others stay for a look."""
+        """
+        Stop whatever a failed test left running; returns {label: exit code}.
+
+        Logs of processes that exited with 0 (or were killed on purpose) are removed; the others
+        stay for a look.
+        """
         codes = {}
         for proc in self.processes:
             if proc.returncode is None:
@@ -440,8 +449,11 @@ def odom_is_finite(msg):
 
 
 def time_mean(times, values, start, end):
-    """Trapezoidal mean of samples ``values`` at ``times`` over [start, end], the ends
-    interpolated. Raises AssertionError if the samples do not cover the interval."""
+    """
+    Trapezoidal mean of samples ``values`` at ``times`` over [start, end], the ends interpolated.
+
+    Raises AssertionError if the samples do not cover the interval.
+    """
     pairs = sorted(zip(times, values))
     assert pairs and pairs[0][0] <= start and pairs[-1][0] >= end, (
         f'samples cover [{pairs[0][0] if pairs else None}, '

@@ -1,4 +1,5 @@
-"""snake-adapt in closed loop: the claims of issue 4, measured on the model.
+"""
+snake-adapt in closed loop: the claims of issue 4, measured on the model.
 
 The reference ω_sep is the steady one: it comes from running the sweep tool
 (``snake_ros.tools.sweep.main``) in the test with ``--protocol steady`` (each cell cycled from

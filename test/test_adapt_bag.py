@@ -1,4 +1,5 @@
-"""snake-adapt --bag and --from-bag: a recorded run rebuilds its adapt.csv.
+"""
+snake-adapt --bag and --from-bag: a recorded run rebuilds its adapt.csv.
 
 Model engine: the rebuilt CSV equals the live one within float formatting (the times
 go through integer nanoseconds). ROS engine: the cycles, ω, slip and states are the

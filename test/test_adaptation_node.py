@@ -1,4 +1,5 @@
-"""snake_adaptation in-process: slip factor per cycle from synthetic odometry, commands.
+"""
+snake_adaptation in-process: slip factor per cycle from synthetic odometry, commands.
 
 The test plays the simulator and the gait: it publishes /clock, odom (a forward speed
 with a known cycle mean), gait/omega and gait/celerity, on its own ROS_DOMAIN_ID with
@@ -173,9 +174,12 @@ def test_strategy_can_be_switched_live(harness):
 
 
 def test_slip_after_a_drop_of_omega_uses_the_odom_timeline(harness):
-    """At real_time_factor 0 odom stamped before a change of ω can arrive after the new
-    gait/omega. Those samples belong to the old ω (and its celerity): the first cycle
-    at the new ω must not contain them (it came out at -43 % to -52 %)."""
+    """
+    At real_time_factor 0 odom stamped before a change of ω can arrive after the new gait/omega.
+
+    Those samples belong to the old ω (and its celerity): the first cycle at the new ω must not
+    contain them (it came out at -43 % to -52 %).
+    """
     harness.play(2.55)
     assert harness.node.cycles == 2
     # The gait halves ω (and c); the robot's speed halves with it from t_change on.

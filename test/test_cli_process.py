@@ -1,4 +1,5 @@
-"""Start-up, command line and process handling of the installed executables.
+"""
+Start-up, command line and process handling of the installed executables.
 
 Every test runs the real executables (lib/snake_ros/<name>, found through the ament
 index as ``ros2 run`` finds them) on a domain of its own with loopback discovery,
@@ -180,7 +181,7 @@ def test_snake_adapt_refuses_a_bad_out_before_any_work(tmp_path, engine, out):
                                                '--out', out, '--no-progress'], domain)
         elapsed = time.monotonic() - start
     assert code == 2, lines
-    assert len(lines) == 1 and lines[0].startswith("snake-adapt: error: --out = "), lines
+    assert len(lines) == 1 and lines[0].startswith('snake-adapt: error: --out = '), lines
     assert 'not allowed' in lines[0]
     # refused before any simulation: well under a run's duration (~20 s for ros)
     assert elapsed < 15.0, elapsed
@@ -225,7 +226,7 @@ def test_snake_adapt_stop_signal_keeps_the_finished_cycles(tmp_path):
 
 
 BAD_START_UPS = [
-    ('simulator', ['--ros-args', '-p', 'mu_s:=-3.0'], 1, "mu_s=-3.0 is out of range; allowed [0, 10]"),
+    ('simulator', ['--ros-args', '-p', 'mu_s:=-3.0'], 1, 'mu_s=-3.0 is out of range; allowed [0, 10]'),
     ('simulator', ['--ros-args', '-p', 'num_modules:=1'], 1,
      'num_modules=1 is out of range; allowed [2, 200]'),
     ('simulator', ['--ros-args', '-p', 'mu_s:=abc'], 1, "mu_s='abc' is not allowed: must be a number"),

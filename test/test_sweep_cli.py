@@ -1,4 +1,5 @@
-"""The installed ``sweep`` executable as a user meets it (subprocesses, no ROS).
+"""
+The installed ``sweep`` executable as a user meets it (subprocesses, no ROS).
 
 - a bad ``--out`` (an existing file, a path under a file, /proc/x) is refused in one line
   before any work, as are a grid that would need terabytes (``--omega-deg 1e-6``) and an
@@ -27,7 +28,7 @@ DEADLINE = 120.0         # s, generous: the machine is shared
 
 
 def _sweep():
-    return executable_path("sweep")
+    return executable_path('sweep')
 
 
 def _run(argv, timeout=DEADLINE):
@@ -44,10 +45,10 @@ class Sweep:
     def __init__(self, argv, env=None, command=None):
         self.process = subprocess.Popen(command or [_sweep(), *argv], stdout=subprocess.PIPE,
                                         stderr=subprocess.PIPE, env=env)
-        self.stderr = b""
-        self.stdout = b""
+        self.stderr = b''
+        self.stdout = b''
         self._readers = [threading.Thread(target=self._read, args=(name,), daemon=True)
-                         for name in ("stdout", "stderr")]
+                         for name in ('stdout', 'stderr')]
         for reader in self._readers:
             reader.start()
 
@@ -65,14 +66,14 @@ class Sweep:
             if predicate(self):
                 return
             if self.process.poll() is not None:
-                pytest.fail(f"sweep ended before {what}: {self.stderr.decode()[-2000:]}")
+                pytest.fail(f'sweep ended before {what}: {self.stderr.decode()[-2000:]}')
             time.sleep(0.005)
         self.process.kill()
-        pytest.fail(f"no {what} within {timeout} s")
+        pytest.fail(f'no {what} within {timeout} s')
 
     def children(self):
         try:
-            with open(f"/proc/{self.process.pid}/task/{self.process.pid}/children") as stream:
+            with open(f'/proc/{self.process.pid}/task/{self.process.pid}/children') as stream:
                 return [int(pid) for pid in stream.read().split()]
         except OSError:
             return []
@@ -80,8 +81,8 @@ class Sweep:
     def handles_sigterm(self):
         """The sweep's own handler is installed (Python alone does not catch SIGTERM)."""
         try:
-            with open(f"/proc/{self.process.pid}/status") as stream:
-                caught = next(line for line in stream if line.startswith("SigCgt:"))
+            with open(f'/proc/{self.process.pid}/status') as stream:
+                caught = next(line for line in stream if line.startswith('SigCgt:'))
         except (OSError, StopIteration):
             return False
         return bool(int(caught.split()[1], 16) & (1 << (signal.SIGTERM - 1)))
@@ -93,7 +94,7 @@ class Sweep:
         except subprocess.TimeoutExpired:
             self.process.kill()
             self.process.wait()
-            pytest.fail(f"sweep did not exit within {timeout} s")
+            pytest.fail(f'sweep did not exit within {timeout} s')
         for reader in self._readers:
             reader.join(30.0)
         assert not any(r.is_alive() for r in self._readers), \
@@ -107,140 +108,140 @@ def _assert_gone(pids, timeout=30.0):
     deadline = time.monotonic() + timeout
     alive = list(pids)
     while alive and time.monotonic() < deadline:
-        alive = [pid for pid in alive if os.path.exists(f"/proc/{pid}")
+        alive = [pid for pid in alive if os.path.exists(f'/proc/{pid}')
                  and not _is_zombie(pid)]
         time.sleep(0.05)
-    assert not alive, f"worker processes left behind: {alive}"
+    assert not alive, f'worker processes left behind: {alive}'
 
 
 def _is_zombie(pid):
     try:
-        with open(f"/proc/{pid}/stat") as stream:
-            return stream.read().split(")")[-1].split()[0] == "Z"
+        with open(f'/proc/{pid}/stat') as stream:
+            return stream.read().split(')')[-1].split()[0] == 'Z'
     except OSError:
         return True
 
 
 def _rows(path):
-    with open(path, newline="") as stream:
+    with open(path, newline='') as stream:
         return list(csv.DictReader(stream))
 
 
 def _assert_whole(out, grid_size):
     """Whatever is in ``out`` is complete: every μ with its whole curve, in both CSVs."""
     names = sorted(os.listdir(out))
-    assert not [n for n in names if n.startswith(".")], f"temporary files left: {names}"
-    if "sweep.csv" not in names:
-        assert "separation.csv" not in names
+    assert not [n for n in names if n.startswith('.')], f'temporary files left: {names}'
+    if 'sweep.csv' not in names:
+        assert 'separation.csv' not in names
         return []
-    rows = _rows(os.path.join(out, "sweep.csv"))
-    mus = sorted({r["mu_s"] for r in rows})
+    rows = _rows(os.path.join(out, 'sweep.csv'))
+    mus = sorted({r['mu_s'] for r in rows})
     for mu in mus:
-        assert sum(r["mu_s"] == mu for r in rows) == grid_size, f"partial curve for mu {mu}"
-    assert sorted(r["mu_s"] for r in _rows(os.path.join(out, "separation.csv"))) == mus
+        assert sum(r['mu_s'] == mu for r in rows) == grid_size, f'partial curve for mu {mu}'
+    assert sorted(r['mu_s'] for r in _rows(os.path.join(out, 'separation.csv'))) == mus
     return mus
 
 
 # ----------------------------------------------------------------- bad --out and input
 
 
-@pytest.mark.parametrize("kind", ["file", "under_file", "proc"])
+@pytest.mark.parametrize('kind', ['file', 'under_file', 'proc'])
 def test_bad_out_is_refused_in_one_line_before_any_work(tmp_path, kind):
-    existing = tmp_path / "results.txt"
-    existing.write_text("keep me\n")
-    out = {"file": existing, "under_file": existing / "sub", "proc": "/proc/x"}[kind]
+    existing = tmp_path / 'results.txt'
+    existing.write_text('keep me\n')
+    out = {'file': existing, 'under_file': existing / 'sub', 'proc': '/proc/x'}[kind]
     start = time.monotonic()
     # a grid that would take hours: the check must come first
-    result = _run(["--protocol", "steady", "--omega-deg", "1:3000:10000", "--out", str(out)])
+    result = _run(['--protocol', 'steady', '--omega-deg', '1:3000:10000', '--out', str(out)])
     assert result.returncode == 2
     err = _lines(result.stderr)
-    assert len(err) == 1 and "--out" in err[0] and str(out) in err[0], result.stderr
-    assert "Traceback" not in result.stderr and result.stdout == ""
+    assert len(err) == 1 and '--out' in err[0] and str(out) in err[0], result.stderr
+    assert 'Traceback' not in result.stderr and result.stdout == ''
     assert time.monotonic() - start < DEADLINE / 2
-    assert existing.read_text() == "keep me\n"
+    assert existing.read_text() == 'keep me\n'
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["--omega-deg", "1e-6"], "[1, 36000] deg/s"),
-    (["--mu-s", "0.2,,0.4"], "empty entry"),
-    (["--protocol", "ramp", "--max-cycles", "3"], "--max-cycles"),
-    (["--bogus"], "unrecognized arguments: --bogus"),
-    (["--jobs", "two"], "--jobs"),
+@pytest.mark.parametrize('argv, words', [
+    (['--omega-deg', '1e-6'], '[1, 36000] deg/s'),
+    (['--mu-s', '0.2,,0.4'], 'empty entry'),
+    (['--protocol', 'ramp', '--max-cycles', '3'], '--max-cycles'),
+    (['--bogus'], 'unrecognized arguments: --bogus'),
+    (['--jobs', 'two'], '--jobs'),
 ])
 def test_bad_input_is_one_line_without_traceback(tmp_path, argv, words):
-    result = _run(argv + ["--out", str(tmp_path / "o")])
+    result = _run(argv + ['--out', str(tmp_path / 'o')])
     assert result.returncode == 2
     err = _lines(result.stderr)
-    assert len(err) == 1 and words in err[0] and err[0].startswith("sweep: error:"), \
+    assert len(err) == 1 and words in err[0] and err[0].startswith('sweep: error:'), \
         result.stderr
-    assert not (tmp_path / "o").exists()
+    assert not (tmp_path / 'o').exists()
 
 
 def test_a_small_sweep_runs_and_prints_its_protocol(tmp_path):
-    result = _run(["--mu-s", "0.6", "--omega-deg", "100,300,500", "--out", str(tmp_path),
-                   "--no-progress"])
+    result = _run(['--mu-s', '0.6', '--omega-deg', '100,300,500', '--out', str(tmp_path),
+                   '--no-progress'])
     assert result.returncode == 0, result.stderr
-    assert result.stderr == ""
-    assert "omega_sep (ramp) =" in result.stdout and "(ramp protocol)" in result.stdout
-    assert _assert_whole(str(tmp_path), 3) == ["0.6"]
+    assert result.stderr == ''
+    assert 'omega_sep (ramp) =' in result.stdout and '(ramp protocol)' in result.stdout
+    assert _assert_whole(str(tmp_path), 3) == ['0.6']
 
 
 # --------------------------------------------------------------------------- signals
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
 def test_signal_while_starting_up_is_one_line(tmp_path, signum):
     """Sent as soon as the sweep's handler is in place, before numpy and numba import."""
-    run = Sweep(["--out", str(tmp_path / "o"), "--no-progress"])
-    run.wait_for(Sweep.handles_sigterm, "stop-signal handler", timeout=DEADLINE)
+    run = Sweep(['--out', str(tmp_path / 'o'), '--no-progress'])
+    run.wait_for(Sweep.handles_sigterm, 'stop-signal handler', timeout=DEADLINE)
     run.process.send_signal(signum)
     code, stdout, stderr = run.finish()
     assert code == 128 + signum, stderr
-    assert _lines(stderr) == [f"sweep: stopped by {signal.Signals(signum).name} while "
-                              "starting; nothing written"]
-    assert stdout == "" and not (tmp_path / "o").exists()
+    assert _lines(stderr) == [f'sweep: stopped by {signal.Signals(signum).name} while '
+                              'starting; nothing written']
+    assert stdout == '' and not (tmp_path / 'o').exists()
 
 
 def _ramp_argv(out, mus):
     # jobs 1, low ω: each μ takes a while, so a signal lands between two of them
-    return ["--mu-s", ",".join(str(m) for m in mus), "--omega-deg", "2,3,4", "--jobs", "1",
-            "--out", str(out)]
+    return ['--mu-s', ','.join(str(m) for m in mus), '--omega-deg', '2,3,4', '--jobs', '1',
+            '--out', str(out)]
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
 def test_signal_during_the_run_keeps_the_completed_mu_values(tmp_path, signum):
-    out = tmp_path / "o"
+    out = tmp_path / 'o'
     mus = [0.2, 0.4, 0.6, 0.8, 1.0]
     run = Sweep(_ramp_argv(out, mus))
     # the progress bar counts cycles: 3 per μ; wait until the first μ is done
-    run.wait_for(lambda r: any(f" {n}/15 " in r.stderr.decode() for n in range(4, 12)),
-                 "the first mu to complete")
+    run.wait_for(lambda r: any(f' {n}/15 ' in r.stderr.decode() for n in range(4, 12)),
+                 'the first mu to complete')
     run.process.send_signal(signum)
     code, stdout, stderr = run.finish()
     assert code == 128 + signum, stderr
-    assert "Traceback" not in stderr
-    message = stderr.replace("\r", "\n").strip().splitlines()[-1]
-    assert message.startswith(f"sweep: stopped by {signal.Signals(signum).name} (ramp); "
-                              "wrote the ")
+    assert 'Traceback' not in stderr
+    message = stderr.replace('\r', '\n').strip().splitlines()[-1]
+    assert message.startswith(f'sweep: stopped by {signal.Signals(signum).name} (ramp); '
+                              'wrote the ')
     done = _assert_whole(str(out), 3)
     assert 1 <= len(done) < len(mus)
-    assert f"{len(done)} of {len(mus)} mu_s values" in message
-    assert not [n for n in os.listdir(out) if n.endswith(".png")]
+    assert f'{len(done)} of {len(mus)} mu_s values' in message
+    assert not [n for n in os.listdir(out) if n.endswith('.png')]
 
 
-@pytest.mark.parametrize("moment", ["workers_starting", "running"])
+@pytest.mark.parametrize('moment', ['workers_starting', 'running'])
 def test_parallel_sweep_stops_its_workers(tmp_path, moment):
     """SIGTERM as soon as the workers exist (the pool may still be starting), or while
     they work: the sweep ends with one line and no worker outlives it."""
-    out = tmp_path / "o"
-    run = Sweep(["--protocol", "steady", "--mu-s", "0.2,0.6", "--omega-deg", "1:3000:200",
-                 "--jobs", "2", "--out", str(out)])
-    if moment == "workers_starting":
-        run.wait_for(lambda r: len(r.children()) >= 1, "a worker")
+    out = tmp_path / 'o'
+    run = Sweep(['--protocol', 'steady', '--mu-s', '0.2,0.6', '--omega-deg', '1:3000:200',
+                 '--jobs', '2', '--out', str(out)])
+    if moment == 'workers_starting':
+        run.wait_for(lambda r: len(r.children()) >= 1, 'a worker')
     else:
         def working(r):
-            return len(r.children()) >= 2 and re.search(rb" [1-9][0-9]*/400 ", r.stderr)
-        run.wait_for(working, "two workers at work")
+            return len(r.children()) >= 2 and re.search(rb' [1-9][0-9]*/400 ', r.stderr)
+        run.wait_for(working, 'two workers at work')
     workers = run.children()
     run.process.send_signal(signal.SIGTERM)
     deadline = time.monotonic() + DEADLINE
@@ -248,41 +249,41 @@ def test_parallel_sweep_stops_its_workers(tmp_path, moment):
         workers = sorted(set(workers) | set(run.children()))
         time.sleep(0.002)
     code, _, stderr = run.finish()
-    assert code == 128 + signal.SIGTERM and "Traceback" not in stderr, stderr
+    assert code == 128 + signal.SIGTERM and 'Traceback' not in stderr, stderr
     _assert_gone(workers)
-    assert stderr.replace("\r", "\n").strip().splitlines()[-1].startswith(
-        "sweep: stopped by SIGTERM (steady)")
+    assert stderr.replace('\r', '\n').strip().splitlines()[-1].startswith(
+        'sweep: stopped by SIGTERM (steady)')
     _assert_whole(str(out), 200)
 
 
 def test_signals_at_many_moments_never_leave_a_traceback_or_a_partial_file(tmp_path):
     """SIGINT/SIGTERM at spread-out times over whole runs (--no-progress: stderr is the
     single stop line, or empty when the run finished first)."""
-    argv = ["--mu-s", "0.2,0.6,1.0", "--omega-deg", "2:600:31", "--no-progress"]
+    argv = ['--mu-s', '0.2,0.6,1.0', '--omega-deg', '2:600:31', '--no-progress']
     outcomes = set()
     for i, delay in enumerate((0.3, 0.8, 1.3, 1.8, 2.5, 3.5, 5.0)):
-        out = tmp_path / f"o{i}"
+        out = tmp_path / f'o{i}'
         signum = (signal.SIGINT, signal.SIGTERM)[i % 2]
-        run = Sweep(argv + ["--jobs", str(1 + i % 2), "--out", str(out)])
+        run = Sweep(argv + ['--jobs', str(1 + i % 2), '--out', str(out)])
         # Moments counted from the sweep's own handlers: before them (the interpreter and
         # the generated entry script, ~50 ms idle, longer under load) Python's default
         # applies, as the README says.
-        run.wait_for(Sweep.handles_sigterm, "the stop handlers")
+        run.wait_for(Sweep.handles_sigterm, 'the stop handlers')
         time.sleep(delay)
         run.process.send_signal(signum)
         code, stdout, stderr = run.finish()
-        assert "Traceback" not in stderr, stderr
+        assert 'Traceback' not in stderr, stderr
         lines = _lines(stderr)
         if code == 0:
-            assert lines == [] and "wrote 93 cells" in stdout
-            outcomes.add("finished")
+            assert lines == [] and 'wrote 93 cells' in stdout
+            outcomes.add('finished')
         else:
             assert code == 128 + signum and len(lines) == 1, stderr
-            assert lines[0].startswith(f"sweep: stopped by {signal.Signals(signum).name}")
-            outcomes.add("stopped")
+            assert lines[0].startswith(f'sweep: stopped by {signal.Signals(signum).name}')
+            outcomes.add('stopped')
         if out.exists():
             _assert_whole(str(out), 31)
-    assert "stopped" in outcomes
+    assert 'stopped' in outcomes
 
 
 WRITE_SLOWLY = """
@@ -301,14 +302,14 @@ sys.exit(sweep.main(sys.argv[1:]))
 
 
 def test_signal_while_writing_finishes_the_csvs_and_says_so(tmp_path):
-    out = tmp_path / "o"
-    run = Sweep([], command=[sys.executable, "-c", WRITE_SLOWLY, "--mu-s", "0.6",
-                             "--omega-deg", "100,300", "--no-progress", "--out", str(out)])
-    run.wait_for(lambda r: b"WRITING" in r.stderr, "the CSV writing")
+    out = tmp_path / 'o'
+    run = Sweep([], command=[sys.executable, '-c', WRITE_SLOWLY, '--mu-s', '0.6',
+                             '--omega-deg', '100,300', '--no-progress', '--out', str(out)])
+    run.wait_for(lambda r: b'WRITING' in r.stderr, 'the CSV writing')
     run.process.send_signal(signal.SIGINT)
     code, stdout, stderr = run.finish()
-    assert code == 130 and "Traceback" not in stderr, stderr
-    lines = [line for line in _lines(stderr) if line != "WRITING"]
-    assert len(lines) == 1 and "while writing" in lines[0] and "are complete" in lines[0]
-    assert _assert_whole(str(out), 2) == ["0.6"]
-    assert not [n for n in os.listdir(out) if n.endswith(".png")]
+    assert code == 130 and 'Traceback' not in stderr, stderr
+    lines = [line for line in _lines(stderr) if line != 'WRITING']
+    assert len(lines) == 1 and 'while writing' in lines[0] and 'are complete' in lines[0]
+    assert _assert_whole(str(out), 2) == ['0.6']
+    assert not [n for n in os.listdir(out) if n.endswith('.png')]

@@ -1,4 +1,5 @@
-"""snake-adapt and bags: the model engine's topics into a bag, and a bag back into rows.
+"""
+snake-adapt and bags: the model engine's topics into a bag, and a bag back into rows.
 
 ``ModelBagRecorder`` writes, straight from the model loop of ``closed_loop.run_model``, the
 topics and types the nodes publish at their rates: ``joint_states``, ``odom``, ``com``
@@ -39,7 +40,8 @@ KEY = 'snake_adapt.'                       # prefix of the custom_data keys
 
 
 class _CdrTemplate:
-    """A message serialized once (rosbags' CDR serializer), then refilled in place.
+    """
+    A message serialized once (rosbags' CDR serializer), then refilled in place.
 
     Every field to refill is a run of float64 that the template holds as sentinel values;
     their byte offsets are found in the serialized bytes, so no offset is computed by
@@ -213,7 +215,8 @@ def scenario_from_custom(custom: dict):
 
 
 def rows_from_bag(path: str, robot=None, gait=None, contact_offset: Optional[float] = None):
-    """(scenario, options, rows) rebuilt from the bag at ``path`` (see the module docstring).
+    """
+    (scenario, options, rows) rebuilt from the bag at ``path`` (see the module docstring).
 
     ``robot`` and ``gait`` default to those of the bag's ``--params`` file (the package's
     config/snake.yaml when it had none).

@@ -1,4 +1,5 @@
-"""Result files that are never half-written: atomic writes and an output check before work.
+"""
+Result files that are never half-written: atomic writes and an output check before work.
 
 Every tool that writes results (sweep, snake-adapt, study, scripts) uses these, so that a
 Ctrl-C, a SIGTERM or a full disk leaves either the old file or the new one, never a
@@ -18,7 +19,8 @@ class OutputError(ValueError):
 
 
 def check_output_dir(path: str, option: str = '--out') -> str:
-    """Make sure ``path`` is (or can be made) a writable directory; return its absolute path.
+    """
+    Make sure ``path`` is (or can be made) a writable directory; return its absolute path.
 
     Raises OutputError naming ``option``, the path and the reason: an existing file, a
     location that cannot be created or written (e.g. under /proc).
@@ -41,7 +43,8 @@ def check_output_dir(path: str, option: str = '--out') -> str:
 
 @contextlib.contextmanager
 def atomic_open(path: str, mode: str = 'w', **kwargs):
-    """Open a temporary file beside ``path``; rename it onto ``path`` only on success.
+    """
+    Open a temporary file beside ``path``; rename it onto ``path`` only on success.
 
     On any exception (KeyboardInterrupt included) the temporary file is removed and
     ``path`` keeps its previous content.
@@ -66,7 +69,8 @@ def atomic_open(path: str, mode: str = 'w', **kwargs):
 
 
 def format_float(value) -> str:
-    """Shortest text that reads back as the same float; '' for None.
+    """
+    Shortest text that reads back as the same float; '' for None.
 
     ``repr`` of a float is already the shortest round-trip form; values that were computed
     (e.g. 0.2 * 0.8 = 0.16000000000000003) are rounded to 12 significant digits first, so
@@ -80,7 +84,8 @@ def format_float(value) -> str:
 
 
 def write_csv_atomic(path: str, columns: list[str], rows) -> None:
-    """Write ``rows`` (objects with attributes, or dicts, named by ``columns``) atomically.
+    """
+    Write ``rows`` (objects with attributes, or dicts, named by ``columns``) atomically.
 
     Floats go through :func:`format_float`; str and bool values are written as they are.
     """

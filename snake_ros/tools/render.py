@@ -1,4 +1,5 @@
-"""Pictures of the snake from module poses (matplotlib, no rclpy).
+"""
+Pictures of the snake from module poses (matplotlib, no rclpy).
 
 ``render_snapshots`` draws the robot at several instants, oldest lightest, with the
 path of its CoM; the input is what the simulator publishes on ``module_poses``:

@@ -1,4 +1,5 @@
-"""``study``: parameter studies over any grid of robot, gait and ground parameters.
+"""
+``study``: parameter studies over any grid of robot, gait and ground parameters.
 
     study --grid mu_s=0.2:1.0:5 --grid winding_angle_deg=10,20,30,40 \
           --grid omega_deg=20:3000:150 --protocol steady --out DIR

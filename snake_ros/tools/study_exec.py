@@ -89,7 +89,8 @@ _WARM_PID = None        # pid of the process whose kernels are compiled (a fork 
 
 
 def warm_up() -> float:
-    """Compile (or load from numba's cache) the simulation kernels in this process, once.
+    """
+    Compile (or load from numba's cache) the simulation kernels in this process, once.
 
     Returns the seconds it took, 0.0 when this process (or the parent it was forked from)
     has already done it.
@@ -124,7 +125,8 @@ def _pool_worker_init() -> None:
 
 
 class Runner:
-    """A concurrent.futures executor plus what the study needs to know about it.
+    """
+    A concurrent.futures executor plus what the study needs to know about it.
 
     ``mode`` is 'pool', 'local-cluster' or 'scheduler'.  ``submit(task)`` returns a
     concurrent.futures.Future of a TaskResult; ``workers()`` the number of worker

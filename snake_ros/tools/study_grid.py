@@ -1,4 +1,5 @@
-"""The grid of a parameter study: axes, their validation, and the cells they span.
+"""
+The grid of a parameter study: axes, their validation, and the cells they span.
 
 A study varies any robot or gait parameter, plus ``mu_s``, ``mu_k_ratio`` (μ_k = ratio·μ_s)
 and ``omega_deg`` (ω in deg/s).  Each axis is ``start:stop:count`` (inclusive, linear) or
@@ -129,7 +130,8 @@ def check_axis_values(axis: Axis, robot: RobotParams, gait: GaitParams) -> None:
 
 
 def scaled_robot(base: RobotParams, values: dict, grid_names) -> RobotParams:
-    """The base robot with the grid's robot ``values`` applied (validated).
+    """
+    The base robot with the grid's robot ``values`` applied (validated).
 
     A module that is made heavier or longer keeps its shape: unless they are grid axes
     themselves, ``module_inertia`` scales with m·L² and ``contact_offset`` with L.

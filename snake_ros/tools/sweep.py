@@ -1,4 +1,5 @@
-"""``sweep``: the paper's friction x frequency sweep (Figs. 3-5).
+"""
+``sweep``: the paper's friction x frequency sweep (Figs. 3-5).
 
     sweep --protocol ramp|steady|rest --mu-s 0,0.2,0.4,0.6,0.8,1.0 --mu-k-ratio 0.8 \
           --omega-deg 20:3000:150 --settle-cycles N --max-cycles N --out DIR \
@@ -120,7 +121,8 @@ def run_sweep(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: flo
               omega_deg, settle_cycles: int | None = None, jobs: int = 1,
               progress: bool = True, protocol: str = DEFAULT_PROTOCOL,
               max_cycles: int | None = None) -> list[SweepPoint]:
-    """All (μ_s, ω) cells by ``protocol``, ordered by μ_s then ω; ``jobs`` worker processes.
+    """
+    All (μ_s, ω) cells by ``protocol``, ordered by μ_s then ω; ``jobs`` worker processes.
 
     ``settle_cycles`` / ``max_cycles`` None take the protocol's defaults.  ``ramp`` runs
     one task per μ (ω in the given, ascending, order); ``steady`` and ``rest`` one per
@@ -263,7 +265,8 @@ def _stopped_message(stopped: SweepStopped, out_dir: str, protocol: str) -> str:
 
 def _run_protocol(args, robot, gait, mu_s_values, omega_deg, protocol, out_dir,
                   quiet=False):
-    """Run one protocol into ``out_dir``: CSVs, figures, the printed summary.
+    """
+    Run one protocol into ``out_dir``: CSVs, figures, the printed summary.
 
     Returns (points, seps) or raises stop_signals.Stopped after writing what completed.
     """
