@@ -247,7 +247,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.tree:
         args.tree = os.path.abspath(args.tree)
-        if not os.path.isfile(os.path.join(args.tree, 'snake_ros', 'bringup.py')):
+        if not os.path.isfile(os.path.join(args.tree, 'snake_ros', 'nodes', 'bringup.py')):
             parser.error(f'--tree {args.tree}: no snake_ros/nodes/bringup.py there')
     print(f'machine: {os.cpu_count()} CPUs, load average {os.getloadavg()}')
     speeds = {}

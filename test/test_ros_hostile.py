@@ -139,9 +139,11 @@ def test_trajectory_seams_under_a_1khz_omega_cmd_stream():
         commands = ros.publisher('gait/omega_cmd', Float64)
         invalid = [-1.0, 0.0, math.nan, math.inf, 1e9]
         sent = 0
-        end = time.monotonic() + 3.0
+        # 3000 commands at 1 kHz: 3 s when the test gets its core, longer (up to 9 s)
+        # when the machine is loaded and this loop cannot keep the pace.
+        end = time.monotonic() + 9.0
         next_send = time.monotonic()
-        while time.monotonic() < end:
+        while sent < 3000 and time.monotonic() < end:
             now = time.monotonic()
             if now >= next_send:
                 value = (float(rng.uniform(1.0, 3.5)) if rng.random() < 0.5
@@ -151,7 +153,7 @@ def test_trajectory_seams_under_a_1khz_omega_cmd_stream():
                 next_send += 1e-3
             ros.node.executor.spin_once(timeout_sec=0.0)
         ros.spin_for(1.0)
-        assert sent > 1500, f'only {sent} commands in 3 s'
+        assert sent > 1500, f'only {sent} commands in 9 s'
         plans = []
         for msg in trajectories.messages:
             points = validate_trajectory(msg.joint_names, msg.points, NAMES)

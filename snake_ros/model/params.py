@@ -21,7 +21,7 @@ from .validation import check_count, check_finite, check_range  # noqa: F401
 # Node names whose parameter sections the sweep and the adapt tool merge, in order.
 NODE_SECTIONS = ('snake_simulator', 'snake_gait', 'snake_adaptation')
 
-# Ranges the integrator can take (dynamics._advance). The stick regime of Eq. 1 is a
+# Ranges the integrator can take (integrator.advance). The stick regime of Eq. 1 is a
 # spring of stiffness mu_s m g / eps per wheel inside an implicit step; with mu up to
 # MU_MAX and eps down to FRICTION_EPS_MIN the 3x3 system of a step stays well
 # conditioned (stiffness / (mass / dt) < 1e8 for any robot the nodes accept), while
@@ -137,6 +137,21 @@ def check_omega_bounds(omega_min: float, omega_max: float) -> None:
     check_range('omega_max', omega_max, 0.0, OMEGA_LIMIT, low_open=True, units='rad/s')
     check_range('omega_min', omega_min, 0.0, omega_max, low_open=True,
                 units='rad/s, at most omega_max')
+
+
+@dataclass(frozen=True)
+class SimulatorSettings:
+    """The simulator node's timing and start settings (node ``snake_simulator``), SI units."""
+
+    dt: float = 1.0e-3                  # integration step, s
+    publish_rate: float = 100.0         # state messages and /clock per s of sim time, Hz
+    visualization_rate: float = 20.0    # module_poses and markers per s of sim time, Hz
+    real_time_factor: float = 1.0       # sim time per wall time; 0 = as fast as possible
+    publish_clock: bool = True          # publish the sim time on /clock
+    trajectory_wait: float = 1.0        # wall time to wait for a new trajectory, s
+    initial_x: float = 0.0              # nose (head_link) x in odom, m
+    initial_y: float = 0.0              # nose (head_link) y in odom, m
+    initial_yaw: float = math.pi        # head_link yaw in odom, rad
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ DEFAULTS = AdaptationParams()
 
 # odom as STATE_QOS, with as deep a queue as the publisher's history (100 s of
 # 100 Hz samples): the cycle mean needs every sample, and at real_time_factor 0 the
-# simulator publishes up to 1 s of sim time in one go (simulator_node.MAX_TICK_SIM_S).
+# simulator publishes up to 1 s of sim time in one go (pacing.MAX_TICK_SIM_S).
 ODOM_MEASURE_QOS = copy.copy(STATE_QOS)
 STRATEGY_PARAMETERS = ('strategy', 'omega_start', 'omega_min', 'omega_max')
 CHECKED_PARAMETERS = STRATEGY_PARAMETERS + ('gait_timeout',)

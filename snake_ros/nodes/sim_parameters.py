@@ -1,13 +1,12 @@
 """
 Parameters of ``snake_simulator``: declaration, validation and application.
 
-Defaults come from the dataclasses (params.RobotParams, SimulatorSettings below,
+Defaults come from the dataclasses (params.RobotParams, params.SimulatorSettings,
 the trajectory limits of snake_ros.model.trajectory). Changes are completed in the
 pre-set callback (a lone mu_s or friction_zones.* set), refused in the on-set callback
 with the model's own reason, and put in force in the post-set callback.
 """
 
-from dataclasses import dataclass
 import math
 from typing import NamedTuple
 
@@ -19,6 +18,7 @@ from snake_ros.model.params import FRICTION_EPS_MIN
 from snake_ros.model.params import FrictionZones
 from snake_ros.model.params import MU_MAX
 from snake_ros.model.params import RobotParams
+from snake_ros.model.params import SimulatorSettings
 from snake_ros.model.params import zone_array
 from snake_ros.model.trajectory import DEFAULT_ACCELERATION_LIMIT
 from snake_ros.model.trajectory import DEFAULT_JOINT_LIMIT
@@ -41,21 +41,6 @@ ZONE_TEXT = {
                             'one more entry than x_bounds', '-'),
 }
 INITIAL_POSE = ('initial_x', 'initial_y', 'initial_yaw')
-
-
-@dataclass(frozen=True)
-class SimulatorSettings:
-    """Defaults of the simulator's timing and start parameters (SI units)."""
-
-    dt: float = 1.0e-3                  # integration step, s
-    publish_rate: float = 100.0         # state messages and /clock per s of sim time, Hz
-    visualization_rate: float = 20.0    # module_poses and markers per s of sim time, Hz
-    real_time_factor: float = 1.0       # sim time per wall time; 0 = as fast as possible
-    publish_clock: bool = True          # publish the sim time on /clock
-    trajectory_wait: float = 1.0        # wall time to wait for a new trajectory, s
-    initial_x: float = 0.0              # nose (head_link) x in odom, m
-    initial_y: float = 0.0              # nose (head_link) y in odom, m
-    initial_yaw: float = math.pi        # head_link yaw in odom, rad
 
 
 class JointLimits(NamedTuple):

@@ -21,18 +21,16 @@ from ..control.strategy import CycleMeasurement, Strategy
 from ..model.dynamics import SnakeSimulation, module_frames
 from ..model.gait import OmegaSchedule, SerpenoidGait
 from ..model.measures import slip_factor
-from ..model.params import GaitNodeParams, GaitParams, RobotParams
+from ..model.params import GaitNodeParams, GaitParams, RobotParams, SimulatorSettings
 from .reporting import progress_bar
 from .scenario import Scenario, build_strategy
 
-# The nodes' defaults of the loop's timing.  The gait node's come from its dataclass:
+# The nodes' defaults of the loop's timing, from their dataclasses:
 DEFAULT_RAMP_TIME = GaitNodeParams.omega_ramp_time     # s
 DEFAULT_LEAD_TIME = GaitNodeParams.omega_lead_time     # s
 DEFAULT_GAIT_PERIOD = GaitNodeParams.publish_period    # s
-# No dataclass in model/params.py holds the simulator node's yet (it declares the same
-# literals), so they are written here once, and every tool takes them from here:
-DEFAULT_DT = 1.0e-3            # s, the simulator node's dt
-DEFAULT_PUBLISH_RATE = 100.0   # Hz, the simulator node's publish_rate
+DEFAULT_DT = SimulatorSettings.dt                      # s, the simulator node's
+DEFAULT_PUBLISH_RATE = SimulatorSettings.publish_rate  # Hz, the simulator node's
 CSV_COLUMNS = ['time_s', 'omega_rad_s', 'celerity_m_s', 'v1x_m_s', 'slip_percent',
                'mu_s_head', 'state']
 
