@@ -43,8 +43,7 @@ import time
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                                 'test'))
 
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,  # noqa: E402
-                       ReliabilityPolicy)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from ros_harness import (format_parameter, node_environment, NodeProcess,  # noqa: E402
                          reserved_domain, stamp_seconds, STOP_TIMEOUT, TestNode)
 from rosgraph_msgs.msg import Clock  # noqa: E402

@@ -300,7 +300,7 @@ def bench_executor(seconds, repeat):
 
 
 def report_rclerror():
-    """What rclpy raises for ROS arguments that rcl refuses, and whether it is public."""
+    """Report what rclpy raises for ROS arguments that rcl refuses, and whether it is public."""
     import rclpy
     import rclpy.exceptions
     from rclpy.context import Context
@@ -322,7 +322,7 @@ def report_rclerror():
 
 
 def report_overrides():
-    """rclpy's own handling of ``-p mu_s:=1`` for a double parameter, vs SnakeNode's."""
+    """Report rclpy's own handling of ``-p mu_s:=1`` for a double parameter, vs SnakeNode's."""
     import rclpy
     from rclpy.parameter import Parameter
 

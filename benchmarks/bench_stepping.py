@@ -36,6 +36,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from simulation_interfaces.action import SimulateSteps  # noqa: E402
 from simulation_interfaces.msg import Result, SimulationState  # noqa: E402
 from simulation_interfaces.srv import SetSimulationState, StepSimulation  # noqa: E402
+
 from snake_ros.nodes.qos import STATE_SUBSCRIBER_QOS  # noqa: E402
 
 NS = '/snake_simulator/'

@@ -22,9 +22,9 @@ from nav_msgs.msg import Odometry  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 
+from snake_ros.nodes.qos import STATE_RECORDER_QOS  # noqa: E402
 from snake_ros.nodes.rclpy_compat import odometry_time_and_forward_speed  # noqa: E402
 from snake_ros.nodes.rclpy_compat import take_messages  # noqa: E402
-from snake_ros.nodes.qos import STATE_RECORDER_QOS  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

@@ -20,9 +20,9 @@ what arrived so far is drawn, exit code 0.  On a machine with RViz, ``markers``
 """
 
 # The stop signals first: a Ctrl-C during the imports below must not print a traceback.
-import sys  # noqa: I100
+import sys
 
-from snake_ros.nodes.stop_signals import raise_on_stop_signals, Stopped  # noqa: I100
+from snake_ros.nodes.stop_signals import raise_on_stop_signals, Stopped
 
 raise_on_stop_signals()
 

@@ -1,2 +1,6 @@
-"""The command-line tools: the sweep, the closed-loop adaptation run, the study, rendering
-and the atomic result files they write."""
+"""
+The command-line tools.
+
+The sweep, the closed-loop adaptation run, the study, rendering and the atomic result
+files they write.
+"""

@@ -45,19 +45,19 @@ This module is the CLI; the scenario schema is ``scenario``, the model loop
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 import math
 import os
 import sys
-from dataclasses import replace
 
+from .adapt_report import (first_hold_index, mean_com_speed, plot, reference_separations, summary,
+                           write_csv)
+from .closed_loop import (DEFAULT_DT, DEFAULT_GAIT_PERIOD, DEFAULT_LEAD_TIME, DEFAULT_PUBLISH_RATE,
+                          DEFAULT_RAMP_TIME, noise_hook, run_model)
+from .ros_cycles import ROS_REAL_TIME_FACTOR
+from .scenario import build_strategy, load_scenario, positive_int, SCENARIOS
 from ..model.gait import SerpenoidGait
 from ..model.params import check_range, gait_params_from, load_param_file, robot_params_from
-from .adapt_report import (first_hold_index, mean_com_speed, plot, reference_separations,
-                           summary, write_csv)
-from .closed_loop import (DEFAULT_DT, DEFAULT_GAIT_PERIOD, DEFAULT_LEAD_TIME,
-                          DEFAULT_PUBLISH_RATE, DEFAULT_RAMP_TIME, noise_hook, run_model)
-from .ros_cycles import ROS_REAL_TIME_FACTOR
-from .scenario import SCENARIOS, build_strategy, load_scenario, positive_int
 
 
 # ----------------------------------------------------------------------- CLI

@@ -20,18 +20,18 @@ No rclpy.
 
 from __future__ import annotations
 
+from dataclasses import replace
 import math
 import struct
 import sys
-from dataclasses import replace
 from typing import Optional
 
 import numpy as np
 
-from ..nodes.bag import BagWriter, OfferedQos, read_messages
+from .closed_loop import (com_speed_between, CycleRow, DEFAULT_DT, DEFAULT_GAIT_PERIOD,
+                          DEFAULT_PUBLISH_RATE, noise_hook)
 from ..model.dynamics import joint_torques, module_frames
-from .closed_loop import (DEFAULT_DT, DEFAULT_GAIT_PERIOD, DEFAULT_PUBLISH_RATE, CycleRow,
-                          com_speed_between, noise_hook)
+from ..nodes.bag import BagWriter, OfferedQos, read_messages
 
 # The nodes' QoS (snake_ros.nodes.qos), as the ROS engine's bag records them as offered.
 _STATE = OfferedQos(depth=10)
@@ -157,8 +157,12 @@ class ModelBagRecorder:
         self._bag.write(topic, _ns(t), self._scalar.fill(t, data=float(value)))
 
     def steps(self, record, q, qd, qdd, omega, robot) -> None:
-        """Publish the states of the steps of ``record`` (SnakeSimulation.advance) that end
-        a publish period: ``q``, ``q̇``, ``q̈``, ``omega`` are the steps' joint motion and ω."""
+        """
+        Publish the states of the steps of ``record`` that end a publish period.
+
+        ``record`` is from SnakeSimulation.advance; ``q``, ``q̇``, ``q̈``, ``omega`` are the
+        steps' joint motion and ω.
+        """
         times = np.asarray(record.t, dtype=float)
         periods = times / self._period
         index = np.nonzero(np.abs(periods - np.round(periods)) < 1e-6)[0]
@@ -191,7 +195,7 @@ class ModelBagRecorder:
 
 
 def custom_data(args, engine: str) -> dict:
-    """The snake-adapt options that rebuild a run's rows (custom_data, without prefix)."""
+    """Return the snake-adapt options that rebuild a run's rows (custom_data, no prefix)."""
     return {'engine': engine, 'scenario': str(args.scenario),
             'mu_s': '' if args.mu_s is None else repr(float(args.mu_s)),
             'strategy': args.strategy or '', 'cycles': '' if args.cycles is None else

@@ -15,11 +15,11 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from ..model.params import GaitParams, RobotParams
 from .closed_loop import CSV_COLUMNS, CycleRow
 from .output import write_csv_atomic
 from .reporting import ground_line, read_rows, saved_figure
 from .scenario import Scenario
+from ..model.params import GaitParams, RobotParams
 
 REFERENCE_PROTOCOL = 'steady'   # sweep protocol of the reference ω_sep
 
@@ -107,7 +107,7 @@ def plot(rows: Sequence[CycleRow], scenario: Scenario, path: str,
     omega_deg = np.degrees([r.omega_rad_s for r in rows])
     wavenumber = rows[0].omega_rad_s / rows[0].celerity_m_s
     with saved_figure(path, 3, 1, figsize=(9, 8.4), dpi=110, sharex=True) as (plt, fig, axes):
-        mus = sorted(set(r.mu_s_head for r in rows))
+        mus = sorted({r.mu_s_head for r in rows})
         palette = plt.cm.YlOrBr(np.linspace(0.12, 0.62, max(len(mus), 2)))
         shade = {mu: palette[i] for i, mu in enumerate(mus)}
         bands = []   # contiguous runs of the same μ under the head: [start, end, μ]

@@ -11,19 +11,19 @@ engine.  No rclpy.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
+import math
 from typing import Callable, Optional
 
 import numpy as np
 
+from .reporting import progress_bar
+from .scenario import build_strategy, Scenario
 from ..control.strategy import CycleMeasurement, Strategy
-from ..model.dynamics import SnakeSimulation, module_frames
+from ..model.dynamics import module_frames, SnakeSimulation
 from ..model.gait import OmegaSchedule, SerpenoidGait
 from ..model.measures import slip_factor
 from ..model.params import GaitNodeParams, GaitParams, RobotParams
-from .reporting import progress_bar
-from .scenario import Scenario, build_strategy
 
 # The nodes' defaults of the loop's timing.  The gait node's come from its dataclass:
 DEFAULT_RAMP_TIME = GaitNodeParams.omega_ramp_time     # s

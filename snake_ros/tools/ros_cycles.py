@@ -9,16 +9,16 @@ the adaptation node judges.  No rclpy import (the callbacks take the messages).
 
 from __future__ import annotations
 
+from dataclasses import replace
 import math
 import os
-from dataclasses import replace
 from typing import Optional
 
+from .closed_loop import com_speed_between, crawl_pose, CycleRow
+from .scenario import build_strategy, Scenario, strategy_kwargs
 from ..control.strategy import CycleMeasurement
 from ..model.gait import SerpenoidGait
 from ..model.params import GaitParams, RobotParams
-from .closed_loop import CycleRow, com_speed_between, crawl_pose
-from .scenario import Scenario, build_strategy, strategy_kwargs
 
 # Sim time per wall time of the ros engine.  At 0 (as fast as the simulator can) the
 # Python gait and adaptation nodes fall behind it on a loaded 2-core machine: the

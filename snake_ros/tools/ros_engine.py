@@ -20,15 +20,15 @@ from typing import Optional
 
 import yaml
 
-from ..model.gait import SerpenoidGait
-from ..model.params import default_config_path, gait_params_from, load_param_file, \
-    robot_params_from
 from .closed_loop import CycleRow
-from .node_process import NodeProcess, loopback_environment, package_prefix
+from .node_process import loopback_environment, NodeProcess, package_prefix
 from .reporting import progress_bar
-from .ros_cycles import (ROS_REAL_TIME_FACTOR, CycleLog, distinct, recorder_parameters,
-                         ros_parameters)
+from .ros_cycles import (CycleLog, distinct, recorder_parameters, ros_parameters,
+                         ROS_REAL_TIME_FACTOR)
 from .scenario import Scenario
+from ..model.gait import SerpenoidGait
+from ..model.params import (default_config_path, gait_params_from, load_param_file,
+                            robot_params_from)
 
 SPIN_STEP = 0.05              # s wall of one executor.spin_once while waiting
 

@@ -10,16 +10,16 @@ No rclpy.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field, fields, replace
 import math
 import os
-from dataclasses import dataclass, field, fields, replace
 from typing import Optional
 
 import yaml
 
-from ..control.strategy import Strategy, make_strategy
-from ..model.params import AdaptationParams, FrictionZones, RobotParams, check_range
 from .sweep_grid import DEFAULT_MU_K_RATIO
+from ..control.strategy import make_strategy, Strategy
+from ..model.params import AdaptationParams, check_range, FrictionZones, RobotParams
 
 SCENARIOS = ('constant', 'step', 'patches')
 STRATEGY = 'ground_adaptive'     # the strategy of every scenario file that names none

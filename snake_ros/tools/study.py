@@ -29,13 +29,13 @@ import signal
 import sys
 
 from . import study_results
-from .output import OutputError, check_output_dir
+from .output import check_output_dir, OutputError
+from .study_exec import Runner, validate_protocol
+from .study_grid import Axis, DEFAULT_OMEGA_DEG, parse_spec, StudyGrid
+from .study_run import StopRequest, Study, StudyStopped
+from .sweep_grid import DEFAULT_PROTOCOL
 from ..model.params import gait_params_from, load_param_file, robot_params_from
 from ..model.protocols import DEFAULT_MAX_CYCLES, DEFAULT_SETTLE, PROTOCOLS
-from .study_exec import Runner, validate_protocol
-from .study_grid import DEFAULT_OMEGA_DEG, Axis, StudyGrid, parse_spec
-from .study_run import Study, StopRequest, StudyStopped
-from .sweep_grid import DEFAULT_PROTOCOL
 
 STUDY_KEYS = ('grid', 'protocol', 'settle_cycles', 'max_cycles', 'params')
 
@@ -44,7 +44,7 @@ STUDY_KEYS = ('grid', 'protocol', 'settle_cycles', 'max_cycles', 'params')
 
 
 def load_study_file(path: str) -> dict:
-    """The settings of a study file (YAML mapping with keys of STUDY_KEYS)."""
+    """Return the settings of a study file (YAML mapping with keys of STUDY_KEYS)."""
     from ..model.params import read_yaml
     document = read_yaml(path, '--study')
     if not isinstance(document, dict):
@@ -109,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def prepare(args) -> Study:
-    """A validated Study from the parsed options (ValueError on any bad input)."""
+    """Return a validated Study from the parsed options (ValueError on any bad input)."""
     settings = load_study_file(args.study) if args.study else {'grid': {}}
     axes = {}
     for name, spec in settings['grid'].items():

@@ -1,7 +1,8 @@
-"""Where the cells of a study run: one task function, and one executor interface for a
-local process pool, a Dask LocalCluster and an existing Dask cluster.
+"""
+Where the cells of a study run: one task function and one executor interface.
 
-Every mode hands back ``concurrent.futures`` futures (Dask through
+The executor interface covers a local process pool, a Dask LocalCluster and an existing
+Dask cluster.  Every mode hands back ``concurrent.futures`` futures (Dask through
 ``Client.get_executor``), so the study's loop is the same code in all three.  A task is
 one cell, or one μ-ramp (every ω of a group in one continuous run) for the ramp
 protocol; it is a pure function of its inputs, so a cell gives the same bits wherever
@@ -13,15 +14,14 @@ reports the cost.  No rclpy.
 from __future__ import annotations
 
 import concurrent.futures as cf
+from dataclasses import dataclass
 import multiprocessing
 import os
 import signal
 import time
-from dataclasses import dataclass
-
-from ..model.params import GaitParams, RobotParams
 
 from ..model import protocols as _protocols
+from ..model.params import GaitParams, RobotParams
 from ..model.protocols import PROTOCOLS
 
 
@@ -64,7 +64,7 @@ class TaskResult:
 
 
 def validate_protocol(protocol: str, omega_deg, settle_cycles, max_cycles) -> None:
-    """ValueError naming the option when the protocol or its options are not allowed."""
+    """Raise ValueError naming the option when the protocol or its options are not allowed."""
     if protocol not in PROTOCOLS:
         raise ValueError(f'--protocol = {protocol!r} is not allowed: use one of '
                          f"{', '.join(PROTOCOLS)}")

@@ -10,14 +10,13 @@ is a contiguous run of cells in ascending ω.  No rclpy.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
+import math
 
 import numpy as np
 
 from .output import format_float
-from ..model.params import GaitParams, RobotParams, check_range
-
+from ..model.params import check_range, GaitParams, RobotParams
 from ..model.protocols import DEFAULT_OMEGA_DEG, OMEGA_DEG_MAX, OMEGA_DEG_MIN
 
 OMEGA_AXIS = 'omega_deg'
@@ -36,8 +35,11 @@ AXIS_NAMES = ROBOT_AXES + GAIT_AXES + tuple(DERIVED_AXES)
 
 
 def clean(value: float) -> float:
-    """``value`` rounded to the 12 significant digits it is written with (no float noise),
-    so that the number simulated is the number in the CSV."""
+    """
+    Return ``value`` rounded to the 12 significant digits it is written with.
+
+    No float noise, so that the number simulated is the number in the CSV.
+    """
     return float(format_float(value))
 
 
@@ -53,8 +55,12 @@ class Axis:
 
 
 def parse_spec(name: str, text) -> tuple:
-    """``start:stop:count`` (inclusive) or a comma list (str, or a YAML list / number)
-    -> the axis values.  Raises ValueError naming ``--grid NAME``, the value and the form."""
+    """
+    Return the axis values of a ``--grid NAME`` spec.
+
+    ``text`` is ``start:stop:count`` (inclusive) or a comma list (str, or a YAML list /
+    number).  Raises ValueError naming ``--grid NAME``, the value and the form.
+    """
     label = f'--grid {name}'
     if isinstance(text, (list, tuple)):
         items = list(text)
@@ -111,8 +117,12 @@ def check_axis_name(name: str) -> None:
 
 
 def check_axis_values(axis: Axis, robot: RobotParams, gait: GaitParams) -> None:
-    """Each value alone on the base robot/gait; ValueError naming the grid axis, the value and
-    the allowed range (the message of the parameter's own check)."""
+    """
+    Check each value of ``axis`` alone on the base robot/gait.
+
+    Raises ValueError naming the grid axis, the value and the allowed range (the message of
+    the parameter's own check).
+    """
     for value in axis.values:
         try:
             if axis.name == 'mu_k_ratio':
@@ -131,7 +141,7 @@ def check_axis_values(axis: Axis, robot: RobotParams, gait: GaitParams) -> None:
 
 def scaled_robot(base: RobotParams, values: dict, grid_names) -> RobotParams:
     """
-    The base robot with the grid's robot ``values`` applied (validated).
+    Return the base robot with the grid's robot ``values`` applied (validated).
 
     A module that is made heavier or longer keeps its shape: unless they are grid axes
     themselves, ``module_inertia`` scales with m·L² and ``contact_offset`` with L.
@@ -158,7 +168,7 @@ def base_ratio(robot: RobotParams) -> float:
 
 
 def scaled_gait(base: GaitParams, values: dict) -> GaitParams:
-    """The base gait with the grid's gait ``values`` applied (validated); ω is per cell."""
+    """Return the base gait with the grid's gait ``values`` applied (validated); ω per cell."""
     changes = {k: v for k, v in values.items() if k in GAIT_AXES}
     if 'winding_angle_deg' in values:
         changes['winding_angle'] = math.radians(values['winding_angle_deg'])
@@ -232,12 +242,12 @@ class StudyGrid:
         return range(group * n, (group + 1) * n)
 
     def describe(self) -> list:
-        """The axes as [[name, [values]]] (JSON-able, exact): what a resumed study must match."""
+        """Return the axes as [[name, [values]]] (JSON-able, exact) a resumed study must match."""
         return [[a.name, list(a.values)] for a in self.axes]
 
 
 def format_value(value) -> str:
-    """A grid value as it is written in the CSVs."""
+    """Return a grid value as it is written in the CSVs."""
     if isinstance(value, (bool, np.bool_)):
         return 'true' if value else 'false'
     if isinstance(value, (int, np.integer)):

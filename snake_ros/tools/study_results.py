@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import os
 
-from ..model.measures import find_separation
 from .output import atomic_open, write_csv_atomic
 from .study_grid import format_value
 from .sweep_report import SEPARATION_COLUMNS
+from ..model.measures import find_separation
 
 GROUND_AXES = ('mu_s', 'mu_k_ratio')
 
@@ -83,7 +83,7 @@ def best(study, separations: list[dict]) -> tuple[list[str], list[dict]]:
     for key, rows in by_ground.items():
         found = [r for r in rows if r['com_speed_sep_m_s'] is not None]
         winner = max(found, key=lambda r: r['com_speed_sep_m_s']) if found else None
-        out = {n: v for n, v in zip(ground, key)}
+        out = dict(zip(ground, key))
         out['mu_k'] = rows[0]['mu_k']
         for column in columns[len(ground) + (0 if 'mu_k' in ground else 1):]:
             out[column] = None if winner is None else winner.get(column)

@@ -11,10 +11,10 @@ is how the CLI's signal handlers ask it to stop.  No rclpy.
 from __future__ import annotations
 
 import concurrent.futures as cf
+from dataclasses import asdict
 import json
 import os
 import time
-from dataclasses import asdict
 
 import numpy as np
 
@@ -22,7 +22,7 @@ from . import study_results
 from .output import atomic_open
 from .reporting import progress_bar
 from .study_exec import Runner, Task, Unit, validate_protocol
-from .study_grid import OMEGA_AXIS, StudyGrid, format_value
+from .study_grid import format_value, OMEGA_AXIS, StudyGrid
 from .sweep_report import SWEEP_COLUMNS
 
 JOURNAL = 'journal.csv'

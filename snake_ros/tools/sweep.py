@@ -22,24 +22,25 @@ from ..nodes import stop_signals
 if __name__ == '__main__':
     stop_signals.hold_tool_signals()
 
-import argparse  # noqa: E402
+# I100: stop_signals has to be imported before everything else (see above).
+import argparse  # noqa: E402, I100
+from dataclasses import asdict, dataclass  # noqa: E402
 import math  # noqa: E402
 import multiprocessing  # noqa: E402
 import os  # noqa: E402
 import queue as queue_module  # noqa: E402
 import sys  # noqa: E402
-from dataclasses import asdict, dataclass  # noqa: E402
 
-from ..model import protocols  # noqa: E402
-from .output import OutputError, check_output_dir, write_csv_atomic  # noqa: E402
-from ..model.params import (GaitParams, RobotParams, check_range, gait_params_from,  # noqa: E402
-                            load_param_file, robot_params_from)
+from .output import check_output_dir, OutputError, write_csv_atomic  # noqa: E402
 from .reporting import progress_bar  # noqa: E402
 from .sweep_grid import (DEFAULT_MU_K_RATIO, DEFAULT_PROTOCOL, parse_list,  # noqa: E402
                          parse_omega_grid)
-from .sweep_report import (PROTOCOLS_FIGURE, SEPARATION_COLUMNS, SWEEP_COLUMNS,  # noqa: E402
-                           Separation, plot_figures, plot_protocols, separation_lines,
-                           separation_table, separations, unconverged_summary)
+from .sweep_report import (plot_figures, plot_protocols, PROTOCOLS_FIGURE,  # noqa: E402
+                           Separation, SEPARATION_COLUMNS, separation_lines, separation_table,
+                           separations, SWEEP_COLUMNS, unconverged_summary)
+from ..model import protocols  # noqa: E402
+from ..model.params import (check_range, gait_params_from, GaitParams,  # noqa: E402
+                            load_param_file, robot_params_from, RobotParams)
 
 DEFAULT_MU_S = '0,0.2,0.4,0.6,0.8,1.0'
 # 20, 40, ..., 3000 deg/s: the paper's range in steps of 20 deg/s.  The ramp adds a start-up
@@ -50,8 +51,12 @@ DEFAULT_OMEGA_DEG = protocols.DEFAULT_OMEGA_DEG
 
 @dataclass(frozen=True)
 class SweepPoint(protocols.CellResult):
-    """One cell of the sweep: its measured cycle (``protocols.CellResult``: SI units, ω
-    also in deg/s) on the ground ``mu_s``, ``mu_k``, measured by ``protocol``."""
+    """
+    One cell of the sweep.
+
+    Its measured cycle (``protocols.CellResult``: SI units, ω also in deg/s) on the ground
+    ``mu_s``, ``mu_k``, measured by ``protocol``.
+    """
 
     mu_s: float = math.nan
     mu_k: float = math.nan

@@ -9,13 +9,13 @@ each protocol at one μ_s, through ``reporting.saved_figure``; ``separation_tabl
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
+import os
 
 import numpy as np
 
-from ..model.measures import find_separation
 from .reporting import ground_line, saved_figure
+from ..model.measures import find_separation
 
 MEASURE_COLUMNS = ['mu_s', 'mu_k', 'omega_deg_s', 'omega_rad_s', 'celerity_m_s', 'v1x_m_s',
                    'slip_percent', 'com_speed_m_s']
