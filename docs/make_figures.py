@@ -19,10 +19,10 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from snake_ros.tools import adapt, sweep, sweep_report  # noqa: E402
-from snake_ros.model.dynamics import SnakeSimulation, module_frames  # noqa: E402
+from snake_ros.model.dynamics import module_frames, SnakeSimulation  # noqa: E402
 from snake_ros.model.gait import SerpenoidGait  # noqa: E402
 from snake_ros.model.params import GaitParams, RobotParams  # noqa: E402
+from snake_ros.tools import adapt, sweep, sweep_report  # noqa: E402
 from snake_ros.tools.render import render_snapshots  # noqa: E402
 
 FIGURES = os.path.join(ROOT, 'docs', 'figures')

@@ -11,8 +11,8 @@ No rclpy here: the adaptation node feeds it and the tests drive it directly.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 from ..model.validation import check_finite, check_positive, check_range
 

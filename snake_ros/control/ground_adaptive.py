@@ -37,9 +37,9 @@ a transient decaying by ``transient_ratio`` per cycle still to come; after
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import fields
+import math
 from typing import Optional
 
 from .adaptive_state import (GroundAdaptiveSettings, OFF, ON, Plateau, settle_bias,

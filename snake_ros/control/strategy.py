@@ -22,10 +22,10 @@ from __future__ import annotations
 import math
 from typing import Optional
 
-from ..model.separation import SEPARATION_THRESHOLD_PP
-from ..model.validation import check_count, check_positive, choice_reason
 from .ground_adaptive import GroundAdaptiveController
 from .strategy_base import CycleMeasurement, Decision, LOGGER, Strategy
+from ..model.separation import SEPARATION_THRESHOLD_PP
+from ..model.validation import check_count, check_positive, choice_reason
 
 __all__ = ['CycleMeasurement', 'Decision', 'FixedOmega', 'GroundAdaptiveController', 'LOGGER',
            'RampAndHold', 'STRATEGIES', 'Strategy', 'make_strategy']

@@ -9,8 +9,8 @@ Units: ω in rad/s, c and speeds in m/s, ε in percent.
 
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass
+import logging
 from typing import Callable, Optional
 
 from ..model.params import AdaptationParams

@@ -7,13 +7,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import SnakeSimulation, default_dt
+from .dynamics import default_dt, SnakeSimulation
 from .gait import SerpenoidGait
 from .params import FrictionZones, GaitParams, RobotParams
-from .validation import check_count, check_range
 # The slip factor and the separation rule live where the controller can load them without
 # the physics; they stay importable from here.
-from .separation import NO_PLATEAU_SLIP, SEPARATION_THRESHOLD_PP, find_separation, slip_factor
+from .separation import find_separation, NO_PLATEAU_SLIP, SEPARATION_THRESHOLD_PP, slip_factor
+from .validation import check_count, check_range
 
 
 @dataclass(frozen=True)

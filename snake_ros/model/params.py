@@ -8,9 +8,9 @@ in a ``SetParametersResult`` unchanged.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field, fields, replace
 import math
 import os
-from dataclasses import dataclass, field, fields, replace
 from typing import Mapping
 
 import yaml

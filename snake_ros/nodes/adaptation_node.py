@@ -15,9 +15,7 @@ whenever ``gait/omega`` shows a different one (a restarted gait).  With ``enable
 false it only measures.
 """
 
-from snake_ros.nodes import ros_common  # noqa: I100
-
-import copy  # noqa: I100
+import copy
 import math
 import struct
 
@@ -26,13 +24,9 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock
 from rclpy.clock import ClockType
 from rclpy.serialization import deserialize_message
+from snake_ros.nodes import ros_common
 from std_msgs.msg import Float64
 
-from ..control.cycle_monitor import CycleMonitor
-from ..model.params import AdaptationParams
-from ..model.params import GAIT_TIMEOUT_MAX
-from ..model.params import OMEGA_LIMIT
-from ..model.separation import slip_factor
 from .qos import COMMAND_QOS
 from .qos import STATE_QOS
 from .rclpy_compat import odometry_reader_works
@@ -45,8 +39,14 @@ from .ros_common import float_descriptor
 from .ros_common import reject
 from .ros_common import spin_node
 from .ros_common import string_descriptor
+
+from ..control.cycle_monitor import CycleMonitor
 from ..control.strategy import CycleMeasurement
 from ..control.strategy import make_strategy
+from ..model.params import AdaptationParams
+from ..model.params import GAIT_TIMEOUT_MAX
+from ..model.params import OMEGA_LIMIT
+from ..model.separation import slip_factor
 
 # Every default and range of the parameters comes from the model's dataclass and limits.
 DEFAULTS = AdaptationParams()

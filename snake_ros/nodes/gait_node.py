@@ -29,10 +29,9 @@ constant), so the simulator's joint motion does not depend on when a trajectory
 arrives: a lockstep run (StepSimulation) and a free run give bit-identical states.
 """
 
-from snake_ros.nodes import ros_common  # noqa: I100, F401
+import math
 
-import math  # noqa: I100
-
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import JumpThreshold
 from rclpy.duration import Duration
@@ -41,7 +40,16 @@ from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-import numpy as np
+from .qos import COMMAND_QOS
+from .qos import TRAJECTORY_QOS
+from .ros_common import accept
+from .ros_common import bool_descriptor
+from .ros_common import duration_msg
+from .ros_common import float_descriptor
+from .ros_common import int_descriptor
+from .ros_common import reject
+from .ros_common import SnakeNode
+from .ros_common import spin_node
 
 from ..model.gait import OmegaSchedule
 from ..model.gait import SerpenoidGait
@@ -58,16 +66,6 @@ from ..model.params import RAMP_TIME_MAX
 from ..model.params import robot_params_from
 from ..model.params import RobotParams
 from ..model.params import WAVE_NUMBER_MAX
-from .qos import COMMAND_QOS
-from .qos import TRAJECTORY_QOS
-from .ros_common import accept
-from .ros_common import bool_descriptor
-from .ros_common import duration_msg
-from .ros_common import float_descriptor
-from .ros_common import int_descriptor
-from .ros_common import reject
-from .ros_common import SnakeNode
-from .ros_common import spin_node
 
 MAX_POINTS = 5000                          # hard cap on points per message
 # Every default and range of the parameters comes from the model's dataclasses and limits.

@@ -25,6 +25,8 @@ import argparse
 import importlib
 import sys
 
+from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy
@@ -32,9 +34,6 @@ from rclpy.qos import HistoryPolicy
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
-from rcl_interfaces.msg import ParameterDescriptor
-from rcl_interfaces.msg import ParameterType
-
 from snake_ros.nodes import ros_common
 from snake_ros.nodes.bag import BagError
 from snake_ros.nodes.bag import BagWriter

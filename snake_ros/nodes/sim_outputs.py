@@ -21,10 +21,6 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
-from visualization_msgs.msg import Marker
-from visualization_msgs.msg import MarkerArray
-
 from snake_ros.model.dynamics import joint_torques
 from snake_ros.model.dynamics import module_frames
 from snake_ros.model.urdf import robot_urdf
@@ -34,6 +30,9 @@ from snake_ros.nodes.qos import DESCRIPTION_QOS
 from snake_ros.nodes.qos import STATE_QOS
 from snake_ros.nodes.qos import TF_QOS
 from snake_ros.nodes.rclpy_compat import SerializedTemplate
+from std_msgs.msg import String
+from visualization_msgs.msg import Marker
+from visualization_msgs.msg import MarkerArray
 
 # /clock goes out with every publish period, but no more often than this in wall
 # time (200 Hz), and at the end of every tick at real_time_factor 0: every

@@ -31,18 +31,14 @@ holds the joints as docs/model.md §8 says. Before the first trajectory it never
 (the joints hold q = 0, straight).
 """
 
-from snake_ros.nodes import ros_common  # noqa: I100
-
-from rclpy.clock import Clock  # noqa: I100
+from rclpy.clock import Clock
 from rclpy.clock import ClockType
-from std_srvs.srv import Empty
-from trajectory_msgs.msg import JointTrajectory
-
 from snake_ros.model.dynamics import SnakeSimulation
 from snake_ros.model.trajectory import check_not_stale
 from snake_ros.model.trajectory import resolve_start_time
 from snake_ros.model.trajectory import Trajectory
 from snake_ros.model.trajectory import validate_trajectory
+from snake_ros.nodes import ros_common
 from snake_ros.nodes import sim_interface
 from snake_ros.nodes import sim_parameters
 from snake_ros.nodes.pacing import Pacer
@@ -52,6 +48,8 @@ from snake_ros.nodes.qos import STATE_HISTORY_DEPTH
 from snake_ros.nodes.qos import TRAJECTORY_QOS
 from snake_ros.nodes.rclpy_compat import take_messages
 from snake_ros.nodes.sim_outputs import SimOutputs
+from std_srvs.srv import Empty
+from trajectory_msgs.msg import JointTrajectory
 
 NODE_NAME = 'snake_simulator'
 ODOM_FRAME = 'odom'
