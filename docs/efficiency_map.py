@@ -1,6 +1,9 @@
 #!/usr/bin/env python3
-"""The efficiency map figure from a finished study over (mu_s, winding_angle_deg,
-wave_number): docs/figures/efficiency_map.png, and a summary table on stdout.
+"""
+Draw the efficiency map figure from a finished study and print a summary table.
+
+The study runs over (mu_s, winding_angle_deg, wave_number); the figure goes to
+docs/figures/efficiency_map.png, the summary table to stdout.
 
     snake-study --study config/studies/efficiency_map.yaml --out study_out/efficiency_map
     .venv/bin/python docs/efficiency_map.py study_out/efficiency_map [--out FILE.png]

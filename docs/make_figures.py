@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
-"""Regenerate the README's figures in docs/figures/ from the model (no ROS):
-the default sweep's Figs. 3-5 (the paper's ramp protocol), protocols.png (slip against ω
-at μ_s 0.6 by each sweep protocol), the picture of the robot crawling and the
-ground-adaptive runs of the step and patches scenarios.
+"""
+Regenerate the README's figures in docs/figures/ from the model (no ROS).
+
+The figures: the default sweep's Figs. 3-5 (the paper's ramp protocol), protocols.png
+(slip against ω at μ_s 0.6 by each sweep protocol), the picture of the robot crawling
+and the ground-adaptive runs of the step and patches scenarios.
 
     .venv/bin/python docs/make_figures.py            # all of them
     .venv/bin/python docs/make_figures.py --no-adapt # all but the (slower) adaptive runs

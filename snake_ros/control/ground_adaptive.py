@@ -90,7 +90,7 @@ class GroundAdaptiveController(Strategy):
 
     @property
     def plateau(self) -> Optional[float]:
-        """The slip plateau P (%), None until found."""
+        """Return the slip plateau P (%), None until found."""
         return self._plateau.value
 
     @property
@@ -114,7 +114,7 @@ class GroundAdaptiveController(Strategy):
         return self._omega, self._label
 
     def _bracketed(self, lo, hi):
-        """The separation point is known within the tolerance."""
+        """Tell whether the separation point is known within the tolerance."""
         return hi <= lo * (1.0 + self.tolerance) * (1.0 + 1e-9)
 
     def _hold(self, omega):

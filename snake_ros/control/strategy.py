@@ -98,7 +98,7 @@ STRATEGIES = {
 
 
 def make_strategy(name: str, **kwargs) -> Strategy:
-    """The strategy called ``name`` ('ramp_and_hold', 'ground_adaptive' or 'fixed')."""
+    """Return the strategy called ``name`` ('ramp_and_hold', 'ground_adaptive' or 'fixed')."""
     reason = choice_reason('strategy', name, STRATEGIES)
     if reason:
         raise ValueError(reason)

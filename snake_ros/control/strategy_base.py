@@ -103,7 +103,7 @@ class Strategy:
 
     @property
     def omega(self) -> float:
-        """The ω (rad/s) the strategy wants now."""
+        """Return the ω (rad/s) the strategy wants now."""
         return self._omega
 
     @property

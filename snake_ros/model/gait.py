@@ -60,11 +60,14 @@ class SerpenoidGait:
 
 
 def _ramp_integral(tau, duration, omega_from, omega_to, rate=0.0):
-    """∫_0^τ ω dt, ω and ω̇ of a ramp ω_from → ω_to over ``duration`` that starts with
-    ω̇ = ``rate`` and ends with ω̇ = 0 (a cubic Hermite in ω; with rate 0 the
-    smoothstep, ω̇ = 0 at both ends); constant before (τ < 0: ω_from) and after
-    (τ > duration: ω_to); a duration of 0 is a step at τ = 0.  Every argument may be
-    a scalar or an array (broadcast)."""
+    """
+    Return ∫_0^τ ω dt, ω and ω̇ of a ramp ω_from → ω_to over ``duration``.
+
+    The ramp starts with ω̇ = ``rate`` and ends with ω̇ = 0 (a cubic Hermite in ω;
+    with rate 0 the smoothstep, ω̇ = 0 at both ends); constant before (τ < 0: ω_from)
+    and after (τ > duration: ω_to); a duration of 0 is a step at τ = 0.  Every
+    argument may be a scalar or an array (broadcast).
+    """
     tau = np.asarray(tau, dtype=float)
     duration = np.asarray(duration, dtype=float)
     omega_from = np.asarray(omega_from, dtype=float)
@@ -91,7 +94,7 @@ def _ramp_integral(tau, duration, omega_from, omega_to, rate=0.0):
 
 
 def _ramp_stays_positive(duration, omega_from, omega_to, rate) -> bool:
-    """True if the ramp of _ramp_integral keeps ω above half the smaller end value."""
+    """Tell whether the ramp of _ramp_integral keeps ω above half the smaller end value."""
     if duration <= 0.0 or rate == 0.0:
         return True
     tau = np.linspace(0.0, duration, 65)
@@ -112,10 +115,11 @@ class OmegaSchedule:
     Sampling is exact (closed form) and the same instant always gives the same φ.
 
     The schedule is a list of segments, each a ramp from its start to its target ω,
-    which then holds until the next segment.  A command never changes the schedule before its own start: one that
-    arrives while earlier ramps are still pending keeps them (they are in the
-    trajectories already published) and starts after them, at ``now + lead``;
-    only pending segments that would start later than that are replaced.
+    which then holds until the next segment.  A command never changes the schedule
+    before its own start: one that arrives while earlier ramps are still pending
+    keeps them (they are in the trajectories already published) and starts after
+    them, at ``now + lead``; only pending segments that would start later than that
+    are replaced.
     """
 
     def __init__(self, omega: float, t0: float = 0.0, phase: float = 0.0):
@@ -131,21 +135,24 @@ class OmegaSchedule:
 
     @property
     def target(self) -> float:
-        """The ω the schedule ends at (rad/s)."""
+        """Return the ω the schedule ends at (rad/s)."""
         return self._tos[-1]
 
     @property
     def fastest(self) -> float:
-        """The largest ω anywhere in the schedule kept (rad/s): pending ramps included."""
+        """Return the largest ω anywhere in the schedule kept (rad/s), pending ramps included."""
         return max(max(self._froms), max(self._tos))
 
     def boundaries(self, t0: float, t1: float, per_ramp: int = 8) -> np.ndarray:
-        """Times (s) in (t0, t1) that a trajectory of this schedule needs as points:
-        the start of each segment, and ``per_ramp`` steps through its ramp up to its
-        end or the next segment's start (ω̇ and its derivatives are not smooth at
+        """
+        Return the times (s) in (t0, t1) that a trajectory of this schedule needs as points.
+
+        They are the start of each segment, and ``per_ramp`` steps through its ramp up
+        to its end or the next segment's start (ω̇ and its derivatives are not smooth at
         those ends, and inside a ramp the phase bends faster than its ω says).  With
         them the quintic between the points follows the schedule to ~1e-8 rad
-        however many ramps a command stream leaves pending."""
+        however many ramps a command stream leaves pending.
+        """
         times = []
         starts = self._starts
         steps = np.arange(per_ramp + 1) / per_ramp
@@ -218,9 +225,12 @@ class OmegaSchedule:
                 del values[:drop]
 
     def rebase(self, last: float, now: float, ramp_time: float = 0.0) -> None:
-        """Move the schedule from time ``last`` to clock time ``now`` (e.g. after sim
-        time went back on a simulator restart), keeping φ and ω of ``last``; a ramp in
-        progress restarts from there toward the same target."""
+        """
+        Move the schedule from time ``last`` to clock time ``now``, keeping φ and ω of ``last``.
+
+        For example after sim time went back on a simulator restart.  A ramp in
+        progress restarts from there toward the same target.
+        """
         phase, omega, _ = self.sample(last)
         target = self.target
         self.__init__(float(omega), now, float(phase))

@@ -1,5 +1,9 @@
-"""Locomotion measures of docs/model.md §6–7: speed of propulsion, slip factor (Eq. 21), CoM speed
-(Eqs. 29-30) and the point of separation."""
+"""
+Locomotion measures of docs/model.md §6–7.
+
+Speed of propulsion, slip factor (Eq. 21), CoM speed (Eqs. 29-30) and the point of
+separation.
+"""
 
 from __future__ import annotations
 
@@ -29,8 +33,11 @@ class CycleResult:
 
 def run_gait(robot: RobotParams, gait: GaitParams, omega: float, settle_cycles: int = 1,
              dt: float | None = None, zones: FrictionZones | None = None) -> CycleResult:
-    """Simulate from rest (η_1 = 0, joints on the gait from t = 0) for ``settle_cycles``
-    cycles, then measure one full cycle T = 2π/ω (docs/model.md §6–7)."""
+    """
+    Simulate from rest for ``settle_cycles`` cycles, then measure one full cycle T = 2π/ω.
+
+    At rest means η_1 = 0 with the joints on the gait from t = 0 (docs/model.md §6–7).
+    """
     check_range('omega', omega, 0.0, low_open=True, units='rad/s')
     check_count('settle_cycles', settle_cycles, 0)
     serpenoid = SerpenoidGait(robot, gait)
@@ -57,7 +64,6 @@ def run_gait(robot: RobotParams, gait: GaitParams, omega: float, settle_cycles: 
     celerity = serpenoid.celerity(omega)
     com_speed = float(np.hypot(*(com_end - com_start))) / period           # Eqs. 29-30
     return CycleResult(omega, celerity, v1x, slip_factor(celerity, v1x), com_speed)
-
 
 
 __all__ = ['NO_PLATEAU_SLIP', 'SEPARATION_THRESHOLD_PP', 'CycleResult', 'find_separation',

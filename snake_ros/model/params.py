@@ -44,7 +44,11 @@ def default_module_inertia(mass: float, length: float) -> float:
 
 @dataclass(frozen=True)
 class RobotParams:
-    """The robot (docs/model.md §1, §5): p identical modules on wheels, lateral Coulomb friction."""
+    """
+    The robot (docs/model.md §1, §5).
+
+    p identical modules on wheels, lateral Coulomb friction.
+    """
 
     num_modules: int = 10                      # p
     module_mass: float = 0.5                   # m, kg
@@ -73,12 +77,12 @@ class RobotParams:
                     FRICTION_EPS_MAX, units='m/s')
 
     def replace(self, **changes) -> 'RobotParams':
-        """A validated copy with ``changes`` applied."""
+        """Return a validated copy with ``changes`` applied."""
         return replace(self, **changes)
 
     @property
     def total_length(self) -> float:
-        """l = p L (m)."""
+        """Return the total length l = p L (m)."""
         return self.num_modules * self.module_length
 
     @property
@@ -260,7 +264,7 @@ class FrictionZones:
 
 def zone_array(name: str, value) -> tuple:
     """
-    A friction_zones.* value as a tuple of floats; None or any empty array -> ().
+    Return a friction_zones.* value as a tuple of floats; None or any empty array -> ().
 
     The one check of what a zone array may be, used by the simulator node (parameter
     values), the parameter files of the sweep and adapt tools and FrictionZones
@@ -302,7 +306,7 @@ def _from_dict(cls, values: Mapping, prefix: str = ''):
 
 
 def robot_params_from(values: Mapping) -> RobotParams:
-    """RobotParams from a flat parameter dict (unknown keys ignored)."""
+    """Build RobotParams from a flat parameter dict (unknown keys ignored)."""
     values = dict(values)
     if 'module_inertia' not in values and ('module_mass' in values or 'module_length' in values):
         mass = float(values.get('module_mass', RobotParams.module_mass))
@@ -312,12 +316,12 @@ def robot_params_from(values: Mapping) -> RobotParams:
 
 
 def gait_params_from(values: Mapping) -> GaitParams:
-    """GaitParams from a flat parameter dict (unknown keys ignored)."""
+    """Build GaitParams from a flat parameter dict (unknown keys ignored)."""
     return _from_dict(GaitParams, values)
 
 
 def zones_from(values: Mapping) -> FrictionZones:
-    """FrictionZones from the ``friction_zones.*`` keys of a flat parameter dict."""
+    """Build FrictionZones from the ``friction_zones.*`` keys of a flat parameter dict."""
     return _from_dict(FrictionZones, values, prefix='friction_zones.')
 
 
@@ -334,7 +338,7 @@ def _flatten(tree: Mapping, prefix: str = '') -> dict:
 
 def read_yaml(path: str, what: str):
     """
-    The YAML document in ``path`` ({} when empty).
+    Return the YAML document in ``path`` ({} when empty).
 
     Raises ValueError naming ``what`` (e.g. "params file") and the path when the file
     cannot be read or is not valid YAML.

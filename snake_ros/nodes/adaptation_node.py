@@ -62,6 +62,7 @@ CHECKED_PARAMETERS = STRATEGY_PARAMETERS + ('gait_timeout',)
 ODOM_POLL_S = 0.01
 ODOM_BATCH = 1000
 
+
 class AdaptationNode(ros_common.SnakeNode):
     """Publishes slip_factor once per cycle and, when enabled, gait/omega_cmd."""
 
@@ -114,7 +115,7 @@ class AdaptationNode(ros_common.SnakeNode):
 
     def _declare_parameters(self):
         self.declare_parameter('enabled', DEFAULTS.enabled, bool_descriptor(
-            'Live. true: send the strategy\'s omega on gait/omega_cmd; false: only measure'))
+            "Live. true: send the strategy's omega on gait/omega_cmd; false: only measure"))
         self.declare_parameter('strategy', DEFAULTS.strategy, string_descriptor(
             'Live. Adaptation strategy (snake_ros.control.strategy.make_strategy); a change '
             'restarts it from omega_start', constraints='a name make_strategy knows'))
@@ -131,8 +132,8 @@ class AdaptationNode(ros_common.SnakeNode):
         self.declare_parameter('gait_timeout', DEFAULTS.gait_timeout, float_descriptor(
             'Live. Without gait/omega for this long (node clock), the cycle in progress is '
             'dropped and measuring pauses; keep it above the sim time between two '
-            'gait/omega: the gait\'s publish_period, and at real_time_factor 0 one '
-            'simulator tick (up to 1 s) plus the gait\'s reaction', 's',
+            "gait/omega: the gait's publish_period, and at real_time_factor 0 one "
+            "simulator tick (up to 1 s) plus the gait's reaction", 's',
             from_value=0.0, to_value=GAIT_TIMEOUT_MAX, constraints='> 0'))
 
     def _settings_reason(self, values):
@@ -201,7 +202,7 @@ class AdaptationNode(ros_common.SnakeNode):
 
     @property
     def gait_omega(self):
-        """The ω in use (rad/s), from the last valid gait/omega; None before the first."""
+        """Return the ω in use (rad/s), from the last valid gait/omega; None before the first."""
         return self._omega
 
     def _on_omega(self, msg: Float64) -> None:

@@ -60,7 +60,7 @@ DEFAULT_EXECUTOR = 'single'
 
 
 def bringup_args(argv, config_path):
-    """rclpy arguments: the config file first, so that the user's own --ros-args win."""
+    """Return the rclpy arguments: the config file first, so that the user's own --ros-args win."""
     return [argv[0] if argv else 'bringup', '--ros-args', '--params-file', config_path, '--',
             *argv[1:]]
 
@@ -139,8 +139,8 @@ def _spin_thread(executor, context, errors):
 
 
 def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None):
-    """Start the three nodes (and the recorder into ``record``) and spin them until
-    SIGINT/SIGTERM/SIGHUP.
+    """
+    Start the three nodes (and the recorder into ``record``); spin until SIGINT/SIGTERM/SIGHUP.
 
     ``command_line`` (startup.CommandLine of the user's arguments) gives the user's
     global ``-p`` values, which every node that declares them takes, and the

@@ -124,8 +124,8 @@ def grid_times(now_ns: int, horizon: float, spacing: float):
     """
     spacing_ns = max(1000, int(spacing * 1e6) * 1000)
     first = now_ns // spacing_ns
-    count = min(MAX_POINTS - 1, -(-(now_ns + int(round(horizon * 1e9))
-                                     - first * spacing_ns) // spacing_ns))
+    count = min(MAX_POINTS - 1,
+                -(-(now_ns + int(round(horizon * 1e9)) - first * spacing_ns) // spacing_ns))
     indices = np.arange(first, first + count + 1, dtype=np.int64)
     offsets = (indices - first) * spacing_ns
     return int(first * spacing_ns), offsets, (indices * spacing_ns) / 1e9
@@ -311,7 +311,11 @@ class GaitNode(SnakeNode):
         return point_spacing(self._schedule, omega_now, self._settings)
 
     def _on_time_jump(self, jump) -> None:
-        """The clock went back by -jump.delta: keep φ and ω of the time before it, publish."""
+        """
+        Handle the clock going back by -jump.delta.
+
+        Keep φ and ω of the time before the jump, and publish.
+        """
         if self._schedule is None or jump.delta.nanoseconds >= 0:
             return
         now = self.get_clock().now().nanoseconds * 1e-9     # 0 after a reset to time 0

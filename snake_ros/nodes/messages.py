@@ -24,7 +24,7 @@ def to_seconds(stamp) -> float:
 
 
 def copy_message(msg):
-    """A deep copy of a ROS message (via serialization)."""
+    """Return a deep copy of a ROS message (via serialization)."""
     from rclpy.serialization import deserialize_message, serialize_message
     return deserialize_message(serialize_message(msg), type(msg))
 

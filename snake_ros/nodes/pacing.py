@@ -70,7 +70,7 @@ class PacingHooks:
         """Check which outputs have subscribers (once per tick)."""
 
     def wants_joint_states(self) -> bool:
-        """True when joint_states has a subscriber."""
+        """Tell whether joint_states has a subscriber."""
         return False
 
     def publish_state(self, state: PeriodState) -> None:
@@ -123,7 +123,7 @@ class Pacer:
 
     @property
     def trajectory(self) -> Optional[Trajectory]:
-        """The joint trajectory in force (None before the first: joints straight)."""
+        """Return the joint trajectory in force (None before the first: joints straight)."""
         return self._trajectory
 
     @property
@@ -137,7 +137,7 @@ class Pacer:
 
     @property
     def waited_out(self) -> Optional[Trajectory]:
-        """The trajectory that has used up its wait (the joints hold after it), or None."""
+        """Return the trajectory that has used up its wait (the joints hold after it), or None."""
         return self._waited_out
 
     @property
@@ -277,7 +277,11 @@ class Pacer:
         hooks.publish_clock()
 
     def _tick_paced(self):
-        """The periods due at real_time_factor since restart(), MAX_CATCH_UP_PERIODS at most."""
+        """
+        Return the periods due at real_time_factor since restart().
+
+        MAX_CATCH_UP_PERIODS at most.
+        """
         elapsed = (self._clock() - self._wall_reference) * self._real_time_factor
         periods = int(elapsed / self.period + 1e-6) - self._periods_done
         lagging = periods > MAX_CATCH_UP_PERIODS
@@ -323,8 +327,9 @@ class Pacer:
 
     def ready_to_step(self) -> bool:
         """
-        False while the physics waits for a joint trajectory (``trajectory_wait``).
+        Tell whether the physics may step.
 
+        False while the physics waits for a joint trajectory (``trajectory_wait``).
         It waits when the trajectory in force ends within the next publish period, for
         at most ``trajectory_wait`` s of wall time; then it holds the joints and goes on
         (and does not wait again for the same trajectory). So a command source that

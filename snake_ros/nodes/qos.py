@@ -13,7 +13,7 @@ from rclpy.qos import ReliabilityPolicy
 
 def _keep_last(depth, reliability=ReliabilityPolicy.RELIABLE,
                durability=DurabilityPolicy.VOLATILE) -> QoSProfile:
-    """A KEEP_LAST profile of ``depth`` samples (reliable and volatile unless told)."""
+    """Return a KEEP_LAST profile of ``depth`` samples (reliable and volatile unless told)."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=reliability, durability=durability)
 

@@ -109,7 +109,7 @@ _take_message = require(_rclpy.Subscription, 'take_message', f'{_IMPLEMENTATION}
 
 def take_messages(subscription, *, raw: bool, limit: Optional[int] = None) -> list:
     """
-    The messages queued on ``subscription``, oldest first, without waking the executor.
+    Take the messages queued on ``subscription``, oldest first, without waking the executor.
 
     ``raw`` True gives the serialized CDR bytes, False the messages of
     ``subscription.msg_type``. At most ``limit`` are taken (None: all that are queued).
@@ -195,7 +195,7 @@ def odometry_time_and_forward_speed(data: bytes):
 
 
 def odometry_reader_works() -> bool:
-    """True if odometry_time_and_forward_speed reads this rmw's serialization right."""
+    """Tell whether odometry_time_and_forward_speed reads this rmw's serialization right."""
     from nav_msgs.msg import Odometry
     from rclpy.serialization import serialize_message
     for frame, child, sec, nanosec, v in (('odom', 'head_link', 12, 345678901, -0.125),
@@ -303,7 +303,7 @@ class SerializedTemplate:
 
     @property
     def serialized(self) -> bool:
-        """True when data() returns serialized bytes (the fast path)."""
+        """Tell whether data() returns serialized bytes (the fast path)."""
         return self.buffer is not None
 
     def view(self, name):
@@ -311,7 +311,7 @@ class SerializedTemplate:
         return self._views[name]
 
     def data(self):
-        """The message as it stands, for Publisher.publish: bytes, or the message."""
+        """Return the message as it stands, for Publisher.publish: bytes, or the message."""
         if self.buffer is not None:
             return bytes(self.buffer)
         for name, (dtype, paths) in self._fields.items():
@@ -322,7 +322,7 @@ class SerializedTemplate:
 
 
 def _random_value(rng, dtype):
-    """A value whose bytes are all non-zero, so that it cannot be mistaken for padding."""
+    """Return a value whose bytes are all non-zero, so that it cannot be mistaken for padding."""
     while True:
         if dtype == '<f8':
             raw = bytes(rng.randrange(1, 256) for _ in range(8))
@@ -339,7 +339,7 @@ def _random_value(rng, dtype):
 
 def parameter_overrides(node) -> dict:
     """
-    The node's start-up parameter values, {name: rclpy Parameter}, that it may rewrite.
+    Return the node's start-up parameter values, {name: rclpy Parameter}, that it may rewrite.
 
     Live: a value put in the dict before ``declare_parameter(s)`` is the one declared.
     Raises RclpyCompatError if this rclpy keeps them elsewhere.

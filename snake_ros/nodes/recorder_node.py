@@ -55,13 +55,13 @@ CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 
 
 def message_class(msgtype: str):
-    """The rclpy message class of 'pkg/msg/Name'."""
+    """Return the rclpy message class of 'pkg/msg/Name'."""
     package, _, name = msgtype.split('/')
     return getattr(importlib.import_module(f'{package}.msg'), name)
 
 
 def offered_qos(info) -> OfferedQos:
-    """OfferedQos of an rclpy TopicEndpointInfo (one publisher)."""
+    """Return the OfferedQos of an rclpy TopicEndpointInfo (one publisher)."""
     qos = info.qos_profile
     return OfferedQos(
         history=int(qos.history), depth=int(qos.depth), reliability=int(qos.reliability),

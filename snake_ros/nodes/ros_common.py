@@ -149,12 +149,16 @@ def double_array_value(value) -> tuple:
 
 
 def accept() -> SetParametersResult:
-    """A successful SetParametersResult."""
+    """Return a successful SetParametersResult."""
     return SetParametersResult(successful=True)
 
 
 def reject(reason: str) -> SetParametersResult:
-    """A refused SetParametersResult; ``reason`` names parameter, value and allowed range."""
+    """
+    Return a refused SetParametersResult.
+
+    ``reason`` names parameter, value and allowed range.
+    """
     return SetParametersResult(successful=False, reason=reason)
 
 
@@ -175,9 +179,12 @@ _TYPE_TEXT = {
 
 
 def coerce_integer(parameter, declared_type: int):
-    """``parameter`` with an integer (array) value turned into a double (array) when the
-    parameter is declared as one: a ROS user writes ``mu_s: 1`` and means 1.0.
-    Anything else is returned as it is."""
+    """
+    Return ``parameter`` with an integer (array) value turned into a double (array).
+
+    That happens when the parameter is declared as a double (array): a ROS user writes
+    ``mu_s: 1`` and means 1.0.  Anything else is returned as it is.
+    """
     from rclpy.parameter import Parameter
     kind = parameter.type_
     if declared_type == ParameterType.PARAMETER_DOUBLE and kind == Parameter.Type.INTEGER:
@@ -190,8 +197,11 @@ def coerce_integer(parameter, declared_type: int):
 
 
 def descriptor_reason(parameter, declared_type: int, descriptor) -> Optional[str]:
-    """Why ``parameter`` (a start-up override) does not fit its declared type and range,
-    in one line naming it, its value and what is allowed; None if it fits."""
+    """
+    Say why ``parameter`` (a start-up override) does not fit its declared type and range.
+
+    The reason is one line naming it, its value and what is allowed; None if it fits.
+    """
     from rclpy.parameter import Parameter
     name, value = parameter.name, parameter.value
     allowed = descriptor.additional_constraints
@@ -219,8 +229,8 @@ def descriptor_reason(parameter, declared_type: int, descriptor) -> Optional[str
 
 
 class SnakeNode(Node):
-    """rclpy Node whose declared parameters take start-up values the way a ROS user
-    expects:
+    """
+    An rclpy Node whose declared parameters take start-up values the way a ROS user expects.
 
     - an integer given for a double parameter (``-p mu_s:=1``, ``mu_s: 1`` in a
       parameter file, ``ros2 param set ... mu_s 1``) is taken as that double;
@@ -263,8 +273,11 @@ class SnakeNode(Node):
         return super().set_parameters_atomically(self._integers_as_doubles(parameter_list))
 
     def _integers_as_doubles(self, parameters):
-        """Integer values for declared double (array) parameters, as doubles; the
-        parameter services (``ros2 param set``) come through the two methods above."""
+        """
+        Return integer values for declared double (array) parameters as doubles.
+
+        The parameter services (``ros2 param set``) come through the two methods above.
+        """
         result = []
         for parameter in parameters:
             if not self.has_parameter(parameter.name):

@@ -91,7 +91,7 @@ def start_ros(args: Optional[Sequence[str]] = None) -> Context:
 
 
 def stopping(context: Context) -> bool:
-    """True once a stop signal asked this process to stop or ``context`` is shut down."""
+    """Tell whether a stop signal asked this process to stop or ``context`` is shut down."""
     return _STOP.requested.is_set() or not context.ok()
 
 
@@ -106,7 +106,7 @@ def try_shutdown(context: Context) -> None:
 
 def spin(executor: Executor, context: Context) -> None:
     """
-    executor.spin() until the context is shut down.
+    Spin ``executor`` until the context is shut down.
 
     An error raised while the process is stopping (see :data:`SHUTDOWN_RACE_ERRORS`)
     ends the spin like a shutdown; any other error propagates.
@@ -123,7 +123,7 @@ def spin(executor: Executor, context: Context) -> None:
 def spin_node(node_factory: Callable[[], Node], args: Optional[Sequence[str]] = None,
               *, node_name: str = '', description: str = '') -> None:
     """
-    main() body of a single-node executable: the demos' shutdown block, race-proof.
+    Run the main() body of a single-node executable: the demos' shutdown block, race-proof.
 
     ``node_factory`` builds the node after rclpy.init (e.g. the Node subclass). The
     command line is checked first (``snake_ros.nodes.startup``): ``--help`` prints the usage,
@@ -210,7 +210,7 @@ def start_ros_or_exit(argv, prog) -> Context:
 
 def build_or_exit(factory, prog, context):
     """
-    factory(); a refused start-up parameter ends the process with one line, exit 1.
+    Call factory(); a refused start-up parameter ends the process with one line, exit 1.
 
     Returns None when a stop signal cut the construction short.
     """
@@ -232,7 +232,7 @@ def effective_settings_line(node: Node) -> str:
 
 
 def declared_parameters(node: Node) -> dict:
-    """The parameters ``node`` has declared, {name: rclpy Parameter}."""
+    """Return the parameters ``node`` has declared, {name: rclpy Parameter}."""
     return node.get_parameters_by_prefix('')
 
 

@@ -44,7 +44,7 @@ from snake_ros.nodes.sim_steps import SimSteps
 
 
 def _import_interfaces():
-    """The simulation_interfaces types, or (None, reason)."""
+    """Import the simulation_interfaces types; return them, or (None, reason)."""
     try:
         from simulation_interfaces import action, msg, srv
         from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -125,7 +125,7 @@ class SimInterface:
             feedback_pub_qos_profile=FEEDBACK_QOS)
 
     def features(self):
-        """The SimulatorFeatures values implemented here (exactly these)."""
+        """Return the SimulatorFeatures values implemented here (exactly these)."""
         f = self._msg.SimulatorFeatures
         return [f.ENTITY_STATE_GETTING, f.ENTITY_STATE_SETTING,
                 f.SIMULATION_RESET, f.SIMULATION_RESET_TIME, f.SIMULATION_RESET_STATE,
@@ -143,7 +143,7 @@ class SimInterface:
     # ------------------------------------------------------------ state
 
     def state(self) -> int:
-        """SimulationState value now: PLAYING, PAUSED or STOPPED."""
+        """Return the SimulationState value now: PLAYING, PAUSED or STOPPED."""
         s = self._msg.SimulationState
         pacer = self._pacer
         if not pacer.paused:

@@ -67,7 +67,11 @@ class JointLimits(NamedTuple):
 
 
 def zones_from_values(values: dict) -> FrictionZones:
-    """FrictionZones from friction_zones.* parameter values (ValueError says what is wrong)."""
+    """
+    Build FrictionZones from friction_zones.* parameter values.
+
+    A ValueError says what is wrong.
+    """
     return FrictionZones(**{name.split('.', 1)[1]: zone_array(name, values.get(name))
                             for name in ZONE_PARAMETERS})
 
@@ -204,7 +208,7 @@ def initial_pose_of(node) -> tuple:
 
 
 def joint_limits_of(node) -> JointLimits:
-    """The joint_limit, max_joint_velocity, max_joint_acceleration parameters in force."""
+    """Return the joint_limit, max_joint_velocity, max_joint_acceleration parameters in force."""
     return JointLimits(*(node.get_parameter(name).value for name in (
         'joint_limit', 'max_joint_velocity', 'max_joint_acceleration')))
 
@@ -303,7 +307,7 @@ class SimulatorParameters:
 
     @staticmethod
     def _refit_zones(given, current, robot):
-        """The zone lists refitted to a lone friction_zones.x_bounds set (see complete)."""
+        """Return the zone lists refitted to a lone friction_zones.x_bounds set (see complete)."""
         bounds = given['friction_zones.x_bounds']
         count = len(bounds) + 1 if bounds else 0
         extra = []

@@ -93,13 +93,13 @@ class SimSteps:
         with self._pacer.lock:
             reason = self.not_steppable_reason()
             if reason is not None:
-                response.result = result_msg(self._msg,
-                    codes.RESULT_OPERATION_FAILED, f'step_simulation refused: {reason}')
+                response.result = result_msg(
+                    self._msg, codes.RESULT_OPERATION_FAILED, f'step_simulation refused: {reason}')
                 return response
         done, reason = await self._run_steps(steps, MOTION_BLOCK_PERIODS)
         if reason is not None:
-            response.result = result_msg(self._msg,
-                codes.RESULT_OPERATION_FAILED,
+            response.result = result_msg(
+                self._msg, codes.RESULT_OPERATION_FAILED,
                 f'step_simulation stopped after {done} of {steps} steps: {reason}')
         else:
             response.result = result_msg(self._msg, self._msg.Result.RESULT_OK)
@@ -116,14 +116,14 @@ class SimSteps:
         while done < steps:
             if goal_handle.is_cancel_requested:
                 goal_handle.canceled()
-                result.result = result_msg(self._msg,
-                    codes.RESULT_OK, f'canceled after {done} of {steps} steps')
+                result.result = result_msg(
+                    self._msg, codes.RESULT_OK, f'canceled after {done} of {steps} steps')
                 return result
             _, reason = await self._run_steps(1, 1)
             if reason is not None:
                 goal_handle.abort()
-                result.result = result_msg(self._msg,
-                    codes.RESULT_OPERATION_FAILED,
+                result.result = result_msg(
+                    self._msg, codes.RESULT_OPERATION_FAILED,
                     f'simulate_steps stopped after {done} of {steps} steps: {reason}')
                 return result
             done += 1

@@ -225,7 +225,7 @@ class SimulatorNode(ros_common.SnakeNode):
 
     @property
     def simulation(self) -> SnakeSimulation:
-        """The model being run (for in-process tests)."""
+        """Return the model being run (for in-process tests)."""
         return self.pacer.sim
 
     @property
