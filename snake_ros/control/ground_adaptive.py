@@ -37,9 +37,9 @@ a transient decaying by ``transient_ratio`` per cycle still to come; after
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import fields
+import math
 from typing import Optional
 
 from .adaptive_state import (GroundAdaptiveSettings, OFF, ON, Plateau, settle_bias,
@@ -90,7 +90,7 @@ class GroundAdaptiveController(Strategy):
 
     @property
     def plateau(self) -> Optional[float]:
-        """The slip plateau P (%), None until found."""
+        """Return the slip plateau P (%), None until found."""
         return self._plateau.value
 
     @property
@@ -114,7 +114,7 @@ class GroundAdaptiveController(Strategy):
         return self._omega, self._label
 
     def _bracketed(self, lo, hi):
-        """The separation point is known within the tolerance."""
+        """Tell whether the separation point is known within the tolerance."""
         return hi <= lo * (1.0 + self.tolerance) * (1.0 + 1e-9)
 
     def _hold(self, omega):

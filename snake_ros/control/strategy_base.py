@@ -9,8 +9,8 @@ Units: ω in rad/s, c and speeds in m/s, ε in percent.
 
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass
+import logging
 from typing import Callable, Optional
 
 from ..model.params import AdaptationParams
@@ -103,7 +103,7 @@ class Strategy:
 
     @property
     def omega(self) -> float:
-        """The ω (rad/s) the strategy wants now."""
+        """Return the ω (rad/s) the strategy wants now."""
         return self._omega
 
     @property
