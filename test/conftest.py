@@ -15,9 +15,8 @@ into the test process's environment (after ``scripts/build.sh``), so that plain
 import os
 import pathlib
 
-import pytest
-
 from install_env import source_install_setup
+import pytest
 
 PACKAGE = 'snake_ros'
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]

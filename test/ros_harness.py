@@ -23,10 +23,13 @@ import sys
 import time
 
 # Every ROS participant of the test process stays on loopback (set before rclpy.init).
+# The imports below stay after these lines on purpose, so that nothing they load can see
+# the environment before it is set; hence their E402 exemptions.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
 
+from install_env import source_install_setup  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter, parameter_value_to_python  # noqa: E402
@@ -34,8 +37,6 @@ from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,  # noqa: E402
                        ReliabilityPolicy)
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
-
-from install_env import source_install_setup  # noqa: E402
 from snake_ros.tools import node_process  # noqa: E402
 
 
@@ -311,7 +312,9 @@ class ParameterClient:
         test_node.spin_until(self.client.services_are_ready, timeout,
                              f'parameter services of {remote_node}', processes)
 
-    def set(self, name, value, timeout=30.0):
+    # The name mirrors ``ros2 param set`` and the tests call it; renaming it would change the
+    # harness's interface, so the builtin-shadowing check is waived here.
+    def set(self, name, value, timeout=30.0):  # noqa: A003
         """Set one parameter; returns its rcl_interfaces SetParametersResult."""
         future = self.client.set_parameters([Parameter(name, value=value)])
         response = self.test_node.wait_future(future, timeout, f'set {name}', self.processes)

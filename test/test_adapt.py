@@ -25,12 +25,11 @@ import os
 
 import numpy as np
 import pytest
-
+from snake_ros.control.strategy import FixedOmega
 from snake_ros.tools import adapt, adapt_report, ros_engine, sweep
 from snake_ros.tools.adapt_report import change_indices, first_hold_index, mean_com_speed
 from snake_ros.tools.closed_loop import CSV_COLUMNS, run_model
 from snake_ros.tools.scenario import load_scenario
-from snake_ros.control.strategy import FixedOmega
 
 REFERENCE_PROTOCOL = 'steady'
 COURSE_MU = (0.2, 0.3, 0.6, 0.8, 0.9, 1.0)

@@ -11,15 +11,14 @@ Every bag is read with rosbags and mcap (test/bag_readers.py).
 import csv
 import math
 
+from bag_readers import metadata, read_both
 import numpy as np
 import pytest
-from bag_readers import metadata, read_both
-from std_msgs.msg import Float64
-
 from snake_ros.tools import adapt, ros_engine
 from snake_ros.tools.closed_loop import CSV_COLUMNS
-from snake_ros.tools.scenario import load_scenario
 from snake_ros.tools.output import format_float
+from snake_ros.tools.scenario import load_scenario
+from std_msgs.msg import Float64
 
 
 REAL_TIME_FACTOR = 2.0   # ros engine; sim time per wall time

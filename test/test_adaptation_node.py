@@ -15,11 +15,10 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64
-
 from snake_ros.nodes.adaptation_node import AdaptationNode
 from snake_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS
 from snake_ros.nodes.ros_common import time_msg
+from std_msgs.msg import Float64
 
 OMEGA = 2.0 * math.pi        # rad/s: one cycle per second of sim time
 CELERITY = 0.26              # m/s

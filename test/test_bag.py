@@ -4,17 +4,16 @@ import os
 import subprocess
 import sys
 
-import pytest
 from bag_readers import metadata, read_both, read_with_mcap
 from builtin_interfaces.msg import Time
+import pytest
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from snake_ros.nodes.bag import (BagError, BagWriter, check_new_bag_dir, header_stamp_ns,
+                                 METADATA_VERSION, OfferedQos, read_messages, recover)
 from std_msgs.msg import Float64, String
 from visualization_msgs.msg import Marker, MarkerArray
-
-from snake_ros.nodes.bag import (BagError, BagWriter, METADATA_VERSION, OfferedQos,
-                                 check_new_bag_dir, header_stamp_ns, read_messages, recover)
 
 
 def test_stamps_come_from_the_serialized_header():
@@ -74,7 +73,7 @@ def test_written_bag_reads_back_with_rosbags_and_mcap(tmp_path):
     assert [m.message.data for m in decoded] == [i * 0.5 for i in range(50)]
 
 
-KILLED_WRITER = r'''
+KILLED_WRITER = r"""
 import sys, time
 from snake_ros.nodes.bag import BagWriter, OfferedQos
 bag = BagWriter(sys.argv[1]).open()
@@ -84,7 +83,7 @@ for i in range(int(sys.argv[2])):
     bag.write_message('/x', (i + 1) * 10**7, types['std_msgs/msg/String'](data='y' * 1000))
 print('written', flush=True)
 time.sleep(120)
-'''
+"""
 
 
 def test_sigkill_leaves_every_closed_chunk_readable(tmp_path):

@@ -226,10 +226,12 @@ def test_snake_adapt_stop_signal_keeps_the_finished_cycles(tmp_path):
 
 
 BAD_START_UPS = [
-    ('simulator', ['--ros-args', '-p', 'mu_s:=-3.0'], 1, 'mu_s=-3.0 is out of range; allowed [0, 10]'),
+    ('simulator', ['--ros-args', '-p', 'mu_s:=-3.0'], 1,
+     'mu_s=-3.0 is out of range; allowed [0, 10]'),
     ('simulator', ['--ros-args', '-p', 'num_modules:=1'], 1,
      'num_modules=1 is out of range; allowed [2, 200]'),
-    ('simulator', ['--ros-args', '-p', 'mu_s:=abc'], 1, "mu_s='abc' is not allowed: must be a number"),
+    ('simulator', ['--ros-args', '-p', 'mu_s:=abc'], 1,
+     "mu_s='abc' is not allowed: must be a number"),
     ('simulator', ['--ros-args', '--params-file', '/nonexistent.yaml'], 1,
      "--params-file '/nonexistent.yaml' cannot be read"),
     ('simulator', ['--ros-args', '-p', 'friction_zones.x_bounds:=[1.0]',
@@ -340,7 +342,6 @@ def test_a_stop_signal_during_the_imports_ends_the_node_cleanly(name, signum):
     returncode, text = signal_once_handled([str(executable_path(name))], signum, 60.0)
     assert returncode == 0, text
     assert 'Traceback' not in text and 'KeyboardInterrupt' not in text, text
-
 
 
 # ------------------------------------------------------------------ watch_it_move.py

@@ -14,14 +14,13 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64
-from trajectory_msgs.msg import JointTrajectory
-
 from snake_ros.model.gait import SerpenoidGait
-from snake_ros.nodes.gait_node import GaitNode
 from snake_ros.model.params import GaitParams, RobotParams
+from snake_ros.nodes.gait_node import GaitNode
 from snake_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, TRAJECTORY_QOS
 from snake_ros.nodes.ros_common import time_msg, to_seconds
+from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory
 
 OMEGA_0 = math.radians(100.0)
 SERPENOID = SerpenoidGait(RobotParams(), GaitParams())
@@ -297,7 +296,6 @@ def test_clock_going_back_keeps_the_phase(harness):
     advance = wrap(phase_of(q_a[0], qd_a[0], OMEGA_0) - phase_of(q_b[0], qd_b[0], OMEGA_0))
     # A phase recomputed as ω·t would have moved by wrap(ω·(0.5 - 3.3)) = ω·0.80.
     assert 0.0 <= advance <= OMEGA_0 * 0.4
-
 
 
 def test_omega_below_omega_min_is_refused_by_parameter_and_command_alike(harness):

@@ -3,8 +3,7 @@
 import os
 
 import pytest
-
-from snake_ros.tools.output import (OutputError, atomic_open, check_output_dir, format_float,
+from snake_ros.tools.output import (atomic_open, check_output_dir, format_float, OutputError,
                                     write_csv_atomic)
 
 

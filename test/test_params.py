@@ -1,12 +1,11 @@
 """Validation of the physical, gait and ground parameters (no ROS)."""
 
-import math
 from dataclasses import asdict
+import math
 
 import pytest
-
-from snake_ros.model.params import (FrictionZones, GaitParams, RobotParams, gait_params_from,
-                                    load_param_file, robot_params_from, zones_from)
+from snake_ros.model.params import (FrictionZones, gait_params_from, GaitParams, load_param_file,
+                                    robot_params_from, RobotParams, zones_from)
 
 
 def test_defaults_match_spec_table():

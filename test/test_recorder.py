@@ -9,15 +9,14 @@ import math
 import subprocess
 import time
 
+from bag_readers import deserialize, metadata, read_both
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
 import numpy as np
+from ros_harness import assert_clean_exit, ros_session, stamp_seconds
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
-
-from bag_readers import deserialize, metadata, read_both
-from ros_harness import assert_clean_exit, ros_session, stamp_seconds
 
 TIMEOUT = 180.0            # s wall
 SIM_SECONDS = 30.0         # sim time to record

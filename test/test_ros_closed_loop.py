@@ -8,12 +8,11 @@ model's v1x (snake_ros.model.measures.run_gait) within 2 %, and is forward (posi
 import math
 
 from nav_msgs.msg import Odometry
-from std_msgs.msg import Float64
-
 from ros_harness import (assert_clean_exit, odom_is_finite, ros_session, stamp_seconds,
                          time_mean)
 from snake_ros.model.measures import run_gait
 from snake_ros.model.params import GaitParams, RobotParams
+from std_msgs.msg import Float64
 
 OMEGA = math.radians(100.0)         # rad/s
 MU_S, MU_K = 0.6, 0.48

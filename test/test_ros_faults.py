@@ -13,13 +13,12 @@ import math
 import signal
 import time
 
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
-
 from ros_harness import (assert_clean_exit, joint_positions, joint_state_is_finite,
                          ros_session, stamp_seconds)
-from snake_ros.model.measures import SEPARATION_THRESHOLD_PP, run_gait
+from sensor_msgs.msg import JointState
+from snake_ros.model.measures import run_gait, SEPARATION_THRESHOLD_PP
 from snake_ros.model.params import GaitParams, RobotParams
+from std_msgs.msg import Float64
 
 TIMEOUT = 120.0                 # s wall
 OMEGA = math.radians(300.0)     # T = 1.2 s of sim time: quick cycles for slip_factor
@@ -110,7 +109,7 @@ def test_gait_crash_and_simulator_restart():
         # normal motion, on the model's slip for this ω.
         ros.spin_until(lambda: any(abs(m.data - model_slip) < SEPARATION_THRESHOLD_PP
                                    for m in slip.messages[slips_before:]), TIMEOUT,
-                       f'a slip_factor near the model\'s {model_slip:.2f} % after the restart')
+                       f"a slip_factor near the model's {model_slip:.2f} % after the restart")
         ros.spin_until(lambda: omega.count >= omegas_before + 5, TIMEOUT,
                        'gait/omega after the restart')
         assert all(math.isfinite(m.data) for m in slip.messages)

@@ -15,20 +15,19 @@ Hostile clients against the running nodes (separate processes, own ROS_DOMAIN_ID
 import math
 import time
 
-import numpy as np
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-
+import numpy as np
 from ros_harness import (assert_clean_exit, joint_positions, joint_state_is_finite,
                          odom_is_finite, ros_session, stamp_seconds)
+from sensor_msgs.msg import JointState
+from snake_ros.model.params import RobotParams
+from snake_ros.model.trajectory import Trajectory, validate_trajectory
+from snake_ros.nodes.qos import STATE_RECORDER_QOS
 from snake_ros.nodes.rclpy_compat import (odometry_time_and_forward_speed,
                                           PolledCallbackGroup, take_messages)
-from snake_ros.model.params import RobotParams
-from snake_ros.nodes.qos import STATE_RECORDER_QOS
 from snake_ros.nodes.ros_common import duration_msg, time_msg
-from snake_ros.model.trajectory import Trajectory, validate_trajectory
+from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 TIMEOUT = 120.0
 NAMES = RobotParams().joint_names
@@ -203,6 +202,7 @@ def test_every_odom_and_every_cycle_at_real_time_factor_0():
         slips = ros.subscribe('slip_factor', Float64, depth=1000)
         omega = 1.7453292519943295
         period = 2.0 * math.pi / omega
+
         def poll_until(condition, timeout, what):
             """Take odom every ~2 ms (a reader that keeps up) until ``condition``."""
             deadline = time.monotonic() + timeout

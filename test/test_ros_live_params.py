@@ -10,14 +10,13 @@ parameter client through the rcl_interfaces services, as ``ros2 param set/get`` 
 
 import math
 
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
-
 from ros_harness import (assert_clean_exit, joint_positions, joint_state_is_finite,
                          ros_session, stamp_seconds)
+from sensor_msgs.msg import JointState
 from snake_ros.model.gait import SerpenoidGait
-from snake_ros.model.measures import SEPARATION_THRESHOLD_PP, run_gait
+from snake_ros.model.measures import run_gait, SEPARATION_THRESHOLD_PP
 from snake_ros.model.params import GaitParams, RobotParams
+from std_msgs.msg import Float64
 
 TIMEOUT = 120.0   # s wall
 

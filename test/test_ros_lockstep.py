@@ -14,13 +14,11 @@ byte-for-byte the same serialized messages in both runs.
 import time
 
 from nav_msgs.msg import Odometry
+import pytest
 from rclpy.serialization import serialize_message
+from ros_harness import assert_clean_exit, joint_state_is_finite, ros_session, stamp_seconds
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
-
-from ros_harness import assert_clean_exit, joint_state_is_finite, ros_session, stamp_seconds
-
-import pytest
 
 srv = pytest.importorskip('simulation_interfaces.srv')
 msg = pytest.importorskip('simulation_interfaces.msg')

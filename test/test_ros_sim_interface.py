@@ -9,13 +9,12 @@ INCORRECT_TRANSITION, SetEntityState.Response.INVALID_POSE.
 
 import math
 
-import pytest
 from nav_msgs.msg import Odometry
+import pytest
 from rclpy.action import ActionClient
+from ros_harness import assert_clean_exit, ros_session, stamp_seconds, yaw_of
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-
-from ros_harness import assert_clean_exit, ros_session, stamp_seconds, yaw_of
 from snake_ros.nodes.qos import FEEDBACK_QOS
 
 srv = pytest.importorskip('simulation_interfaces.srv')

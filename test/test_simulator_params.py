@@ -15,15 +15,14 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from std_srvs.srv import Empty
-from trajectory_msgs.msg import JointTrajectory
-from trajectory_msgs.msg import JointTrajectoryPoint
-
 from snake_ros.model.gait import SerpenoidGait
 from snake_ros.model.params import GaitParams, RobotParams
 from snake_ros.nodes.qos import CLOCK_SUBSCRIBER_QOS
 from snake_ros.nodes.ros_common import duration_msg, time_msg, to_seconds
 from snake_ros.nodes.simulator_node import SimulatorNode
+from std_srvs.srv import Empty
+from trajectory_msgs.msg import JointTrajectory
+from trajectory_msgs.msg import JointTrajectoryPoint
 
 ROBOT = RobotParams()
 NAMES = ROBOT.joint_names

@@ -13,9 +13,8 @@ import math
 import random
 
 import pytest
-
 from snake_ros.control.strategy import (CycleMeasurement, Decision, FixedOmega,
-                                        GroundAdaptiveController, RampAndHold, make_strategy)
+                                        GroundAdaptiveController, make_strategy, RampAndHold)
 
 DEG = math.pi / 180.0
 WAVENUMBER = 2.0 * math.pi      # k of the default robot (1/m)

@@ -10,12 +10,11 @@ import sys
 import time
 
 import pytest
-
 from snake_ros.model import protocols
+from snake_ros.model.params import (default_config_path, gait_params_from, GaitParams,
+                                    load_param_file, robot_params_from, RobotParams)
 from snake_ros.tools import study
-from snake_ros.model.params import (GaitParams, RobotParams, default_config_path, gait_params_from,
-                                    load_param_file, robot_params_from)
-from snake_ros.tools.study_grid import Axis, StudyGrid, parse_spec
+from snake_ros.tools.study_grid import Axis, parse_spec, StudyGrid
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # The study's base robot and gait: the package's config/snake.yaml, as the CLI reads it.
@@ -206,7 +205,7 @@ def test_a_study_file_holds_the_same_settings(tmp_path, tiny):
 
 
 def test_resume_runs_only_the_missing_cells_and_ends_as_an_uninterrupted_run(tiny, tmp_path,
-                                                                            capsys):
+                                                                             capsys):
     out = tmp_path / 'cut'
     assert study.main(TINY + ['--out', str(out), '--jobs', '2']) == 0
     capsys.readouterr()

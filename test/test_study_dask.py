@@ -194,7 +194,7 @@ def test_every_mode_gives_the_embedded_pool_bits(cluster, references, tmp_path, 
 
 
 def test_sigint_stops_a_dask_study_cleanly_and_resume_completes_it(cluster, references,
-                                                                    tmp_path):
+                                                                   tmp_path):
     out = tmp_path / 'interrupted'
     process = _study_process(SLOW + ['--scheduler', cluster.address], out)
     try:

@@ -16,13 +16,12 @@ import math
 
 import numpy as np
 import pytest
-
 from snake_ros.model import protocols
-from snake_ros.tools import sweep, sweep_report
 from snake_ros.model.measures import run_gait
+from snake_ros.model.params import (default_config_path, gait_params_from, GaitParams,
+                                    load_param_file, robot_params_from, RobotParams)
+from snake_ros.tools import sweep, sweep_report
 from snake_ros.tools.output import format_float
-from snake_ros.model.params import (GaitParams, RobotParams, default_config_path, gait_params_from,
-                                    load_param_file, robot_params_from)
 
 MEASURE_HEADER = ('mu_s,mu_k,omega_deg_s,omega_rad_s,celerity_m_s,v1x_m_s,slip_percent,'
                   'com_speed_m_s')
