@@ -45,8 +45,11 @@ def _ament_index_has_package(env):
 
 
 def _source_repo_install():
-    """This checkout's install/local_setup.bash, only when the environment does not
-    already lead to snake_ros."""
+    """
+    Source this checkout's install/local_setup.bash into the environment if needed.
+
+    Only when the environment does not already lead to snake_ros.
+    """
     if not _ament_index_has_package(os.environ):
         source_install_setup()
 
@@ -87,7 +90,11 @@ def share_dir(install_prefix):
 
 @pytest.fixture(scope='session')
 def snake_executable(install_prefix):
-    """Function: executable name -> path of ``lib/snake_ros/<name>`` (what ros2 run starts)."""
+    """
+    Return a function: executable name -> path of the installed executable.
+
+    The path is ``lib/snake_ros/<name>`` under the install prefix (what ros2 run starts).
+    """
     def locate(name):
         path = install_prefix / 'lib' / PACKAGE / name
         assert os.access(path, os.X_OK), f'{path} is not an installed executable'
@@ -111,7 +118,7 @@ def make_ros_env(domain, base=None):
 @pytest.fixture
 def ros_env(monkeypatch):
     """
-    A ROS domain of this test's own, held (via domain_coordinator) until it ends.
+    Hold a ROS domain of this test's own (via domain_coordinator) until the test ends.
 
     Sets ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST in ``os.environ`` for
     the test, so an ``rclpy.init()`` inside the test joins that domain, and returns the
@@ -128,8 +135,11 @@ def ros_env(monkeypatch):
 
 @pytest.fixture
 def context(monkeypatch):
-    """An rclpy Context of its own, on a domain from domain_coordinator with
-    localhost-only discovery, shut down after the test (for in-process node tests)."""
+    """
+    Yield an rclpy Context of its own, shut down after the test (for in-process node tests).
+
+    Its domain comes from domain_coordinator, with localhost-only discovery.
+    """
     import rclpy
     from domain_coordinator import domain_id
     from rclpy.context import Context
@@ -147,9 +157,13 @@ def context(monkeypatch):
 
 @pytest.fixture
 def make_node(context):
-    """make(cls=SimulatorNode, stop_timer=True, **overrides): a node in ``context`` with
-    those parameter overrides (its timers cancelled unless ``stop_timer`` is false),
-    destroyed after the test."""
+    """
+    Yield ``make``, a factory of nodes in ``context``, destroyed after the test.
+
+    ``make(cls=SimulatorNode, stop_timer=True, **overrides)`` returns a node of ``cls`` in
+    ``context`` with those parameter overrides (its timers cancelled unless ``stop_timer``
+    is false).
+    """
     from rclpy.parameter import Parameter
 
     from snake_ros.nodes.simulator_node import SimulatorNode

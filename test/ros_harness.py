@@ -74,8 +74,11 @@ def _site_packages(prefix):
 
 
 def node_environment(domain):
-    """Environment of a node process: the package's prefix on the paths, the domain,
-    loopback discovery, unbuffered output."""
+    """
+    Return the environment of a node process on ``domain``.
+
+    The package's prefix on the paths, the domain, loopback discovery, unbuffered output.
+    """
     prefix = package_prefix()
     env = node_process.loopback_environment(os.environ, domain)
     ament = [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
@@ -99,8 +102,11 @@ def _report_ignored(proc, sig, wait):
 
 
 class NodeProcess(node_process.NodeProcess):
-    """One installed executable running as a child process in ``domain``, its
-    ``parameters`` given as ``-p name:=value``."""
+    """
+    One installed executable running as a child process in ``domain``.
+
+    Its ``parameters`` are given as ``-p name:=value``.
+    """
 
     def __init__(self, executable, domain, parameters=None, ros_args=(), label=None):
         self.domain = domain
@@ -193,9 +199,12 @@ class TestNode:
 
     # -- polling
     def spin_once(self, timeout=0.02, budget=0.2):
-        """Wait up to ``timeout`` for work, then keep executing ready callbacks (up to
-        ``budget`` s) until none is left, so that a slow predicate between two calls
-        never lets the subscription queues overflow."""
+        """
+        Wait up to ``timeout`` for work, then execute ready callbacks until none is left.
+
+        The callbacks are executed for up to ``budget`` s, so that a slow predicate between
+        two calls never lets the subscription queues overflow.
+        """
         self.executor.spin_once(timeout_sec=timeout)
         end = time.monotonic() + budget
         while time.monotonic() < end:
@@ -225,8 +234,12 @@ class TestNode:
             self.spin_once()
 
     def spin_for(self, duration):
-        """Process callbacks until ``duration`` wall seconds have passed (collects data
-        while other processes run; not a substitute for waiting on a condition)."""
+        """
+        Process callbacks until ``duration`` wall seconds have passed.
+
+        This collects data while other processes run; it is not a substitute for waiting
+        on a condition.
+        """
         deadline = time.monotonic() + duration
         while time.monotonic() < deadline:
             self.spin_once(min(0.02, max(0.0, deadline - time.monotonic())),
@@ -301,8 +314,11 @@ class TestNode:
 
 
 class ParameterClient:
-    """Remote parameters through rcl_interfaces services, as ``ros2 param set/get`` do
-    (one SetParameters request per parameter)."""
+    """
+    Remote parameters through rcl_interfaces services, as ``ros2 param set/get`` do.
+
+    One SetParameters request per parameter.
+    """
 
     def __init__(self, test_node, remote_node, timeout=60.0, processes=()):
         self.test_node = test_node
@@ -396,7 +412,7 @@ class RosSession:
 
 @contextlib.contextmanager
 def reserved_domain():
-    """A ROS_DOMAIN_ID no other user of domain_coordinator holds, for the block."""
+    """Reserve a ROS_DOMAIN_ID no other user of domain_coordinator holds, for the block."""
     from domain_coordinator import domain_id
     with domain_id() as domain:
         try:
@@ -409,8 +425,11 @@ def reserved_domain():
 
 @contextlib.contextmanager
 def ros_session():
-    """A fresh ROS_DOMAIN_ID (domain_coordinator) with a test node in it; every process
-    still running at the end is stopped."""
+    """
+    Yield a RosSession: a fresh ROS_DOMAIN_ID (domain_coordinator) with a test node in it.
+
+    Every process still running at the end is stopped.
+    """
     with reserved_domain() as domain:
         session = RosSession(domain)
         try:

@@ -87,9 +87,13 @@ time.sleep(120)
 
 
 def test_sigkill_leaves_every_closed_chunk_readable(tmp_path):
-    """What a SIGKILL leaves: no metadata.yaml and no MCAP summary, so rosbags and the
-    seeking mcap reader refuse the file; mcap's stream reader reads every message of the
-    chunks (1 MiB each) closed before the kill, and loses the one being filled."""
+    """
+    What a SIGKILL leaves: every chunk closed before the kill can still be read.
+
+    There is no metadata.yaml and no MCAP summary, so rosbags and the seeking mcap reader
+    refuse the file; mcap's stream reader reads every message of the chunks (1 MiB each)
+    closed before the kill, and loses the one being filled.
+    """
     from mcap.records import Message
     from mcap.stream_reader import StreamReader
     from rosbags.rosbag2 import Reader

@@ -57,7 +57,7 @@ def children_of(pid):
 
 
 def alive(processes):
-    """The (pid, start time) pairs that still run (the same process, not a reused pid)."""
+    """Return the (pid, start time) pairs that still run (the same process, not a reused pid)."""
     return {pid: start for pid, start in processes.items() if _start_time(pid) == start}
 
 
@@ -70,7 +70,11 @@ def wait_until(predicate, timeout, what):
 
 
 def catches(pid, signum):
-    """True once process ``pid`` has a handler for ``signum`` (SigCgt of /proc/PID/status)."""
+    """
+    Return True once process ``pid`` has a handler for ``signum``.
+
+    Read from SigCgt of /proc/PID/status; False when that file cannot be read.
+    """
     try:
         with open(f'/proc/{pid}/status') as stream:
             for line in stream:
@@ -85,8 +89,12 @@ def catches(pid, signum):
 
 
 def signal_once_handled(command, signum, timeout, **popen_options):
-    """Start ``command`` on a domain of its own, send ``signum`` as soon as it catches
-    SIGTERM (its own handlers are in), and return (exit code, combined output)."""
+    """
+    Start ``command`` on a domain of its own, signal it once its handlers are in.
+
+    ``signum`` is sent as soon as the process catches SIGTERM (its own handlers are in);
+    return (exit code, combined output).
+    """
     with reserved_domain() as domain:
         process = subprocess.Popen(command, env=node_environment(domain),
                                    stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
@@ -337,8 +345,12 @@ def test_bringup_applies_a_global_parameter_and_names_an_unknown_one():
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP],
                          ids=['SIGINT', 'SIGTERM', 'SIGHUP'])
 def test_a_stop_signal_during_the_imports_ends_the_node_cleanly(name, signum):
-    """From the moment the entry point has installed its handlers (before rclpy and the
-    node module are imported), a stop signal ends the node with 0 and no traceback."""
+    """
+    A stop signal during the imports ends the node with 0 and no traceback.
+
+    This holds from the moment the entry point has installed its handlers (before rclpy
+    and the node module are imported).
+    """
     returncode, text = signal_once_handled([str(executable_path(name))], signum, 60.0)
     assert returncode == 0, text
     assert 'Traceback' not in text and 'KeyboardInterrupt' not in text, text

@@ -59,7 +59,7 @@ def _sections():
 
 
 def _source_default(section, key):
-    """The dataclass default of ``key`` for the node of ``section`` (KeyError if none)."""
+    """Return the dataclass default of ``key`` for the node of ``section`` (KeyError if none)."""
     name = key.split('.', 1)[1] if key.startswith('friction_zones.') else key
     for source in SOURCES[section]:
         if key.startswith('friction_zones.') != isinstance(source, FrictionZones):

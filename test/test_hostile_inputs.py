@@ -1,5 +1,8 @@
-"""Finite but hostile inputs never reach the integrator, and a step that would make the
-state non-finite is refused (no ROS graph: in-process nodes, timers stopped).
+"""
+Hostile inputs never reach the integrator, and no step makes the state non-finite.
+
+Finite but hostile inputs are refused before the integrator, and a step that would make
+the state non-finite is refused (no ROS graph: in-process nodes, timers stopped).
 
 Covers: trajectory velocity/acceleration limits and the interpolated-motion check;
 the μ and ε ranges; the non-finite guard of SnakeSimulation.advance and the simulator
@@ -107,7 +110,7 @@ def test_mu_and_eps_outside_what_the_model_integrates_are_refused(field, value):
 
 
 def test_extreme_allowed_friction_stays_finite():
-    """mu = 10 and eps = 1e-6 (the ends of the ranges) on the default gait for 2 s."""
+    """At mu = 10 and eps = 1e-6 (the ends of the ranges) the default gait runs 2 s, finite."""
     robot = RobotParams(mu_s=10.0, mu_k=8.0, friction_velocity_eps=1e-6)
     sim = SnakeSimulation(robot, FrictionZones((0.05,), (10.0, 0.0), (10.0, 0.0)))
     t = np.arange(1, 2001) * 1e-3
@@ -154,9 +157,13 @@ def test_param_file_zones_are_checked_as_the_simulator_checks_them(tmp_path):
 
 
 def test_omega_schedule_seams_under_a_1khz_command_stream():
-    """A command every 1 ms, half of them invalid (skipped as the gait node does): each
-    new plan agrees with the previous one from now until the end of its lead (what
-    the trajectory in force covers before the new one is taken), to 1e-9 rad."""
+    """
+    A command every 1 ms, half of them invalid: each new plan agrees with the previous one.
+
+    The invalid ones are skipped as the gait node does. Each new plan agrees with the
+    previous one from now until the end of its lead (what the trajectory in force covers
+    before the new one is taken), to 1e-9 rad.
+    """
     rng = np.random.default_rng(7)
     schedule = OmegaSchedule(1.7453, 0.0)
     lead, ramp = 0.2, 0.1

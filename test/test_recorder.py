@@ -1,5 +1,8 @@
-"""The recorder on the ROS graph: bringup --record at real_time_factor 0, the standalone
-recorder with a late and a missing topic, and the start-up refusal of an existing bag.
+"""
+The recorder on the ROS graph: in bringup, standalone, and its start-up refusal.
+
+Covered: bringup --record at real_time_factor 0, the standalone recorder with a late and
+a missing topic, and the start-up refusal of an existing bag.
 
 Every bag is read back with rosbags and with mcap (test/bag_readers.py), which must agree.
 """

@@ -49,7 +49,11 @@ def trajectory(names, points):
 
 
 def hold(positions):
-    """Valid: go to ``positions`` and stay (two points, strictly increasing times)."""
+    """
+    Return a valid trajectory: go to ``positions`` and stay.
+
+    Two points, strictly increasing times.
+    """
     return trajectory(NAMES, [point(positions, 0.2), point(positions, 0.3)])
 
 

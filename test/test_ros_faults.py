@@ -41,8 +41,11 @@ def travel(messages):
 
 
 def held_span(messages):
-    """Sim time (s) over which the trailing ``messages`` have identical positions and zero
-    velocities."""
+    """
+    Return the sim time (s) over which the trailing ``messages`` hold still.
+
+    Holding still: identical positions and zero velocities.
+    """
     if not messages:
         return 0.0
     last = messages[-1]

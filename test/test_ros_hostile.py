@@ -176,10 +176,14 @@ def test_trajectory_seams_under_a_1khz_omega_cmd_stream():
 
 
 def test_every_odom_and_every_cycle_at_real_time_factor_0():
-    """A reliable reader with the recorder QoS that takes its odom in batches (as the
+    """
+    A batched reliable odom reader loses nothing; one slip_factor per cycle of sim time.
+
+    A reliable reader with the recorder QoS that takes its odom in batches (as the
     adaptation node and a recorder do) loses nothing while it keeps within the
     publisher's history (STATE_HISTORY_DEPTH samples, 100 s of sim time); and the
-    adaptation publishes one slip_factor per cycle of sim time."""
+    adaptation publishes one slip_factor per cycle of sim time.
+    """
     with ros_session() as ros:
         sim = ros.start('simulator', real_time_factor=0.0)
         gait = ros.start('gait', use_sim_time=True)

@@ -1,5 +1,8 @@
-"""Live parameters (issue 3, process tests 2 and 3), set and read with rclpy's
-parameter client through the rcl_interfaces services, as ``ros2 param set/get`` do.
+"""
+Live parameters (issue 3, process tests 2 and 3) on the running nodes.
+
+They are set and read with rclpy's parameter client through the rcl_interfaces
+services, as ``ros2 param set/get`` do.
 
 - Live μ: at ω = 600°/s, lowering μ_s and μ_k on the running simulator lifts the
   measured slip factor above the plateau; an invalid set is refused with a reason and

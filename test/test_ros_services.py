@@ -1,5 +1,8 @@
-"""Simulator services (issue 3, process test 6): reset_simulation, pause_physics,
-unpause_physics (std_srvs/Empty, Gazebo's names).
+"""
+Simulator services (issue 3, process test 6): reset, pause and unpause the physics.
+
+The services are reset_simulation, pause_physics and unpause_physics (std_srvs/Empty,
+Gazebo's names).
 
 - ``reset_simulation`` brings the head back to the pose it had before the gait started,
   with sim time still monotonic.

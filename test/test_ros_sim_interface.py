@@ -351,9 +351,13 @@ def test_reset_time_keeps_the_joint_motion_going_with_the_gait():
 
 
 def test_long_step_in_bringup_lets_the_gait_keep_up():
-    """bringup runs the gait in the simulator's executor: a StepSimulation longer than the
+    """
+    In bringup a StepSimulation longer than the gait's horizon still lets the gait run.
+
+    bringup runs the gait in the simulator's executor: a StepSimulation longer than the
     gait's horizon (3 s = 300 steps) must let it run between blocks, so the joints never
-    hold for want of a trajectory."""
+    hold for want of a trajectory.
+    """
     with ros_session() as ros:
         bringup = ros.start('bringup')
         joints = ros.subscribe('joint_states', JointState)

@@ -1,5 +1,9 @@
-"""The simulator without the interface packages: it starts and runs, without the standard
-services and /tf; with them, the services are there under the node's namespace."""
+"""
+The simulator with and without the simulation interface packages.
+
+Without them it starts and runs, without the standard services and /tf; with them, the
+services are there under the node's namespace.
+"""
 
 import sys
 
@@ -21,7 +25,7 @@ def make(context, **overrides):
 
 
 def services(node):
-    """Fully qualified names of the node's services (from the graph)."""
+    """Return the fully qualified names of the node's services, as the graph has them."""
     return {name for name, _ in node.get_service_names_and_types_by_node(
         node.get_name(), node.get_namespace())}
 

@@ -77,8 +77,12 @@ def run(strategy, plant, cycles, events=None):
 
 
 def settled_from(rows, target, plateau, start=0, stop=None, band=1.0, window=0.10):
-    """First index from which every cycle (but the controller's one-cycle probes) has
-    |ω/target − 1| ≤ window and slip ≤ plateau + band, up to ``stop``."""
+    """
+    Return the first index of ``rows`` from which every cycle has settled, up to ``stop``.
+
+    Settled: every cycle (but the controller's one-cycle probes) has |ω/target − 1| ≤
+    window and slip ≤ plateau + band. None if no such index.
+    """
     stop = len(rows) if stop is None else stop
     good = [abs(r[1] / target - 1.0) <= window and r[2] <= plateau + band
             for r in rows[start:stop]]

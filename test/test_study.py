@@ -1,5 +1,8 @@
-"""The ``study`` tool on the embedded process pool: grid, validation, outputs, resume (no ROS,
-no Dask; the Dask modes are in test_study_dask.py)."""
+"""
+The ``study`` tool on the embedded process pool: grid, validation, outputs, resume.
+
+No ROS, no Dask; the Dask modes are in test_study_dask.py.
+"""
 
 import csv
 import math

@@ -1,5 +1,8 @@
-"""The ``study`` tool on a real Dask cluster: ``dask scheduler`` and two ``dask worker``
-processes on 127.0.0.1 (free ports picked at run time), started and stopped here.
+"""
+The ``study`` tool on a real Dask cluster, started and stopped here.
+
+The cluster is ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1 (free
+ports picked at run time).
 
 Shows: the same bits as the embedded pool (and a LocalCluster); SIGINT mid-study stops
 cleanly with one line and ``--resume`` finishes it to the uninterrupted result; a worker
@@ -141,7 +144,7 @@ def cluster(tmp_path_factory):
 
 @pytest.fixture(scope='module')
 def references(tmp_path_factory):
-    """The embedded pool's results for TINY and SLOW: what every mode must reproduce."""
+    """Return the embedded pool's results for TINY and SLOW: what every mode must reproduce."""
     out = {}
     for name, args in (('tiny', TINY), ('slow', SLOW)):
         path = tmp_path_factory.mktemp(f'ref_{name}')

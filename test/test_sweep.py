@@ -108,8 +108,11 @@ def test_csvs_carry_no_float_noise(default_sweep):
 
 
 def test_rest_protocol_keeps_the_numbers_of_the_earlier_sweep(rest_sweep):
-    """The rest CSV is run_gait (today's code path) cell for cell, to its 12 digits, for
-    the robot of config/snake.yaml (whose I_z is 1 ulp off RobotParams' default)."""
+    """
+    The rest CSV is run_gait (today's code path) cell for cell, to its 12 digits.
+
+    This holds for the robot of config/snake.yaml (whose I_z is 1 ulp off RobotParams' default).
+    """
     config = load_param_file(default_config_path())
     robot, gait = robot_params_from(config), gait_params_from(config)
     rows = _rows(rest_sweep / 'sweep.csv')
@@ -197,8 +200,12 @@ def _step_excess(curves):
 
 def test_ramp_each_step_of_omega_costs_slip_like_delta_omega_squared_over_mu(
         coarse_ramp_sweep, default_sweep):
-    """After each step Δω the robot must speed up by Δc against friction: the distance it
-    loses is ~Δc²/(2 a) with a ∝ μ g, a constant excess slip along a linear grid."""
+    """
+    Each step Δω of the ramp costs slip like Δc²/(2 a), a ∝ μ g: constant on a linear grid.
+
+    After each step Δω the robot must speed up by Δc against friction: the distance it
+    loses is ~Δc²/(2 a) with a ∝ μ g, a constant excess slip along a linear grid.
+    """
     coarse = _step_excess(_curves(coarse_ramp_sweep))      # steps of 50.5°/s: 70.5°/s
     assert coarse[0.2] > 1.0 > coarse[1.0] > 0.2
     # so on that grid at μ_s 0.2 the first step passes the 1 pp rule: ω_sep is the first value

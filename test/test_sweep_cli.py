@@ -79,7 +79,11 @@ class Sweep:
             return []
 
     def handles_sigterm(self):
-        """The sweep's own handler is installed (Python alone does not catch SIGTERM)."""
+        """
+        Return whether the sweep's own SIGTERM handler is installed.
+
+        Python alone does not catch SIGTERM, so a caught SIGTERM is the sweep's handler.
+        """
         try:
             with open(f'/proc/{self.process.pid}/status') as stream:
                 caught = next(line for line in stream if line.startswith('SigCgt:'))
@@ -231,8 +235,12 @@ def test_signal_during_the_run_keeps_the_completed_mu_values(tmp_path, signum):
 
 @pytest.mark.parametrize('moment', ['workers_starting', 'running'])
 def test_parallel_sweep_stops_its_workers(tmp_path, moment):
-    """SIGTERM as soon as the workers exist (the pool may still be starting), or while
-    they work: the sweep ends with one line and no worker outlives it."""
+    """
+    SIGTERM early or mid-work: the sweep ends with one line and no worker outlives it.
+
+    The signal comes as soon as the workers exist (the pool may still be starting), or
+    while they work.
+    """
     out = tmp_path / 'o'
     run = Sweep(['--protocol', 'steady', '--mu-s', '0.2,0.6', '--omega-deg', '1:3000:200',
                  '--jobs', '2', '--out', str(out)])
@@ -257,8 +265,12 @@ def test_parallel_sweep_stops_its_workers(tmp_path, moment):
 
 
 def test_signals_at_many_moments_never_leave_a_traceback_or_a_partial_file(tmp_path):
-    """SIGINT/SIGTERM at spread-out times over whole runs (--no-progress: stderr is the
-    single stop line, or empty when the run finished first)."""
+    """
+    SIGINT/SIGTERM at spread-out times over whole runs: no traceback, no partial file.
+
+    With --no-progress, stderr is the single stop line, or empty when the run finished
+    first.
+    """
     argv = ['--mu-s', '0.2,0.6,1.0', '--omega-deg', '2:600:31', '--no-progress']
     outcomes = set()
     for i, delay in enumerate((0.3, 0.8, 1.3, 1.8, 2.5, 3.5, 5.0)):
