@@ -1,5 +1,8 @@
-"""Simulator services (issue 3, process test 6): reset_simulation, pause_physics,
-unpause_physics (std_srvs/Empty, Gazebo's names).
+"""
+Simulator services (issue 3, process test 6): reset, pause and unpause the physics.
+
+The services are reset_simulation, pause_physics and unpause_physics (std_srvs/Empty,
+Gazebo's names).
 
 - ``reset_simulation`` brings the head back to the pose it had before the gait started,
   with sim time still monotonic.
@@ -11,11 +14,10 @@ import math
 import time
 
 from nav_msgs.msg import Odometry
-from rosgraph_msgs.msg import Clock
-from std_srvs.srv import Empty
-
 from ros_harness import (assert_clean_exit, odom_is_finite, ros_session, stamp_seconds,
                          wrap_angle, yaw_of)
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Empty
 
 TIMEOUT = 120.0             # s wall
 REAL_TIME_FACTOR = 2.0      # the pause must be observable over a useful wall time

@@ -9,13 +9,12 @@ INCORRECT_TRANSITION, SetEntityState.Response.INVALID_POSE.
 
 import math
 
-import pytest
 from nav_msgs.msg import Odometry
+import pytest
 from rclpy.action import ActionClient
+from ros_harness import assert_clean_exit, ros_session, stamp_seconds, yaw_of
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-
-from ros_harness import assert_clean_exit, ros_session, stamp_seconds, yaw_of
 from snake_ros.nodes.qos import FEEDBACK_QOS
 
 srv = pytest.importorskip('simulation_interfaces.srv')
@@ -352,9 +351,13 @@ def test_reset_time_keeps_the_joint_motion_going_with_the_gait():
 
 
 def test_long_step_in_bringup_lets_the_gait_keep_up():
-    """bringup runs the gait in the simulator's executor: a StepSimulation longer than the
+    """
+    In bringup a StepSimulation longer than the gait's horizon still lets the gait run.
+
+    bringup runs the gait in the simulator's executor: a StepSimulation longer than the
     gait's horizon (3 s = 300 steps) must let it run between blocks, so the joints never
-    hold for want of a trajectory."""
+    hold for want of a trajectory.
+    """
     with ros_session() as ros:
         bringup = ros.start('bringup')
         joints = ros.subscribe('joint_states', JointState)

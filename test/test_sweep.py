@@ -16,13 +16,12 @@ import math
 
 import numpy as np
 import pytest
-
 from snake_ros.model import protocols
-from snake_ros.tools import sweep, sweep_report
 from snake_ros.model.measures import run_gait
+from snake_ros.model.params import (default_config_path, gait_params_from, GaitParams,
+                                    load_param_file, robot_params_from, RobotParams)
+from snake_ros.tools import sweep, sweep_report
 from snake_ros.tools.output import format_float
-from snake_ros.model.params import (GaitParams, RobotParams, default_config_path, gait_params_from,
-                                    load_param_file, robot_params_from)
 
 MEASURE_HEADER = ('mu_s,mu_k,omega_deg_s,omega_rad_s,celerity_m_s,v1x_m_s,slip_percent,'
                   'com_speed_m_s')
@@ -109,8 +108,11 @@ def test_csvs_carry_no_float_noise(default_sweep):
 
 
 def test_rest_protocol_keeps_the_numbers_of_the_earlier_sweep(rest_sweep):
-    """The rest CSV is run_gait (today's code path) cell for cell, to its 12 digits, for
-    the robot of config/snake.yaml (whose I_z is 1 ulp off RobotParams' default)."""
+    """
+    The rest CSV is run_gait (today's code path) cell for cell, to its 12 digits.
+
+    This holds for the robot of config/snake.yaml (whose I_z is 1 ulp off RobotParams' default).
+    """
     config = load_param_file(default_config_path())
     robot, gait = robot_params_from(config), gait_params_from(config)
     rows = _rows(rest_sweep / 'sweep.csv')
@@ -198,8 +200,12 @@ def _step_excess(curves):
 
 def test_ramp_each_step_of_omega_costs_slip_like_delta_omega_squared_over_mu(
         coarse_ramp_sweep, default_sweep):
-    """After each step Δω the robot must speed up by Δc against friction: the distance it
-    loses is ~Δc²/(2 a) with a ∝ μ g, a constant excess slip along a linear grid."""
+    """
+    Each step Δω of the ramp costs slip like Δc²/(2 a), a ∝ μ g: constant on a linear grid.
+
+    After each step Δω the robot must speed up by Δc against friction: the distance it
+    loses is ~Δc²/(2 a) with a ∝ μ g, a constant excess slip along a linear grid.
+    """
     coarse = _step_excess(_curves(coarse_ramp_sweep))      # steps of 50.5°/s: 70.5°/s
     assert coarse[0.2] > 1.0 > coarse[1.0] > 0.2
     # so on that grid at μ_s 0.2 the first step passes the 1 pp rule: ω_sep is the first value
