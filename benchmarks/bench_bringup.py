@@ -44,10 +44,11 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
                                 'test'))
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from ros_harness import (format_parameter, node_environment, NodeProcess,  # noqa: E402
-                         reserved_domain, stamp_seconds, STOP_TIMEOUT, TestNode)
+from ros_harness import (node_environment, NodeProcess, reserved_domain,  # noqa: E402
+                         stamp_seconds, TestNode)
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from snake_ros.tools.node_process import format_parameter, STOP_TIMEOUT  # noqa: E402
 
 PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.BEST_EFFORT,
