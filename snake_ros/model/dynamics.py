@@ -23,7 +23,8 @@ import numpy as np
 
 from . import integrator, kernels
 from .integrator import S_ETA, S_HAS_PREV, S_T, S_UNCONVERGED, S_X, STATE_SIZE
-from .params import check_range, FrictionZones, RobotParams
+from .params import FrictionZones, RobotParams
+from .validation import check_range
 
 
 def _consts(robot: RobotParams) -> np.ndarray:

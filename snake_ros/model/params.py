@@ -16,7 +16,7 @@ from typing import Mapping
 import yaml
 
 # The range checks live in .validation; they stay importable from here (tools, dynamics).
-from .validation import check_count, check_finite, check_range  # noqa: F401
+from .validation import check_count, check_finite, check_range
 
 # Node names whose parameter sections the sweep and the adapt tool merge, in order.
 NODE_SECTIONS = ('snake_simulator', 'snake_gait', 'snake_adaptation')

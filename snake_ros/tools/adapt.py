@@ -57,7 +57,8 @@ from .closed_loop import (DEFAULT_DT, DEFAULT_GAIT_PERIOD, DEFAULT_LEAD_TIME, DE
 from .ros_cycles import ROS_REAL_TIME_FACTOR
 from .scenario import build_strategy, load_scenario, positive_int, SCENARIOS
 from ..model.gait import SerpenoidGait
-from ..model.params import check_range, gait_params_from, load_param_file, robot_params_from
+from ..model.params import gait_params_from, load_param_file, robot_params_from
+from ..model.validation import check_range
 
 
 # ----------------------------------------------------------------------- CLI

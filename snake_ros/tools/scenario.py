@@ -19,7 +19,8 @@ import yaml
 
 from .sweep_grid import DEFAULT_MU_K_RATIO
 from ..control.strategy import make_strategy, Strategy
-from ..model.params import AdaptationParams, check_range, FrictionZones, RobotParams
+from ..model.params import AdaptationParams, FrictionZones, RobotParams
+from ..model.validation import check_range
 
 SCENARIOS = ('constant', 'step', 'patches')
 STRATEGY = 'ground_adaptive'     # the strategy of every scenario file that names none

@@ -16,8 +16,9 @@ import math
 import numpy as np
 
 from .output import format_float
-from ..model.params import check_range, GaitParams, RobotParams
+from ..model.params import GaitParams, RobotParams
 from ..model.protocols import DEFAULT_OMEGA_DEG, OMEGA_DEG_MAX, OMEGA_DEG_MIN
+from ..model.validation import check_range
 
 OMEGA_AXIS = 'omega_deg'
 # Parameters that are not plain RobotParams/GaitParams fields.

@@ -39,8 +39,9 @@ from .sweep_report import (plot_figures, plot_protocols, PROTOCOLS_FIGURE,  # no
                            Separation, SEPARATION_COLUMNS, separation_lines, separation_table,
                            separations, SWEEP_COLUMNS, unconverged_summary)
 from ..model import protocols  # noqa: E402
-from ..model.params import (check_range, gait_params_from, GaitParams,  # noqa: E402
-                            load_param_file, robot_params_from, RobotParams)
+from ..model.params import (gait_params_from, GaitParams, load_param_file,  # noqa: E402
+                            robot_params_from, RobotParams)
+from ..model.validation import check_range  # noqa: E402
 
 DEFAULT_MU_S = '0,0.2,0.4,0.6,0.8,1.0'
 # 20, 40, ..., 3000 deg/s: the paper's range in steps of 20 deg/s.  The ramp adds a start-up
