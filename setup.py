@@ -18,6 +18,56 @@ def _version():
     raise RuntimeError('__version__ not found in snake_ros/__init__.py')
 
 
+# The executables in lib/snake_ros (ros2 run snake_ros NAME): NAME -> module:function.
+EXECUTABLES = {
+    'simulator': 'snake_ros.nodes.simulator_node:main',
+    'gait': 'snake_ros.nodes.gait_node:main',
+    'adaptation': 'snake_ros.nodes.adaptation_node:main',
+    'bringup': 'snake_ros.nodes.bringup:main',
+    'recorder': 'snake_ros.nodes.recorder_node:main',
+    'sweep': 'snake_ros.tools.sweep:main',
+    'snake-sweep': 'snake_ros.tools.sweep:main',
+    'adapt': 'snake_ros.tools.adapt:main',
+    'snake-adapt': 'snake_ros.tools.adapt:main',
+    'study': 'snake_ros.tools.study:main',
+    'snake-study': 'snake_ros.tools.study:main',
+    'snake-urdf': 'snake_ros.model.urdf:main',
+}
+
+# Not a console_scripts wrapper: that one looks the package up in the environment first
+# and, run without it, ends in a PackageNotFoundError traceback. This one says what to
+# source, in one line. (A shell script: setuptools copies it as it is.)
+WRAPPER = """#!/bin/sh
+# {name}: {target} (written by setup.py)
+exec {python} -c 'import sys
+try:
+    from {module} import {function} as main
+except ImportError as error:
+    sys.exit(f"{name}: {{error}}; source the workspace first: . install/setup.bash (in a "
+             "snake_ros checkout: . scripts/ros_env.sh)")
+sys.argv[0] = "{name}"
+sys.exit(main())' "$@"
+"""
+
+
+def _executables():
+    """Write one wrapper per executable under build/scripts; return their paths."""
+    import shlex
+    import sys
+    folder = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'build', 'scripts')
+    os.makedirs(folder, exist_ok=True)
+    paths = []
+    for name, target in EXECUTABLES.items():
+        module, function = target.split(':')
+        path = os.path.join(folder, name)
+        with open(path, 'w', encoding='utf-8') as handle:
+            handle.write(WRAPPER.format(name=name, target=target, module=module,
+                                        function=function, python=shlex.quote(sys.executable)))
+        os.chmod(path, 0o755)
+        paths.append(os.path.relpath(path, os.path.dirname(os.path.abspath(__file__))))
+    return paths
+
+
 setup(
     name=package_name,
     version=_version(),
@@ -39,20 +89,5 @@ setup(
                 'ground-adaptive gait and the point-of-separation sweep.',
     license='Apache-2.0',
     extras_require={'test': ['pytest']},
-    entry_points={
-        'console_scripts': [
-            'simulator = snake_ros.entry:simulator',
-            'gait = snake_ros.entry:gait',
-            'adaptation = snake_ros.entry:adaptation',
-            'bringup = snake_ros.entry:bringup',
-            'sweep = snake_ros.entry:sweep',
-            'snake-sweep = snake_ros.entry:sweep',
-            'adapt = snake_ros.entry:adapt',
-            'snake-adapt = snake_ros.entry:adapt',
-            'recorder = snake_ros.entry:recorder',
-            'snake-urdf = snake_ros.model.urdf:main',
-            'study = snake_ros.tools.study:main',
-            'snake-study = snake_ros.tools.study:main',
-        ],
-    },
+    scripts=_executables(),
 )

@@ -24,10 +24,12 @@ bag (joint_states, odom and com against sim time x publish rate, from the first 
 
 ``--tree DIR`` runs the nodes from the source tree DIR (``python -m
 snake_ros.<node>``, DIR first on the path) instead of the installed executables,
-e.g. to compare with an older version exported by ``git archive``.
+e.g. to compare with an older version exported by ``git archive``. Mode ``old``
+(with ``--old-tree DIR``) is bringup from DIR in the same run, for a ratio of this
+version against that one (e.g. ``git worktree add /tmp/old358 358dc6b``).
 
 Usage:  .venv/bin/python benchmarks/bench_bringup.py [--duration 20] [--warmup 5]
-        [--modes bringup,record,separate] [--executor single|threads|multi]
+        [--modes bringup,record,separate,old] [--old-tree DIR]
         [--real-time-factor 0] [--tree DIR]
 """
 
@@ -110,9 +112,19 @@ def cpu_times(processes):
     return {p.label: p.cpu_seconds() for p in processes}
 
 
-def start(executable, domain, parameters, args, extra_args=()):
-    if args.tree:
-        return TreeProcess(executable, domain, parameters, args.tree, extra_args)
+def warm_numba(tree):
+    """Compile (or load from the cache) the model's kernels as the nodes of ``tree`` will."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([tree, os.environ.get('PYTHONPATH', '')]))
+    subprocess.run([sys.executable, '-c', 'from snake_ros.model import protocols\n'
+                    'from snake_ros.model.params import GaitParams, RobotParams\n'
+                    'run = protocols.CycleRun(RobotParams(), GaitParams())\n'
+                    'run.hold(1.0)\nrun.cycle()\n'], env=env, cwd=tree, check=True)
+
+
+def start(executable, domain, parameters, args, extra_args=(), tree=None):
+    tree = tree or args.tree
+    if tree:
+        return TreeProcess(executable, domain, parameters, tree, extra_args)
     # '--' ends the ROS arguments; what follows reaches bringup's own parser.
     return NodeProcess(executable, domain, parameters,
                        ros_args=('--', *extra_args) if extra_args else ())
@@ -125,16 +137,17 @@ def run_mode(mode, args):
     load_before = os.getloadavg()
     bag_dir = None
     with reserved_domain() as domain:
-        if mode in ('bringup', 'record'):
+        if mode in ('bringup', 'record', 'old'):
             # bringup loads config/snake.yaml; node-prefixed overrides reach one node only.
             parameters = {f'snake_simulator:{k}': v for k, v in sim_parameters.items()}
-            extra = ['--executor', args.executor] if args.executor else []
+            extra = []
             if mode == 'record':
                 bag_dir = os.path.join(tempfile.mkdtemp(prefix='bench_bag_'), 'bag')
                 extra += ['--record', bag_dir]
                 if args.record_topics:
                     parameters['snake_recorder:topics'] = args.record_topics.split(',')
-            processes = [start('bringup', domain, parameters, args, extra)]
+            processes = [start('bringup', domain, parameters, args, extra,
+                               tree=args.old_tree if mode == 'old' else None)]
         else:
             processes = [start('simulator', domain, sim_parameters, args),
                          start('gait', domain, {'use_sim_time': True}, args),
@@ -174,9 +187,9 @@ def run_mode(mode, args):
             probe.close()
 
     rtf = (sim1 - sim0) / elapsed
-    source = f'source tree {args.tree}' if args.tree else 'installed executables'
-    executor = f', executor {args.executor or "default"}' if mode == 'bringup' else ''
-    print(f'\n== {mode}: {len(processes)} process(es) ({source}{executor}), real_time_factor '
+    tree = args.old_tree if mode == 'old' else args.tree
+    source = f'source tree {tree}' if tree else 'installed executables'
+    print(f'\n== {mode}: {len(processes)} process(es) ({source}), real_time_factor '
           f'{args.real_time_factor:g}, p = 10, 100 Hz publishing, {elapsed:.1f} s wall '
           f'measured after {warmup:.0f} s warm-up')
     print(f'load average before: {" ".join(f"{x:.2f}" for x in load_before)}')
@@ -237,22 +250,33 @@ def main(argv=None):
                         help='comma list of bringup, record (bringup --record), separate')
     parser.add_argument('--real-time-factor', type=float, default=0.0,
                         help="the simulator's real_time_factor (0 = as fast as possible)")
-    parser.add_argument('--executor', choices=('single', 'threads', 'multi'), default=None,
-                        help="bringup --executor; default: bringup's default")
+    parser.add_argument('--old-tree', default=None,
+                        help='mode old: run bringup from this source tree (another version)')
     parser.add_argument('--record-topics', default=None,
                         help='record mode: comma list of topics (default: all of them)')
     parser.add_argument('--tree', default=None,
                         help='run the nodes from this source tree instead of the installed '
                         'executables')
     args = parser.parse_args(argv)
-    if args.tree:
-        args.tree = os.path.abspath(args.tree)
-        if not os.path.isfile(os.path.join(args.tree, 'snake_ros', 'nodes', 'bringup.py')):
-            parser.error(f'--tree {args.tree}: no snake_ros/nodes/bringup.py there')
+    modes = [mode.strip() for mode in args.modes.split(',')]
+    if 'old' in modes and not args.old_tree:
+        parser.error('mode old needs --old-tree DIR')
+    for option in ('tree', 'old_tree'):
+        tree = getattr(args, option)
+        if tree:
+            tree = os.path.abspath(tree)
+            if not os.path.isfile(os.path.join(tree, 'snake_ros', 'nodes', 'bringup.py')):
+                parser.error(f'--{option.replace("_", "-")} {tree}: no '
+                             'snake_ros/nodes/bringup.py there')
+            setattr(args, option, tree)
+            warm_numba(tree)
     print(f'machine: {os.cpu_count()} CPUs, load average {os.getloadavg()}')
     speeds = {}
-    for mode in args.modes.split(','):
-        speeds[mode.strip()] = run_mode(mode.strip(), args)
+    for mode in modes:
+        speeds[mode] = run_mode(mode, args)
+    if 'bringup' in speeds and 'old' in speeds:
+        print(f'\nthis version against {args.old_tree}: {speeds["bringup"]:.1f}x against '
+              f'{speeds["old"]:.1f}x = {speeds["bringup"] / speeds["old"]:.2f} of its speed')
     if 'bringup' in speeds and 'record' in speeds:
         print(f'\nrecording: {speeds["record"]:.1f}x against {speeds["bringup"]:.1f}x without = '
               f'{100.0 * (1.0 - speeds["record"] / speeds["bringup"]):.0f} % of the speed lost')

@@ -2,9 +2,9 @@
 What a reliable odom subscriber loses at real_time_factor 0 (state topic history).
 
 Starts the installed simulator alone at real_time_factor 0 and reads odom for
-DURATION s of wall time with snake_ros.nodes.qos.STATE_RECORDER_QOS, taking every waiting
-sample in one batch every POLL_S s (0 = every 2 ms, a reader that keeps up; 0.15 or 1.0
-a starved one). Prints samples received and lost (gaps in the 100 Hz stamps), the
+DURATION s of wall time with snake_ros.nodes.qos.STATE_RECORDER_QOS on rclpy's
+EventsExecutor, which it spins for 2 ms every POLL_S s (0 = all the time, a reader that
+keeps up; 0.15 or 1.0 a starved one). Prints samples received and lost (gaps in the 100 Hz stamps), the
 reader's worst poll gap and the simulator's RSS.
 
     . scripts/ros_env.sh
@@ -23,8 +23,8 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 
 from snake_ros.nodes.qos import STATE_RECORDER_QOS  # noqa: E402
-from snake_ros.nodes.rclpy_compat import odometry_time_and_forward_speed  # noqa: E402
-from snake_ros.nodes.rclpy_compat import take_messages  # noqa: E402
+from rclpy.experimental.events_executor import EventsExecutor  # noqa: E402
+from snake_ros.nodes.messages import odometry_stamp_and_forward_speed  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -35,23 +35,28 @@ def main(poll, duration):
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()
     node = rclpy.create_node('state_loss')
-    sub = node.create_subscription(Odometry, 'odom', lambda data: None, STATE_RECORDER_QOS,
-                                   raw=True)
     stamps, worst, rss = [], 0.0, 0
+    node.create_subscription(
+        Odometry, 'odom', lambda data: stamps.append(odometry_stamp_and_forward_speed(data)[0]),
+        STATE_RECORDER_QOS, raw=True)
+    executor = EventsExecutor()
+    executor.add_node(node)
     end = time.monotonic() + duration
     last = time.monotonic()
     try:
         while time.monotonic() < end:
-            for data in take_messages(sub, raw=True):
-                stamps.append(odometry_time_and_forward_speed(data)[0])
+            spin_end = time.monotonic() + 0.002
+            while time.monotonic() < spin_end:
+                executor.spin_once(timeout_sec=0.001)
             now = time.monotonic()
             worst, last = max(worst, now - last), now
-            time.sleep(poll or 0.002)
+            time.sleep(poll)
             with open(f'/proc/{sim.pid}/status') as status:
                 rss = max(rss, int(status.read().split('VmRSS:')[1].split()[0]))
     finally:
         sim.send_signal(2)
         code = sim.wait()
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     s = np.array(stamps)

@@ -19,21 +19,13 @@ what arrived so far is drawn, exit code 0.  On a machine with RViz, ``markers``
 (visualization_msgs/MarkerArray in frame ``odom``) draws the same robot live.
 """
 
-# The stop signals first: a Ctrl-C during the imports below must not print a traceback.
+import math
+import os
+import subprocess
 import sys
+import time
 
-from snake_ros.nodes.stop_signals import raise_on_stop_signals, Stopped
-
-raise_on_stop_signals()
-
-try:
-    import math  # noqa: E402
-    import os  # noqa: E402
-    import subprocess  # noqa: E402
-    import time  # noqa: E402
-except Stopped as _stop:
-    sys.stderr.write(f'watch_it_move: stopped by {_stop.name}; nothing written\n')
-    sys.exit(0)
+from snake_ros.runtime.stop import check_stop, Stopped, StopFlag
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
@@ -46,7 +38,7 @@ def yaw(orientation) -> float:
 
 
 def parse_args(argv=None):
-    from snake_ros.nodes.startup import OneLineArgumentParser
+    from snake_ros.runtime.cli import OneLineArgumentParser
     parser = OneLineArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument('--cycles', type=float, default=3.0,
                         help='undulation cycles to record (default 3)')
@@ -84,6 +76,11 @@ def check_out(parser, path: str) -> str:
 
 
 def main(argv=None) -> int:
+    with StopFlag():
+        return _main(argv)
+
+
+def _main(argv=None) -> int:
     parser, args = parse_args(argv)
     out = check_out(parser, args.out)
     samples = []
@@ -147,6 +144,7 @@ def record_and_draw(args, out, samples, state) -> int:
         start = time.monotonic()
         try:
             while True:
+                check_stop()
                 executor.spin_once(timeout_sec=0.05)
                 if process is not None and process.poll() is not None:
                     print(f'{PROG}: bringup exited with code {process.returncode} before '
@@ -189,7 +187,7 @@ def period(state) -> float:
 def start_bringup(domain: str):
     from ament_index_python.packages import get_package_prefix
 
-    from snake_ros.nodes.stop_signals import child_environment
+    from snake_ros.runtime.stop import child_environment
     bringup = os.path.join(get_package_prefix('snake_ros'), 'lib', 'snake_ros', 'bringup')
     env = dict(child_environment(), ROS_DOMAIN_ID=domain)   # bringup dies with this script
     return subprocess.Popen([bringup, '--ros-args', '-p',
@@ -235,8 +233,4 @@ def draw(out, samples, state, cycles) -> None:
 
 
 if __name__ == '__main__':
-    try:
-        sys.exit(main())
-    except Stopped as stop:          # during the argument checks
-        print(f'{PROG}: stopped by {stop.name}; nothing written', file=sys.stderr)
-        sys.exit(0)
+    sys.exit(main())

@@ -12,12 +12,12 @@ import time
 from nav_msgs.msg import Odometry
 import pytest
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from snake_ros.nodes.adaptation_node import AdaptationNode
 from snake_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS
-from snake_ros.nodes.ros_common import time_msg
+from snake_ros.nodes.messages import time_msg
 from std_msgs.msg import Float64
 
 OMEGA = 2.0 * math.pi        # rad/s: one cycle per second of sim time
@@ -41,7 +41,7 @@ class Harness:
             Float64, 'slip_factor', lambda m: self.slips.append(m.data), COMMAND_QOS)
         self.tester.create_subscription(
             Float64, 'gait/omega_cmd', lambda m: self.commands.append(m.data), COMMAND_QOS)
-        self.executor = SingleThreadedExecutor(context=context)
+        self.executor = EventsExecutor(context=context)   # as the node executables run
         self.executor.add_node(self.node)
         self.executor.add_node(self.tester)
         self.t = 0.0

@@ -1,4 +1,4 @@
-"""snake_ros.nodes.bag without ROS nodes: stamps from CDR, the writer, two readers, SIGKILL."""
+"""snake_ros.runtime.bag without ROS nodes: stamps from CDR, the writer, two readers, SIGKILL."""
 
 import os
 import subprocess
@@ -10,7 +10,7 @@ import pytest
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from snake_ros.nodes.bag import (BagError, BagWriter, check_new_bag_dir, header_stamp_ns,
+from snake_ros.runtime.bag import (BagError, BagWriter, check_new_bag_dir, header_stamp_ns,
                                  METADATA_VERSION, OfferedQos, read_messages, recover)
 from std_msgs.msg import Float64, String
 from visualization_msgs.msg import Marker, MarkerArray
@@ -75,7 +75,7 @@ def test_written_bag_reads_back_with_rosbags_and_mcap(tmp_path):
 
 KILLED_WRITER = r"""
 import sys, time
-from snake_ros.nodes.bag import BagWriter, OfferedQos
+from snake_ros.runtime.bag import BagWriter, OfferedQos
 bag = BagWriter(sys.argv[1]).open()
 types = bag.message_types()
 bag.add_topic('/x', 'std_msgs/msg/String', [OfferedQos()])

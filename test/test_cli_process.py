@@ -122,8 +122,7 @@ def _start_adapt_ros(tmp_path, domain):
     return process, log
 
 
-@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP],
-                         ids=['SIGINT', 'SIGTERM', 'SIGHUP'])
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_snake_adapt_ros_stops_its_nodes_on_a_stop_signal(tmp_path, signum):
     with reserved_domain() as domain:
         process, log = _start_adapt_ros(tmp_path, domain)
@@ -240,8 +239,9 @@ BAD_START_UPS = [
      'num_modules=1 is out of range; allowed [2, 200]'),
     ('simulator', ['--ros-args', '-p', 'mu_s:=abc'], 1,
      "mu_s='abc' is not allowed: must be a number"),
-    ('simulator', ['--ros-args', '--params-file', '/nonexistent.yaml'], 1,
-     "--params-file '/nonexistent.yaml' cannot be read"),
+    ('simulator', ['--ros-args', '--params-file', '/nonexistent.yaml'], 2,
+     "ROS arguments refused: Failed to parse ROS arguments: Couldn't parse params file: "
+     "'--params-file /nonexistent.yaml'"),
     ('simulator', ['--ros-args', '-p', 'friction_zones.x_bounds:=[1.0]',
                    '-p', 'friction_zones.mu_s:=[0.5]'], 1, 'friction_zones.mu_s has 1 entries'),
     ('simulator', ['--ros-args', '-p', 'mu_s:=0.3'], 1, 'mu_k = 0.48 is not allowed'),
@@ -249,12 +249,15 @@ BAD_START_UPS = [
     ('adaptation', ['--ros-args', '-p', 'strategy:=bogus'], 1,
      "strategy = 'bogus' is not allowed: must be one of"),
     ('bringup', ['--ros-args', '-p', 'mu_s:=-3.0'], 1, 'mu_s=-3.0 is out of range'),
-    ('bringup', ['--ros-args', '--params-file', '/nonexistent.yaml'], 1, 'cannot be read'),
-    ('simulator', ['--foo'], 2, "unrecognized argument '--foo'"),
-    ('gait', ['-p', 'omega:=2.0'], 2, "'-p' is a ROS argument: put it after --ros-args"),
-    ('bringup', ['-p', 'mu_s:=0.3'], 2, "'-p' is a ROS argument: put it after --ros-args"),
+    ('bringup', ['--ros-args', '--params-file', '/nonexistent.yaml'], 2,
+     "Couldn't parse params file"),
+    ('simulator', ['--foo'], 2, 'unrecognized arguments: --foo'),
+    ('gait', ['-p', 'omega:=2.0'], 2, 'ROS arguments go after --ros-args'),
+    ('bringup', ['-p', 'mu_s:=0.3'], 2, 'ROS arguments go after --ros-args'),
     ('bringup', ['--foo'], 2, 'unrecognized arguments: --foo'),
-    ('adaptation', ['--ros-args', '-p', 'enabled'], 2, "-p 'enabled' is not allowed: write"),
+    ('bringup', ['--record', '/nonexistent/bag'], 2, '/nonexistent is not a directory'),
+    ('adaptation', ['--ros-args', '-p', 'enabled'], 2,
+     "Couldn't parse parameter override rule: '-p enabled'"),
 ]
 
 
@@ -321,7 +324,7 @@ def test_ignored_settings_are_named_with_the_nearest_declared_name(tmp_path):
         text = _wait_for_output(proc, 'in force')
         assert ("section 'snake_simulatr' applies to no snake_ros node and is ignored; "
                 "did you mean 'snake_simulator'?") in text
-        assert "parameter 'mu_ss' (-p mu_ss:=0.3) is not a parameter of snake_simulator " \
+        assert "parameter 'mu_ss' is not a parameter of snake_simulator " \
                "and is ignored; did you mean 'mu_s'?" in text
         # the settings in force, at start-up
         assert 'mu_s=0.6' in text and 'mu_k=0.48' in text and 'real_time_factor=2.0' in text
@@ -341,19 +344,16 @@ def test_bringup_applies_a_global_parameter_and_names_an_unknown_one():
         assert proc.stop() == 0, proc.output()
 
 
-@pytest.mark.parametrize('name', ['simulator', 'gait', 'adaptation', 'bringup'])
-@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP],
-                         ids=['SIGINT', 'SIGTERM', 'SIGHUP'])
-def test_a_stop_signal_during_the_imports_ends_the_node_cleanly(name, signum):
-    """
-    A stop signal during the imports ends the node with 0 and no traceback.
-
-    This holds from the moment the entry point has installed its handlers (before rclpy
-    and the node module are imported).
-    """
-    returncode, text = signal_once_handled([str(executable_path(name))], signum, 60.0)
-    assert returncode == 0, text
-    assert 'Traceback' not in text and 'KeyboardInterrupt' not in text, text
+@pytest.mark.parametrize('name', ['bringup', 'snake-sweep'])
+def test_an_executable_run_without_the_environment_says_what_to_source(tmp_path, name):
+    result = subprocess.run([str(executable_path(name)), '--help'], cwd=tmp_path,
+                            env={'PATH': '/usr/bin:/bin', 'HOME': str(tmp_path)},
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1, result
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f'{name}: '), lines
+    assert 'source the workspace first: . install/setup.bash' in lines[0], lines
+    assert result.stdout == ''
 
 
 # ------------------------------------------------------------------ watch_it_move.py

@@ -18,7 +18,7 @@ from snake_ros.model.gait import SerpenoidGait
 from snake_ros.model.params import GaitParams, RobotParams
 from snake_ros.nodes.gait_node import GaitNode
 from snake_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, TRAJECTORY_QOS
-from snake_ros.nodes.ros_common import time_msg, to_seconds
+from snake_ros.nodes.messages import time_msg, to_seconds
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 

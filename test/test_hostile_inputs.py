@@ -23,7 +23,7 @@ from snake_ros.model.gait import OmegaSchedule
 from snake_ros.model.params import FrictionZones, load_param_file, RobotParams, zones_from
 from snake_ros.model.trajectory import Trajectory, TrajectoryPoints, validate_trajectory
 from snake_ros.nodes.gait_node import GaitNode, horizon_times
-from snake_ros.nodes.ros_common import duration_msg
+from snake_ros.nodes.messages import duration_msg
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
 

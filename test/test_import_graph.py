@@ -1,9 +1,9 @@
 """
-The package's layers import only downwards: model <- control <- nodes <- tools.
+The package's layers import only downwards: runtime <- model <- control <- nodes <- tools.
 
 An ast walk over every module of snake_ros/, so an import inside a function counts as
-much as one at the top. ``snake_ros.entry`` sits above all four layers: it starts nodes
-and tools alike.
+much as one at the top. ``runtime`` (stop flag, command line, bags) needs no other layer
+and no rclpy: the tools and the nodes both use it.
 """
 
 import ast
@@ -12,9 +12,10 @@ import pathlib
 import pytest
 
 PACKAGE_DIR = pathlib.Path(__file__).resolve().parent.parent / 'snake_ros'
-LAYERS = ('model', 'control', 'nodes', 'tools')  # bottom to top
+LAYERS = ('runtime', 'model', 'control', 'nodes', 'tools')  # bottom to top
 # Third-party packages a layer must not load.
-FORBIDDEN_PACKAGES = {'model': ('rclpy',), 'control': ('rclpy', 'numba')}
+FORBIDDEN_PACKAGES = {'runtime': ('rclpy', 'numba'), 'model': ('rclpy',),
+                      'control': ('rclpy', 'numba')}
 # Model modules the control layer may use: none of them loads the dynamics.
 CONTROL_MAY_USE = ('snake_ros.model.params', 'snake_ros.model.separation',
                    'snake_ros.model.validation')
@@ -56,9 +57,9 @@ def _layer(module):
 MODULES = sorted(PACKAGE_DIR.rglob('*.py'))
 
 
-def test_every_module_lives_in_a_layer_except_the_entry_points():
+def test_every_module_lives_in_a_layer():
     top_level = sorted(_module_name(p) for p in MODULES if _layer(_module_name(p)) is None)
-    assert top_level == ['snake_ros', 'snake_ros.entry'], top_level
+    assert top_level == ['snake_ros'], top_level
     for layer in LAYERS:
         assert (PACKAGE_DIR / layer / '__init__.py').is_file(), layer
 
@@ -68,7 +69,7 @@ def test_module_imports_only_its_own_layer_and_those_below(path):
     name, imports = _imports(path)
     layer = _layer(name)
     if layer is None:
-        return  # snake_ros/__init__.py and the entry points may use every layer
+        return  # snake_ros/__init__.py
     allowed = set(LAYERS[:LAYERS.index(layer) + 1])
     upward = sorted(m for m in imports if _layer(m) not in (None, *allowed))
     assert not upward, f'{name} ({layer}) imports from a higher layer: {upward}'
@@ -92,5 +93,5 @@ def test_layer_packages_import_nothing_on_their_own():
 def test_the_walk_sees_imports_inside_functions():
     # The check would pass vacuously if the walk missed function-level imports.
     _, imports = _imports(PACKAGE_DIR / 'tools' / 'ros_engine.py')
-    assert 'snake_ros.nodes.ros_common' in imports  # imported inside RosEngine._subscribe
+    assert 'snake_ros.nodes.messages' in imports  # imported inside RosEngine._subscribe
     assert 'snake_ros.model.params' in imports

@@ -10,17 +10,17 @@ from conftest import EXECUTABLES, PACKAGE, REPO_ROOT
 import pytest
 import yaml
 
-# console script -> 'module:function' it must run (setup.py entry_points).
+# executable -> 'module:function' it must run (setup.py EXECUTABLES).
 ENTRY_POINTS = {
-    'simulator': 'snake_ros.entry:simulator',
-    'gait': 'snake_ros.entry:gait',
-    'adaptation': 'snake_ros.entry:adaptation',
-    'bringup': 'snake_ros.entry:bringup',
-    'sweep': 'snake_ros.entry:sweep',
-    'snake-sweep': 'snake_ros.entry:sweep',
-    'adapt': 'snake_ros.entry:adapt',
-    'snake-adapt': 'snake_ros.entry:adapt',
-    'recorder': 'snake_ros.entry:recorder',
+    'simulator': 'snake_ros.nodes.simulator_node:main',
+    'gait': 'snake_ros.nodes.gait_node:main',
+    'adaptation': 'snake_ros.nodes.adaptation_node:main',
+    'bringup': 'snake_ros.nodes.bringup:main',
+    'sweep': 'snake_ros.tools.sweep:main',
+    'snake-sweep': 'snake_ros.tools.sweep:main',
+    'adapt': 'snake_ros.tools.adapt:main',
+    'snake-adapt': 'snake_ros.tools.adapt:main',
+    'recorder': 'snake_ros.nodes.recorder_node:main',
     'snake-urdf': 'snake_ros.model.urdf:main',
     'study': 'snake_ros.tools.study:main',
     'snake-study': 'snake_ros.tools.study:main',
@@ -59,9 +59,10 @@ def test_executable_is_installed_in_lib(install_prefix, name):
     path = install_prefix / 'lib' / PACKAGE / name
     assert path.is_file(), f'{path} missing'
     assert os.access(path, os.X_OK), f'{path} is not executable'
-    # The generated wrapper starts the right entry point of this distribution.
+    # The wrapper setup.py wrote starts the right function.
+    module, function = ENTRY_POINTS[name].split(':')
     text = path.read_text(encoding='utf-8')
-    assert f"'console_scripts', '{name}'" in text or ENTRY_POINTS[name].split(':')[0] in text
+    assert f'from {module} import {function} as main' in text, text
 
 
 @pytest.mark.parametrize('name', EXECUTABLES)
@@ -69,15 +70,15 @@ def test_entry_point_target_exists(name):
     module_name, function_name = ENTRY_POINTS[name].split(':')
     module = importlib.import_module(module_name)
     assert callable(getattr(module, function_name, None)), (
-        f'{ENTRY_POINTS[name]} (console script {name}) is not a function')
+        f'{ENTRY_POINTS[name]} (executable {name}) is not a function')
 
 
-def test_entry_points_are_registered_as_listed():
-    from importlib.metadata import distribution
-
-    scripts = {ep.name: ep.value for ep in distribution('snake_ros').entry_points
-               if ep.group == 'console_scripts'}
-    assert scripts == ENTRY_POINTS
+def test_executables_are_written_as_listed():
+    import ast
+    tree = ast.parse((REPO_ROOT / 'setup.py').read_text(encoding='utf-8'))
+    listed = next(ast.literal_eval(node.value) for node in tree.body
+                  if isinstance(node, ast.Assign) and node.targets[0].id == 'EXECUTABLES')
+    assert listed == ENTRY_POINTS
 
 
 def test_package_xml_is_installed(share_dir):

@@ -5,7 +5,6 @@ Each check runs in a fresh interpreter, so what another test imported does not c
 """
 
 import os
-import signal
 import subprocess
 import sys
 
@@ -50,25 +49,3 @@ def test_importing_the_sweep_installs_no_signal_handler(argv0):
                        'print(signal.getsignal(signal.SIGINT) is signal.default_int_handler, '
                        'signal.getsignal(signal.SIGTERM) is signal.SIG_DFL)')
     assert handlers == 'True True'
-
-
-def test_the_sweep_entry_point_holds_the_stop_signals_before_importing_the_sweep():
-    # A stop signal that lands while the sweep is still importing is only noted.
-    code = ('import os, signal, sys\n'
-            'from snake_ros.nodes import stop_signals\n'
-            'import importlib.abc\n'
-            'class Hook(importlib.abc.MetaPathFinder):\n'
-            '    def find_spec(self, name, path=None, target=None):\n'
-            "        if name == 'snake_ros.tools.sweep':\n"
-            '            os.kill(os.getpid(), signal.SIGTERM)\n'
-            '        return None\n'
-            'sys.meta_path.insert(0, Hook())\n'
-            "sys.argv = ['sweep', '--help']\n"
-            'from snake_ros.entry import sweep\n'
-            'sys.exit(sweep())\n')
-    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                            timeout=IMPORT_TIMEOUT, env=dict(os.environ))
-    assert result.returncode == 128 + signal.SIGTERM, result.stderr
-    assert 'Traceback' not in result.stderr, result.stderr
-    assert result.stderr.strip() == ('sweep: stopped by SIGTERM while starting; nothing '
-                                     'written'), result.stderr

@@ -70,6 +70,9 @@ class FakeSimulation:
     def t(self):
         return self._t_reset + self._steps * self.dt
 
+    def joint_torques(self):
+        return np.arange(len(self.q)) + self.t          # distinct per joint and time
+
     def advance(self, q, qd, qdd):
         rows = len(q)
         if self.refuse:
@@ -337,9 +340,12 @@ def test_with_joint_states_and_friction_zones_it_runs_one_period_per_call():
     pacer, hooks = make()
     pacer.sim.zones = FrictionZones((1.0,), (0.6, 0.3), (0.4, 0.2))
     assert pacer.run_periods(10) == 10
+    assert all(state.effort is None for state in hooks.states)    # nobody wants them
     hooks.joint_states = True
     assert pacer.run_periods(10) == 1
     assert pacer.sim.advances == [100, 10]
+    # the period carries the simulation's own torques at its state
+    assert np.array_equal(hooks.states[-1].effort, pacer.sim.joint_torques())
 
 
 # ---------------------------------------------------------------- refused steps

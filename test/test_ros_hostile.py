@@ -23,9 +23,8 @@ from sensor_msgs.msg import JointState
 from snake_ros.model.params import RobotParams
 from snake_ros.model.trajectory import Trajectory, validate_trajectory
 from snake_ros.nodes.qos import STATE_RECORDER_QOS
-from snake_ros.nodes.rclpy_compat import (odometry_time_and_forward_speed,
-                                          PolledCallbackGroup, take_messages)
-from snake_ros.nodes.ros_common import duration_msg, time_msg
+from snake_ros.nodes.messages import odometry_stamp_and_forward_speed
+from snake_ros.nodes.messages import duration_msg, time_msg
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -179,30 +178,37 @@ def test_trajectory_seams_under_a_1khz_omega_cmd_stream():
 
 def test_every_odom_and_every_cycle_at_real_time_factor_0():
     """
-    A batched reliable odom reader loses nothing; one slip_factor per cycle of sim time.
+    A reliable odom reader loses nothing; one slip_factor per cycle of sim time.
 
-    A reliable reader with the recorder QoS that takes its odom in batches (as the
-    adaptation node and a recorder do) loses nothing while it keeps within the
-    publisher's history (STATE_HISTORY_DEPTH samples, 100 s of sim time); and the
-    adaptation publishes one slip_factor per cycle of sim time.
+    A reliable reader with the recorder QoS on rclpy's EventsExecutor (as the adaptation
+    node and a recorder run) loses nothing while it keeps within the publisher's history
+    (STATE_HISTORY_DEPTH samples, 100 s of sim time); and the adaptation publishes one
+    slip_factor per cycle of sim time.
     """
+    import threading
+
+    import rclpy
+    from rclpy.experimental.events_executor import EventsExecutor
     with ros_session() as ros:
         sim = ros.start('simulator', real_time_factor=0.0)
         gait = ros.start('gait', use_sim_time=True)
         adaptation = ros.start('adaptation', enabled=False, use_sim_time=True)
         stamps = []
         lags = [0.0]                   # sim time between the newest stamps of two polls
-        # Taken only by take() below: the executor must not hand samples to a callback.
-        sub = ros.node.node.create_subscription(Odometry, 'odom', lambda data: None,
-                                                STATE_RECORDER_QOS, raw=True,
-                                                callback_group=PolledCallbackGroup())
+        reader = rclpy.create_node('odom_reader', context=ros.node.node.context)
+        reader.create_subscription(
+            Odometry, 'odom', lambda data: stamps.append(
+                odometry_stamp_and_forward_speed(data)[0]), STATE_RECORDER_QOS, raw=True)
+        executor = EventsExecutor(context=reader.context)
+        executor.add_node(reader)
+        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner.start()
+        newest = [None]
 
         def take():
-            newest = stamps[-1] if stamps else None
-            for data in take_messages(sub, raw=True):
-                stamps.append(odometry_time_and_forward_speed(data)[0])
-            if newest is not None and stamps[-1] > newest:
-                lags.append(stamps[-1] - newest)
+            if newest[0] is not None and stamps and stamps[-1] > newest[0]:
+                lags.append(stamps[-1] - newest[0])
+            newest[0] = stamps[-1] if stamps else None
             return stamps
 
         slips = ros.subscribe('slip_factor', Float64, depth=1000)
@@ -231,6 +237,9 @@ def test_every_odom_and_every_cycle_at_real_time_factor_0():
         poll_until(lambda: slips.count - count_at >= wanted, 30.0,
                    f'{wanted} slip_factor messages')
         slip_count = slips.count - count_at
+        executor.shutdown()
+        spinner.join(timeout=10.0)
+        reader.destroy_node()
         gaps = np.diff(np.array(stamps))
         lost = int(np.sum(np.round(gaps[gaps > 0.0105] / 0.01) - 1))
         print(f'{len(stamps)} odom, {lost} lost, worst reader lag {max(lags):.2f} s of sim '

@@ -38,7 +38,7 @@ def test_without_interface_packages_the_simulator_runs_without_them(context, mon
     node = make(context, real_time_factor=0.0)
     try:
         assert not node.sim_interface.available
-        assert node.sim_interface.tf is None
+        assert not node.outputs.publishes_tf
         assert not services(node) & STANDARD
         assert {'/reset_simulation', '/pause_physics', '/unpause_physics'} <= services(node)
         for _ in range(3):
@@ -51,7 +51,7 @@ def test_without_interface_packages_the_simulator_runs_without_them(context, mon
 def test_with_interface_packages_the_services_are_under_the_node_namespace(context):
     node = make(context, start_paused=True)
     try:
-        assert node.sim_interface.available and node.sim_interface.tf is not None
+        assert node.sim_interface.available and node.outputs.publishes_tf
         assert STANDARD <= services(node)
         assert node.paused
         node.pacer.tick()

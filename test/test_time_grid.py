@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from snake_ros.model.trajectory import Trajectory, validate_trajectory
-from snake_ros.nodes.ros_common import to_seconds
+from snake_ros.nodes.messages import to_seconds
 
 from test_gait_node_params import Harness
 
@@ -107,6 +107,6 @@ def test_sample_times_that_mean_one_instant_give_one_sample(times):
 
 def _point(seconds, positions):
     from trajectory_msgs.msg import JointTrajectoryPoint
-    from snake_ros.nodes.ros_common import duration_msg
+    from snake_ros.nodes.messages import duration_msg
     return JointTrajectoryPoint(positions=positions, velocities=[0.5], accelerations=[0.0],
                                 time_from_start=duration_msg(seconds))

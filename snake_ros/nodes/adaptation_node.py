@@ -17,27 +17,21 @@ false it only measures.
 
 import copy
 import math
-import struct
 
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import Clock
-from rclpy.clock import ClockType
 from rclpy.serialization import deserialize_message
 from snake_ros.nodes import ros_common
 from std_msgs.msg import Float64
 
 from .qos import COMMAND_QOS
 from .qos import STATE_QOS
-from .rclpy_compat import odometry_reader_works
-from .rclpy_compat import odometry_time_and_forward_speed
-from .rclpy_compat import PolledCallbackGroup
-from .rclpy_compat import take_messages
+from .messages import odometry_stamp_and_forward_speed
+from .messages import to_seconds
 from .ros_common import accept
 from .ros_common import bool_descriptor
 from .ros_common import float_descriptor
 from .ros_common import reject
-from .ros_common import spin_node
 from .ros_common import string_descriptor
 
 from ..control.cycle_monitor import CycleMonitor
@@ -57,11 +51,6 @@ DEFAULTS = AdaptationParams()
 ODOM_MEASURE_QOS = copy.copy(STATE_QOS)
 STRATEGY_PARAMETERS = ('strategy', 'omega_start', 'omega_min', 'omega_max')
 CHECKED_PARAMETERS = STRATEGY_PARAMETERS + ('gait_timeout',)
-# odom is taken from its queue every ODOM_POLL_S of wall time, at most ODOM_BATCH
-# samples a time (see _take_odom).
-ODOM_POLL_S = 0.01
-ODOM_BATCH = 1000
-
 
 class AdaptationNode(ros_common.SnakeNode):
     """Publishes slip_factor once per cycle and, when enabled, gait/omega_cmd."""
@@ -91,16 +80,8 @@ class AdaptationNode(ros_common.SnakeNode):
 
         self._slip_pub = self.create_publisher(Float64, 'slip_factor', COMMAND_QOS)
         self._cmd_pub = self.create_publisher(Float64, 'gait/omega_cmd', COMMAND_QOS)
-        # odom is taken serialized (raw), only its stamp and twist.linear.x are read,
-        # and in batches, by a wall timer (PolledCallbackGroup).
-        self._read_odom = (odometry_time_and_forward_speed if odometry_reader_works()
-                           else self._read_odom_message)
-        # The callback never runs (PolledCallbackGroup): _poll_odom takes the samples.
-        self._odom_sub = self.create_subscription(
-            Odometry, 'odom', lambda data: None, ODOM_MEASURE_QOS, raw=True,
-            callback_group=PolledCallbackGroup())
-        self._odom_timer = self.create_timer(
-            ODOM_POLL_S, self._poll_odom, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # odom is taken serialized (raw): only its stamp and twist.linear.x are read.
+        self.create_subscription(Odometry, 'odom', self._on_odom, ODOM_MEASURE_QOS, raw=True)
         self.create_subscription(Float64, 'gait/omega', self._on_omega, COMMAND_QOS)
         self.create_subscription(Float64, 'gait/celerity', self._on_celerity, COMMAND_QOS)
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -242,30 +223,12 @@ class AdaptationNode(ros_common.SnakeNode):
             return False
         return self._now() - self._gait_seen <= self._gait_timeout
 
-    @staticmethod
-    def _read_odom_message(data: bytes):
-        msg = deserialize_message(data, Odometry)
-        return ros_common.to_seconds(msg.header.stamp), msg.twist.twist.linear.x
-
-    def _take_odom(self) -> list:
-        """Take the odom samples waiting (at most ODOM_BATCH), as (t, v_forward) in order."""
-        read = self._read_odom
-        result = []
-        for raw in take_messages(self._odom_sub, raw=True, limit=ODOM_BATCH):
-            try:
-                sample = read(raw)
-            except struct.error:
-                sample = None
-            if sample is None:      # not the encoding odometry_time_and_forward_speed reads
-                sample = self._read_odom_message(raw)
-            result.append(sample)
-        return result
-
-    def _poll_odom(self) -> None:
-        """Wall timer: the odom samples that came since the last call."""
-        samples = self._take_odom()
-        if samples:
-            self._on_odom_samples(samples)
+    def _on_odom(self, data: bytes) -> None:
+        sample = odometry_stamp_and_forward_speed(data)
+        if sample is None:          # not the encoding read there: build the message
+            msg = deserialize_message(data, Odometry)
+            sample = to_seconds(msg.header.stamp), msg.twist.twist.linear.x
+        self._on_odom_samples((sample,))
 
     def _on_odom_samples(self, samples) -> None:
         if not self._gait_alive():
@@ -314,8 +277,8 @@ class AdaptationNode(ros_common.SnakeNode):
 
 
 def main(args=None):
-    spin_node(AdaptationNode, args, node_name='snake_adaptation',
-              description=__doc__.split('\n\n')[0])
+    from .ros_process import run_node
+    run_node(AdaptationNode, args, description=__doc__.split('\n\n')[0])
 
 
 if __name__ == '__main__':

@@ -1,254 +1,125 @@
 """
 Executable ``bringup``: snake_simulator, snake_gait and snake_adaptation in one process.
 
-    bringup [--executor {single,threads,multi}] [--record DIR]
-            [--ros-args --params-file other.yaml -p snake_gait:omega:=3.0 ...]
+    bringup [--record DIR] [--ros-args --params-file other.yaml -p snake_gait:omega:=3.0 ...]
 
-``--record DIR`` adds the recorder node (snake_recorder, all of the package's topics) to
-the process and writes a rosbag2 bag (MCAP) into DIR, which must not exist; the physics
-starts once the recorder is subscribed to the simulator's outputs, so the bag begins
-at the first publish period.
+Parameters: config/snake.yaml of the installed share directory (the source tree's when
+the package is not installed) gives the nodes' defaults; every value on the command
+line (``-p NAME:=VALUE`` for every node that declares NAME, ``-p NODE:NAME:=VALUE``,
+``--params-file``) wins over it. The gait and the adaptation run on sim time
+(use_sim_time true) from the /clock that the simulator publishes (publish_clock true).
+A parameter that no node declares, or a parameter-file section that names no node, is
+warned about with the nearest name; the settings in force are logged at start.
 
-Parameters come from config/snake.yaml of the installed share directory (the source
-tree's when the package is not installed), then from the command line, which wins.
-The gait and the adaptation run on sim time (use_sim_time true) from the /clock that
-the simulator publishes (publish_clock true).
+``--record DIR`` writes a rosbag2 bag (MCAP) of all of the package's topics into DIR,
+which must not exist. The bag writer is in this process: the simulator hands it the
+bytes of each message it publishes (from the first period on), and a recorder node,
+snake_recorder, subscribes to the other nodes' topics.
 
-Executors (``--executor``; benchmarks/bench_bringup.py on the 2-core development
-machine, lightly loaded: real-time factor at real_time_factor 0, and CPU at 1):
-- ``single`` (default): one SingleThreadedExecutor for the three nodes, 240-260x
-  at 0; 18-25 % of a core at 1.  The nodes' callbacks are all short (the simulator's
-  as-fast-as-possible tick returns to the executor every 5 ms), so one thread
-  serves them all, and it is by far the fastest here.
-- ``multi``: the three nodes on one MultiThreadedExecutor (a pool of 2 worker
-  threads, one mutually exclusive callback group per node), 75-85x at 0; 23-31 % at 1.
-  It is rclpy_compat.MultiThreadedExecutor: rclpy's own spins on a task it has
-  submitted but not started (0.2x at 1 and 0.7x at 0 here, each at a full core).
-  Even without that, the GIL lets one thread run Python at a time, and handing it
-  between the tick, the other nodes' callbacks and the thread that waits for work
-  costs more than it gains.
-- ``threads``: each node on a SingleThreadedExecutor of its own thread, as
-  independent as three processes, 65-100x at 0; 19-22 % at 1; the GIL makes them
-  take turns anyway.
+One executor serves the nodes: rclpy's EventsExecutor, which hands each message to its
+callback as it comes (at real_time_factor 0 the simulator publishes thousands of
+messages per second of wall time; rclpy's SingleThreadedExecutor takes one message per
+subscription per wait, and the odom of the adaptation node would queue up).
 
-A global ``-p NAME:=VALUE`` (no node prefix) goes to every node that declares NAME and
-wins over config/snake.yaml; a parameter that no node declares, or a parameter-file
-section that names no node, is warned about with the nearest name. The settings in
-force (mu, omega, real_time_factor, ...) are logged at start.
-
-SIGINT, SIGTERM and SIGHUP end the process with exit code 0; a node that refuses its
-start-up parameters ends it with one line naming the parameter, the value and the
+SIGINT and SIGTERM end the process with exit code 0, the bag closed; a node that refuses
+its start-up parameters ends it with one line naming the parameter, the value and the
 allowed range, and exit code 1.
 """
 
 import sys
-import threading
 
-from rclpy.executors import ExternalShutdownException
-from rclpy.executors import SingleThreadedExecutor
+import rclpy
 from rclpy.parameter import Parameter
+from rclpy.parameter import parameter_dict_from_yaml_file
 
-from snake_ros.nodes import ros_common
-
-from . import startup
-from .rclpy_compat import MultiThreadedExecutor
-from .ros_process import declared_parameters
+from .ros_process import build, init, parse_args, report_start_up, spin
 from ..model.params import default_config_path
+from ..runtime.bag import BagError, check_new_bag_dir
+from ..runtime.cli import fail
 
-EXECUTORS = ('single', 'threads', 'multi')
-DEFAULT_EXECUTOR = 'single'
-
-
-def bringup_args(argv, config_path):
-    """Return the rclpy arguments: the config file first, so that the user's own --ros-args win."""
-    return [argv[0] if argv else 'bringup', '--ros-args', '--params-file', config_path, '--',
-            *argv[1:]]
+NODE_NAMES = ('snake_simulator', 'snake_gait', 'snake_adaptation')
+# Topics of the simulator, which it hands to the bag itself when recording.
+SIMULATOR_TOPICS = ('/clock', '/joint_states', '/odom', '/com', '/module_poses', '/markers',
+                    '/robot_description', '/tf')
 
 
-def node_factories(overrides=None, record=None):
+def config_defaults(path: str, node_name: str) -> dict:
+    """Return {name: value} of ``node_name`` in a parameter file (its section and ``/**``)."""
+    try:
+        entries = parameter_dict_from_yaml_file(path, True, [node_name])
+    except RuntimeError:                # no section of its own
+        entries = parameter_dict_from_yaml_file(path, True, [])
+    return {name: Parameter.from_parameter_msg(msg).value for name, msg in entries.items()}
+
+
+def node_factories(config_path: str, record=None):
     """
-    Builders of the three nodes, in start order (the clock source first).
+    Builders of the nodes, in start order (the recorder, then the clock source first).
 
-    ``overrides`` maps a node name to extra parameter values ({name: value}) that win
-    over the command line and the parameter files (the user's global ``-p``, see
-    ``startup.global_overrides``). With ``record`` (a bag directory that does not exist
-    yet) the recorder, snake_recorder, is built first, so it hears every first message.
+    ``record`` (a bag directory that does not exist yet) adds the recorder and gives the
+    simulator its ``record``.
     """
     from .adaptation_node import AdaptationNode
     from .gait_node import GaitNode
     from .simulator_node import SimulatorNode
+    built = {}
 
-    overrides = overrides or {}
+    def defaults(name):
+        return config_defaults(config_path, name)
 
-    def extra(node_name, own):
-        values = dict(own)
-        values.update(overrides.get(node_name, {}))
-        try:
-            return [Parameter(name, value=value) for name, value in values.items()]
-        except (TypeError, ValueError) as error:
-            raise ValueError(f'{node_name}: a value given with -p cannot be a ROS '
-                             f'parameter ({error})') from None
+    def forced(name, value):
+        return [Parameter(name, value=value)]
 
-    factories = [
-        lambda: SimulatorNode(parameter_overrides=extra('snake_simulator',
-                                                        {'publish_clock': True})),
-        lambda: GaitNode(parameter_overrides=extra('snake_gait', {'use_sim_time': True})),
-        lambda: AdaptationNode(parameter_overrides=extra('snake_adaptation',
-                                                         {'use_sim_time': True})),
-    ]
-    if record is not None:
+    def simulator():
+        recorder = built.get('recorder')
+        return SimulatorNode(defaults=defaults('snake_simulator'),
+                             parameter_overrides=forced('publish_clock', True),
+                             record=recorder.record if recorder is not None else None)
+
+    def recorder():
         from .recorder_node import RecorderNode
-        factories.insert(0, lambda: RecorderNode(
-            parameter_overrides=[Parameter('use_sim_time', value=True),
-                                 Parameter('output', value=record)]))
-    return factories
+        built['recorder'] = RecorderNode(tapped=SIMULATOR_TOPICS, parameter_overrides=[
+            Parameter('use_sim_time', value=True), Parameter('output', value=record)])
+        return built['recorder']
+
+    factories = [simulator,
+                 lambda: GaitNode(defaults=defaults('snake_gait'),
+                                  parameter_overrides=forced('use_sim_time', True)),
+                 lambda: AdaptationNode(defaults=defaults('snake_adaptation'),
+                                        parameter_overrides=forced('use_sim_time', True))]
+    return ([recorder] if record is not None else []) + factories
 
 
-# Wall time bringup --record waits for the recorder to be matched to the simulator.
-RECORD_MATCH_TIMEOUT_S = 10.0
-
-
-def _wait_for_recorder(nodes, context):
-    """Block until the simulator's outputs count the recorder's subscriptions."""
-    import time
-    from .recorder_node import RecorderNode
-    recorders = [n for n in nodes if isinstance(n, RecorderNode)]
-    if not recorders:
-        return
-    simulator = next(n for n in nodes if n.get_name() == 'snake_simulator')
-    topics = [t for t in recorders[0].received if t in (
-        simulator.resolve_topic_name(name) for name in
-        ('joint_states', 'odom', 'com', 'module_poses', 'markers', '/clock'))]
-    deadline = time.monotonic() + RECORD_MATCH_TIMEOUT_S
-    while time.monotonic() < deadline and not ros_common.stopping(context):
-        if all(simulator.count_subscribers(t) >= 1 for t in topics):
-            return
-        time.sleep(0.01)
-
-
-NODE_NAMES = ('snake_simulator', 'snake_gait', 'snake_adaptation')
-
-
-def _spin_thread(executor, context, errors):
-    """Spin on a worker thread; an error ends the whole process, not just this thread."""
-    try:
-        ros_common.spin(executor, context)
-    except BaseException as error:   # re-raised by run() on the main thread
-        errors.append(error)
-        ros_common.try_shutdown(context)
-
-
-def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None):
-    """
-    Start the three nodes (and the recorder into ``record``); spin until SIGINT/SIGTERM/SIGHUP.
-
-    ``command_line`` (startup.CommandLine of the user's arguments) gives the user's
-    global ``-p`` values, which every node that declares them takes, and the
-    parameters to check against what the nodes declare. A node that refuses its
-    start-up parameters ends the process with one line and exit code 1.
-    """
-    if executor_kind not in EXECUTORS:
-        raise ValueError(f'executor={executor_kind!r} is not allowed: must be one of '
-                         f'{", ".join(EXECUTORS)}')
-    assignments = command_line.assignments if command_line is not None else []
-    namespace = command_line.namespace if command_line is not None else '/'
-    overrides = {name: startup.global_overrides(assignments, name, namespace)
-                 for name in NODE_NAMES}
-    # SIGINT, SIGTERM and SIGHUP shut the context down (ros_common.start_ros), which
-    # ends every executor's spin.
-    context = ros_common.start_ros_or_exit(ros_args, prog)
-    nodes, executors, threads, errors = [], [], [], []
-    try:
-        for factory in node_factories(overrides, record):
-            node = ros_common.build_or_exit(factory, prog, context)
-            if node is None:
-                return
-            nodes.append(node)
-        _report_start_up(nodes, assignments, namespace)
-        _wait_for_recorder(nodes, context)
-        if executor_kind == 'threads':
-            executors = [SingleThreadedExecutor(context=context) for _ in nodes]
-            for executor, node in zip(executors, nodes):
-                executor.add_node(node)
-        else:
-            executors = [MultiThreadedExecutor(context=context) if executor_kind == 'multi'
-                         else SingleThreadedExecutor(context=context)]
-            for node in nodes:
-                executors[0].add_node(node)
-        for executor, node in zip(executors[1:], nodes[1:]):
-            thread = threading.Thread(target=_spin_thread, args=(executor, context, errors),
-                                      name=f'spin_{node.get_name()}', daemon=True)
-            thread.start()
-            threads.append(thread)
-        # The main thread spins the first executor (the simulator's, or the only one).
-        ros_common.spin(executors[0], context)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ros_common.SHUTDOWN_RACE_ERRORS:
-        # e.g. a node still being built when the signal shut the context down
-        if not ros_common.stopping(context):
-            raise
-    finally:
-        ros_common.try_shutdown(context)     # wakes the other threads' executors
-        for thread in threads:
-            thread.join(timeout=10.0)
-        for executor in executors:
-            ros_common.tear_down(executor.shutdown, context)
-        for node in reversed(nodes):
-            ros_common.tear_down(node.destroy_node, context)
-    if errors:
-        raise errors[0]
-
-
-def _report_start_up(nodes, assignments, namespace='/'):
-    """Warn about parameters no node takes (once each); log each node's settings in force."""
-    declared = {node.get_name(): set(declared_parameters(node)) for node in nodes}
-    every = set().union(*declared.values())
-    own = [item for item in assignments if not item.is_global]
-    for node in nodes:
-        for text in startup.unknown_parameter_warnings(
-                node.get_name(), declared[node.get_name()], own, namespace):
-            node.get_logger().warning(text)
-    for text in startup.unknown_parameter_warnings(
-            'any node of bringup', every, [item for item in assignments if item.is_global]):
-        nodes[0].get_logger().warning(text)
-    for node in nodes:
-        node.get_logger().info(ros_common.effective_settings_line(node))
+def _add_arguments(parser):
+    parser.add_argument('--record', metavar='DIR', default=None,
+                        help='also record all topics into a rosbag2 bag (MCAP) in DIR, '
+                        'which must not exist')
 
 
 def main(args=None):
     argv = list(sys.argv if args is None else args)
-    prog = 'bringup'
-    try:
-        line = startup.parse_command_line(argv, prog)
-        startup.refuse_ros_like_user_args(line)
-    except startup.UsageError as error:
-        ros_common.fail(prog, error, 2)
-    except startup.StartupError as error:
-        ros_common.fail(prog, error, 1)
-    parser = startup.OneLineArgumentParser(
-        prog=prog, description='snake_simulator, snake_gait and snake_adaptation in '
-        'one process, with config/snake.yaml; node parameters go after --ros-args, '
-        'e.g. bringup --ros-args -p mu_s:=0.3 (every node that declares mu_s takes it) '
-        'or -p snake_gait:omega:=3.0 (that node only)')
-    parser.add_argument('--executor', choices=EXECUTORS, default=DEFAULT_EXECUTOR,
-                        help='single: one SingleThreadedExecutor for all three (default); '
-                        'threads: one executor thread per node; multi: a '
-                        'MultiThreadedExecutor (2 worker threads)')
-    parser.add_argument('--record', metavar='DIR', default=None,
-                        help='also record all topics into a rosbag2 bag (MCAP) in DIR, '
-                        'which must not exist')
-    options = parser.parse_args(line.user_args)
-    for text in line.warnings:
-        sys.stderr.write(f'{prog}: warning: {text}\n')
+    prog, options = parse_args(
+        argv, 'snake_simulator, snake_gait and snake_adaptation in one process, with '
+        'config/snake.yaml; node parameters go after --ros-args, e.g. bringup --ros-args '
+        '-p mu_s:=0.3 (every node that declares mu_s takes it) or -p '
+        'snake_gait:omega:=3.0 (that node only)', _add_arguments)
     record = None
     if options.record is not None:
-        from .bag import BagError, check_new_bag_dir
         try:
             record = check_new_bag_dir(options.record, '--record')
         except BagError as error:
-            parser.error(str(error))
-    run(options.executor, bringup_args(argv, default_config_path()), line, prog, record)
+            fail(prog, f'error: {error} (see {prog} --help)', 2)
+    init(prog, argv)
+    nodes = []
+    try:
+        for factory in node_factories(default_config_path(), record):
+            nodes.append(build(prog, factory))
+        report_start_up(nodes)
+        spin(nodes)
+    finally:
+        for node in reversed(nodes):
+            node.destroy_node()
+        rclpy.try_shutdown()
 
 
 if __name__ == '__main__':

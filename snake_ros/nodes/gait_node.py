@@ -43,13 +43,12 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 from .qos import COMMAND_QOS
 from .qos import TRAJECTORY_QOS
 from .ros_common import accept
+from .messages import duration_msg
 from .ros_common import bool_descriptor
-from .ros_common import duration_msg
 from .ros_common import float_descriptor
 from .ros_common import int_descriptor
 from .ros_common import reject
 from .ros_common import SnakeNode
-from .ros_common import spin_node
 
 from ..model.gait import OmegaSchedule
 from ..model.gait import SerpenoidGait
@@ -370,7 +369,8 @@ class GaitNode(SnakeNode):
 
 
 def main(args=None):
-    spin_node(GaitNode, args, node_name='snake_gait', description=__doc__.split('\n\n')[0])
+    from .ros_process import run_node
+    run_node(GaitNode, args, description=__doc__.split('\n\n')[0])
 
 
 if __name__ == '__main__':

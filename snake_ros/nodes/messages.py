@@ -1,5 +1,7 @@
 """Message helpers of the snake_ros nodes: builtin_interfaces time, copies, field paths."""
 
+import struct
+
 from builtin_interfaces.msg import Duration as DurationMsg
 from builtin_interfaces.msg import Time as TimeMsg
 
@@ -51,3 +53,31 @@ def _get_part(target, part):
 
 
 __all__ = ['time_msg', 'duration_msg', 'to_seconds', 'copy_message', 'set_field']
+
+
+_U32 = struct.Struct('<I')
+_STAMP = struct.Struct('<iI')
+_DOUBLE = struct.Struct('<d')
+
+
+def odometry_stamp_and_forward_speed(data: bytes):
+    """
+    (header.stamp in s, twist.twist.linear.x) of a serialized nav_msgs/Odometry.
+
+    Reads the two numbers from the CDR bytes (little-endian plain CDR, the encoding of
+    the ROS 2 middlewares and of rosbag2) instead of building the whole message with its
+    two 36-element covariances (deserialize_message takes ~90 us, this ~2 us). Returns
+    None for another encapsulation or bytes too short (then deserialize the message).
+    """
+    if len(data) < 12 or data[0:2] != b'\x00\x01':           # CDR_LE
+        return None
+    try:
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+        offset = 12
+        for alignment in (4, 8):                             # frame_id, child_frame_id
+            offset += 4 + _U32.unpack_from(data, offset)[0]
+            offset += -(offset - 4) % alignment              # CDR aligns from byte 4
+        offset += 8 * (7 + 36)                               # pose.pose, pose.covariance
+        return sec + 1e-9 * nanosec, _DOUBLE.unpack_from(data, offset)[0]
+    except struct.error:
+        return None

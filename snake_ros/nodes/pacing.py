@@ -17,6 +17,7 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
+from snake_ros.model.dynamics import joint_torques
 from snake_ros.model.dynamics import NonFiniteStep
 from snake_ros.model.dynamics import SnakeSimulation
 from snake_ros.model.trajectory import hold
@@ -58,6 +59,7 @@ class PeriodState(NamedTuple):
     qd: np.ndarray
     qdd: np.ndarray
     current: bool       # t is the simulation's time now
+    effort: Optional[np.ndarray] = None    # joint torques at t (when joint_states is wanted)
 
 
 class PacingHooks:
@@ -396,11 +398,20 @@ class Pacer:
             self._hooks.log('info', f'stepping again at sim time {sim.t:.3f} s '
                                     f'({sim.refused_steps} steps refused in all)')
         substeps, publish = self.substeps, self._hooks.publish_state
+        torques = self._hooks.wants_joint_states()
         for index in range(count):
             last = (index + 1) * substeps - 1
+            current = index == count - 1
+            effort = None
+            if torques:
+                # The simulation's own torques at its current state (friction zones and
+                # all); for an earlier period (uniform friction only, see above) the same
+                # Eq. from that period's state.
+                effort = sim.joint_torques() if current else joint_torques(
+                    sim.robot, record.eta[last], q[last], qd[last], qdd[last])
             publish(PeriodState(
                 self._periods, record.t[last], record.pose[last], record.eta[last],
-                q[last], qd[last], qdd[last], current=index == count - 1))
+                q[last], qd[last], qdd[last], current=current, effort=effort))
             self._periods += 1
         return count
 

@@ -12,18 +12,15 @@ when no ``/clock`` is recorded), so the first message is never at time 0; a mess
 that comes before any time is known waits for the first one.
 With ``use_sim_time`` false and no time seen yet, the node's clock is used.
 
-Subscriptions are reliable with a deep queue (RECORD_DEPTH), and each callback also
-takes whatever else is already queued on its topic, so the recorder keeps up with the
-bursts of the simulator at real_time_factor 0. Topics of the package have their types
+Subscriptions are reliable with a deep queue (RECORD_DEPTH), so the recorder keeps up
+with the bursts of the simulator at real_time_factor 0. Topics of the package have their types
 built in; another topic is subscribed once discovery shows its type.
 
 The bag directory must not exist (as ``ros2 bag record``): an existing one is refused
 at start-up. SIGINT and SIGTERM close the bag (MCAP summary and metadata.yaml).
 """
 
-import argparse
 import importlib
-import sys
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
@@ -33,16 +30,12 @@ from rclpy.qos import DurabilityPolicy
 from rclpy.qos import HistoryPolicy
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
-from rclpy.utilities import remove_ros_args
-from snake_ros.nodes import ros_common
-from snake_ros.nodes.bag import BagError
-from snake_ros.nodes.bag import BagWriter
-from snake_ros.nodes.bag import check_new_bag_dir
-from snake_ros.nodes.bag import header_stamp_ns
-from snake_ros.nodes.bag import OfferedQos
-from snake_ros.nodes.bag import PACKAGE_TOPICS
 from snake_ros.nodes.qos import STATE_HISTORY_DEPTH
-from snake_ros.nodes.rclpy_compat import take_messages
+from snake_ros.runtime.bag import BagWriter
+from snake_ros.runtime.bag import check_new_bag_dir
+from snake_ros.runtime.bag import header_stamp_ns
+from snake_ros.runtime.bag import OfferedQos
+from snake_ros.runtime.bag import PACKAGE_TOPICS
 
 NODE_NAME = 'snake_recorder'
 # Queue of each subscription: at real_time_factor 0 the simulator publishes bursts of
@@ -72,9 +65,15 @@ def offered_qos(info) -> OfferedQos:
 
 
 class RecorderNode(Node):
-    """Subscribes to ``topics`` and writes every message into the bag at ``output``."""
+    """
+    Subscribes to ``topics`` and writes every message into the bag at ``output``.
 
-    def __init__(self, **kwargs):
+    Topics in ``tapped`` (resolved names) are not subscribed to: their messages come
+    through :meth:`record`, from a publisher in this process (bringup --record: the
+    simulator's outputs hand over the bytes they publish).
+    """
+
+    def __init__(self, tapped=(), **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         self.declare_parameter('output', '', ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING, read_only=True,
@@ -110,6 +109,8 @@ class RecorderNode(Node):
             msgtype = PACKAGE_TOPICS.get(name) or PACKAGE_TOPICS.get(resolved.lstrip('/'))
             if name == '/clock' or resolved == '/clock':
                 msgtype = CLOCK_TYPE
+            if resolved in tapped:
+                continue
             if msgtype is None:
                 self._unknown.append(resolved)
             else:
@@ -133,10 +134,8 @@ class RecorderNode(Node):
         self.received[topic] = 0
 
         def on_message(data):
-            self._store(topic, msgtype, data)
-            # Take what is already queued: one wake of the executor per burst.
-            for queued in take_messages(subscription, raw=True):
-                self._store(topic, msgtype, queued)
+            self.received[topic] += 1
+            self._store(topic, msgtype, data, header_stamp_ns(msgtype, data))
 
         subscription = self.create_subscription(cls, topic, on_message, qos, raw=True)
         self._subscriptions_by_topic[topic] = (subscription, msgtype)
@@ -153,9 +152,13 @@ class RecorderNode(Node):
         if not self._unknown:
             self._discovery.cancel()
 
-    def _store(self, topic: str, msgtype: str, data) -> None:
-        self.received[topic] += 1
-        stamp = header_stamp_ns(msgtype, data)
+    def record(self, topic: str, msgtype: str, data, stamp_ns: int) -> None:
+        """Store serialized ``data`` of ``topic`` stamped ``stamp_ns`` (a tapped topic)."""
+        self.received[topic] = self.received.get(topic, 0) + 1
+        self._store(topic, msgtype, data, stamp_ns if stamp_ns > 0 else None)
+
+    def _store(self, topic: str, msgtype: str, data, stamp) -> None:
+        """Write ``data`` at ``stamp`` (ns; None: the latest sim time known)."""
         if stamp is not None:
             if stamp > self._latest_ns:
                 self._latest_ns = stamp
@@ -191,31 +194,9 @@ class RecorderNode(Node):
                 return
         self._bag.write(topic, stamp, data)
 
-    def drain(self) -> int:
-        """
-        Store every message already queued on the subscriptions; how many.
-
-        Called at close, after the executor has stopped: what the publishers sent before
-        the stop signal is in the bag too (rcl still takes from a subscription after its
-        context is shut down, until the node is destroyed).
-        """
-        count = 0
-        for topic, (subscription, msgtype) in list(self._subscriptions_by_topic.items()):
-            try:
-                for queued in take_messages(subscription, raw=True):
-                    self._store(topic, msgtype, queued)
-                    count += 1
-            except Exception as error:      # noqa: B902 (rclpy raises several kinds here)
-                self.get_logger().warning(f'{topic}: queued messages not taken at close '
-                                          f'({type(error).__name__}: {error})')
-        return count
-
     def close(self) -> None:
         """Close the bag (once); messages still waiting for a time are dropped."""
         if self._bag.is_open:
-            drained = self.drain()
-            if drained:
-                self.get_logger().info(f'{drained} queued messages taken at close')
             self._bag.close()
             total = sum(self._bag.counts.values())
             dropped = f', {len(self._waiting)} without a time dropped' if self._waiting else ''
@@ -227,45 +208,22 @@ class RecorderNode(Node):
         return super().destroy_node()
 
 
-def output_override(argv):
-    """
-    (argv without -o/--output DIR, Parameter overrides); SystemExit(2) on a bad directory.
+def _recorder(options):
+    overrides = []
+    if options.output is not None:      # BagError (a ValueError): one line, exit code 1
+        overrides = [Parameter('output', value=check_new_bag_dir(options.output, '--output'))]
+    return RecorderNode(parameter_overrides=overrides)
 
-    The option may stand before ``--ros-args`` or after its closing ``--``.
-    """
-    parser = argparse.ArgumentParser(
-        prog='recorder', description='Record the snake_ros topics into a rosbag2 bag '
-        '(MCAP storage) in sim time.', add_help=False)
+
+def _add_arguments(parser):
     parser.add_argument('-o', '--output', default=None,
                         help='bag directory to create; it must not exist (or -p output:=DIR)')
-    options, _ = parser.parse_known_args(remove_ros_args(list(argv))[1:])
-    remaining, skip = [], False
-    for token in argv:
-        if skip:
-            skip = False
-        elif token in ('-o', '--output'):
-            skip = True
-        elif not token.startswith('--output='):
-            remaining.append(token)
-    if options.output is None:
-        return remaining, []
-    try:
-        path = check_new_bag_dir(options.output, '--output')
-    except BagError as error:
-        parser.exit(2, f'recorder: {error}\n')
-    return remaining, [Parameter('output', value=path)]
 
 
 def main(args=None):
-    argv = list(sys.argv if args is None else args)
-    argv, overrides = output_override(argv)
-    try:
-        ros_common.spin_node(lambda: RecorderNode(parameter_overrides=overrides), argv,
-                             node_name=NODE_NAME,
-                             description='Record the snake_ros topics into a rosbag2 bag '
-                             '(MCAP storage) in sim time; -o/--output DIR or -p output:=DIR.')
-    except BagError as error:          # e.g. -p output:=DIR that exists
-        sys.exit(f'recorder: {error}')
+    from .ros_process import run_node
+    run_node(_recorder, args, 'Record the snake_ros topics into a rosbag2 bag (MCAP storage) '
+             'in sim time.', _add_arguments)
 
 
 if __name__ == '__main__':

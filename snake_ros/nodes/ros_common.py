@@ -4,10 +4,6 @@ Parameter helpers shared by the snake_ros nodes: descriptors, results, SnakeNode
 Nothing here knows about the robot; the nodes use these so that every parameter is
 declared the same way (description with units, range, read-only) and a bad start-up
 value is refused in one line (SnakeNode).
-
-For the nodes' convenience this module also re-exports, from where they live:
-the process helpers of ``ros_process`` (start_ros, spin_node, ...), the message helpers
-of ``messages`` (time_msg, to_seconds, ...).
 """
 
 import math
@@ -20,24 +16,6 @@ from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
-from .messages import copy_message
-from .messages import duration_msg
-from .messages import time_msg
-from .messages import to_seconds
-from .rclpy_compat import parameter_overrides
-from .ros_process import build_or_exit
-from .ros_process import effective_settings_line
-from .ros_process import fail
-from .ros_process import hold_stop_signals
-from .ros_process import SHUTDOWN_RACE_ERRORS
-from .ros_process import spin
-from .ros_process import spin_node
-from .ros_process import start_ros
-from .ros_process import start_ros_or_exit
-from .ros_process import STOP_SIGNALS
-from .ros_process import stopping
-from .ros_process import tear_down
-from .ros_process import try_shutdown
 
 # ---------------------------------------------------------------- descriptors
 
@@ -236,35 +214,90 @@ class SnakeNode(Node):
       parameter file, ``ros2 param set ... mu_s 1``) is taken as that double;
     - a start-up value of the wrong type or outside the descriptor's range raises
       ValueError with one line naming the parameter, the value and the allowed range
-      (rclpy's own exception says it in a sentence that ends the traceback).
+      (rclpy's own exception says it in a sentence that ends the traceback);
+    - ``defaults`` ({name: value}, e.g. bringup's config/snake.yaml) replace the declared
+      defaults, and any start-up value (command line, parameter file) wins over them;
+    - :meth:`unknown_parameter_warnings` names each start-up value that the node did not
+      declare, with the nearest declared name.
+
+    The start-up values come through rclpy's public API: with
+    ``automatically_declare_parameters_from_overrides`` the Node constructor hands every
+    one of them to ``declare_parameters``, which keeps them here instead; each is given
+    back, checked and converted, when the node declares that parameter.
     """
+
+    def __init__(self, node_name, *, defaults=None, **kwargs):
+        self._startup_values = None
+        self._captured = {}
+        kwargs['automatically_declare_parameters_from_overrides'] = True
+        super().__init__(node_name, **kwargs)
+        # (use_sim_time and the like: rclpy declared them itself, with their values)
+        self._startup_values = {name: value for name, value in self._captured.items()
+                                if not self.has_parameter(name)}
+        self._defaults = dict(defaults or {})
 
     def declare_parameters(self, namespace, parameters, ignore_override=False):
         from rclpy.parameter import Parameter
-        if not ignore_override:
-            for entry in parameters:
-                if len(entry) < 2:
-                    continue
-                name = f'{namespace}.{entry[0]}' if namespace else entry[0]
-                overrides = parameter_overrides(self)
-                override = overrides.get(name)
-                if override is None:
-                    continue
-                descriptor = entry[2] if len(entry) > 2 else ParameterDescriptor()
-                second = entry[1]
-                if isinstance(second, Parameter.Type):
-                    declared = second.value
-                elif descriptor.dynamic_typing:
-                    declared = None
-                else:
-                    declared = Parameter.Type.from_parameter_value(second).value
-                if declared is not None:
-                    override = coerce_integer(override, declared)
-                    overrides[name] = override
-                reason = descriptor_reason(override, declared, descriptor)
-                if reason:
-                    raise ValueError(reason)
-        return super().declare_parameters(namespace, parameters, ignore_override)
+        if self._startup_values is None:        # the constructor's start-up values
+            if namespace or not ignore_override:
+                return super().declare_parameters(namespace, parameters, ignore_override)
+            for name, value, _ in parameters:
+                self._captured[name] = value
+            return []
+        if ignore_override:
+            return super().declare_parameters(namespace, parameters, ignore_override)
+        entries = []
+        for entry in parameters:
+            entry = tuple(entry)
+            name = f'{namespace}.{entry[0]}' if namespace else entry[0]
+            value = self._startup_values.pop(name, None)
+            if value is None:
+                value = self._defaults.get(name)
+            if value is None or len(entry) < 2:
+                entries.append(entry)
+                continue
+            descriptor = entry[2] if len(entry) > 2 else ParameterDescriptor()
+            second = entry[1]
+            if isinstance(second, Parameter.Type):
+                declared = second.value
+            elif descriptor.dynamic_typing:
+                declared = None
+            else:
+                declared = Parameter.Type.from_parameter_value(second).value
+            try:
+                given = Parameter(name, value=value)
+            except TypeError as error:
+                raise ValueError(f'{name}={value!r} is not allowed: {error}') from None
+            if declared is not None:
+                given = coerce_integer(given, declared)
+            reason = descriptor_reason(given, declared, descriptor)
+            if reason:
+                raise ValueError(reason)
+            value = given.value
+            if isinstance(second, Parameter.Type) and not len(value):
+                value = second          # an empty array: declared by its type, unset
+            entries.append((entry[0], value, descriptor))
+        return super().declare_parameters(namespace, entries, ignore_override=True)
+
+    def unknown_parameter_warnings(self, known_elsewhere=()) -> list:
+        """
+        One line per start-up value that the node did not declare (it is ignored).
+
+        A name that no parameter of this node is close to and that ``known_elsewhere``
+        holds (another node's parameter, e.g. from a shared ``/**`` section) is not
+        reported.
+        """
+        import difflib
+        declared = list(self.get_parameters_by_prefix(''))
+        lines = []
+        for name in sorted(self._startup_values or {}):
+            close = difflib.get_close_matches(name, declared, n=1, cutoff=0.6)
+            if not close and name in known_elsewhere:
+                continue
+            hint = f'; did you mean {close[0]!r}?' if close else ''
+            lines.append(f'parameter {name!r} is not a parameter of {self.get_name()} and '
+                         f'is ignored{hint}')
+        return lines
 
     def set_parameters(self, parameter_list):
         return super().set_parameters(self._integers_as_doubles(parameter_list))
@@ -295,9 +328,4 @@ __all__ = [
     'double_array_descriptor', 'double_array_value',
     'accept', 'reject',
     'SnakeNode', 'coerce_integer', 'descriptor_reason',
-    # re-exported (see the module docstring)
-    'time_msg', 'duration_msg', 'to_seconds', 'copy_message',
-    'STOP_SIGNALS', 'SHUTDOWN_RACE_ERRORS', 'hold_stop_signals', 'start_ros', 'stopping',
-    'try_shutdown', 'tear_down', 'spin', 'spin_node', 'fail', 'effective_settings_line',
-    'start_ros_or_exit', 'build_or_exit',
 ]

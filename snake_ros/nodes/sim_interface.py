@@ -1,5 +1,5 @@
 """
-The standard simulation-control interface (simulation_interfaces) and /tf of ``snake_simulator``.
+The standard simulation-control interface (simulation_interfaces) of ``snake_simulator``.
 
 The simulator node creates one :class:`SimInterface` (``attach``) and delegates to it.
 Under the node's namespace, as Gazebo's ros_gz does (``/snake_simulator/...`` by default):
@@ -15,9 +15,6 @@ Under the node's namespace, as Gazebo's ros_gz does (``/snake_simulator/...`` by
 | ``~/get_entity_state`` | simulation_interfaces/srv/GetEntityState |
 | ``~/set_entity_state`` | simulation_interfaces/srv/SetEntityState |
 
-and ``/tf`` (tf2_msgs/TFMessage): ``odom`` -> ``head_link`` at every publish period,
-stamped in sim time, the pose of ``odom``.
-
 One step is one publish period: 1/publish_rate s of sim time (publish_rate / dt
 integration substeps), after which joint_states, odom, com, /tf (and module_poses and
 markers at visualization_rate) are published as in free run, and /clock
@@ -28,7 +25,7 @@ STOPPED = paused after a reset of time and state (as the standard defines it: "p
 and resetting with ALL"), until a step or play moves it on.
 
 Without the interface packages (ImportError) the node runs without these services and
-says so in one warning; /tf needs only tf2_msgs.
+says so in one warning (/tf is one of the outputs, snake_ros.nodes.sim_outputs).
 """
 
 import numpy as np
@@ -37,7 +34,6 @@ from snake_ros.nodes import sim_entity
 from snake_ros.nodes import sim_parameters
 from snake_ros.nodes.qos import FEEDBACK_QOS
 from snake_ros.nodes.sim_entity import ENTITY
-from snake_ros.nodes.sim_outputs import HeadTransformBroadcaster
 from snake_ros.nodes.sim_outputs import stamp_of
 from snake_ros.nodes.sim_steps import result_msg
 from snake_ros.nodes.sim_steps import SimSteps
@@ -54,18 +50,9 @@ def _import_interfaces():
             'CancelResponse': CancelResponse, 'GoalResponse': GoalResponse}, None
 
 
-def _import_tf():
-    try:
-        from geometry_msgs.msg import TransformStamped
-        from tf2_msgs.msg import TFMessage
-    except ImportError as error:
-        return None, f'{type(error).__name__}: {error}'
-    return (TFMessage, TransformStamped), None
-
-
 class SimInterface:
     """
-    simulation_interfaces services and action, and /tf, on a SimulatorNode.
+    simulation_interfaces services and action on a SimulatorNode.
 
     It drives the node's pacer (snake_ros.nodes.pacing): its stepping, resets and
     pause, under the pacer's lock, so stepped periods are the periods of a free run.
@@ -77,15 +64,8 @@ class SimInterface:
         self._odom_frame = odom_frame
         self._stopped_at = None          # sim time at which STOPPED was entered, or None
         self.available = False
-        self.tf = None
         logger = node.get_logger()
         sim_parameters.declare_start_paused(node)
-
-        tf_types, tf_reason = _import_tf()
-        if tf_types is None:
-            logger.warning(f'tf2_msgs is not importable ({tf_reason}): no /tf')
-        else:
-            self.tf = HeadTransformBroadcaster(node, tf_types, odom_frame, head_frame)
 
         types, reason = _import_interfaces()
         if types is None:
@@ -305,4 +285,4 @@ def attach(node, odom_frame='odom', head_frame='head_link') -> SimInterface:
     return SimInterface(node, odom_frame, head_frame)
 
 
-__all__ = ['ENTITY', 'HeadTransformBroadcaster', 'SimInterface', 'attach']
+__all__ = ['ENTITY', 'SimInterface', 'attach']

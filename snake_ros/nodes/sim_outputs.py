@@ -1,12 +1,14 @@
 """
 What ``snake_simulator`` publishes: robot state, /clock, /tf and robot_description.
 
-Outputs are written into serialized templates and published as bytes
-(rclpy_compat.SerializedTemplate), and a topic without subscribers costs nothing: its
-message is not even filled. joint_states, odom,
-com, /tf and /clock follow every publish period; module_poses and markers, ten times
-bigger than odom and meant for eyes, every ``visualization_every`` periods only.
-/clock goes out at most every CLOCK_MIN_WALL_S of wall time between forced ones.
+Each output is a message built once, whose numbers are set each period; it is
+serialized once (``rclpy.serialization.serialize_message``), published as bytes and,
+when the simulator records (``bringup --record``), handed to the bag writer as the
+same bytes. A topic that has no subscribers and is not recorded costs nothing: its
+message is not even filled. joint_states, odom, com, /tf and /clock follow every
+publish period; module_poses and markers, ten times bigger than odom and meant for
+eyes, every ``visualization_every`` periods only. /clock goes out at most every
+CLOCK_MIN_WALL_S of wall time between forced ones.
 """
 
 import math
@@ -17,11 +19,12 @@ from geometry_msgs.msg import Point
 from geometry_msgs.msg import PointStamped
 from geometry_msgs.msg import Pose
 from geometry_msgs.msg import PoseArray
+from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import Odometry
 import numpy as np
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from snake_ros.model.dynamics import joint_torques
 from snake_ros.model.dynamics import module_frames
 from snake_ros.model.urdf import robot_urdf
 from snake_ros.nodes.pacing import PeriodState
@@ -29,7 +32,6 @@ from snake_ros.nodes.qos import CLOCK_QOS
 from snake_ros.nodes.qos import DESCRIPTION_QOS
 from snake_ros.nodes.qos import STATE_QOS
 from snake_ros.nodes.qos import TF_QOS
-from snake_ros.nodes.rclpy_compat import SerializedTemplate
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker
 from visualization_msgs.msg import MarkerArray
@@ -41,7 +43,6 @@ from visualization_msgs.msg import MarkerArray
 # cost them more than the physics (measured: 5 ms instead of 2 ms gave the three
 # separate processes ~20 % more sim time).
 CLOCK_MIN_WALL_S = 0.005
-STAMP = ('<i4', ['header.stamp.sec', 'header.stamp.nanosec'])
 
 
 def stamp_of(t: float) -> tuple:
@@ -55,19 +56,55 @@ def stamp_of(t: float) -> tuple:
     return seconds, microseconds * 1000
 
 
-def _xy(prefix):
-    return ('<f8', [f'{prefix}.x', f'{prefix}.y'])
+def _set_stamp(stamp_msg, stamp) -> None:
+    stamp_msg.sec, stamp_msg.nanosec = stamp
 
 
-def _warn_if_slow(logger, template):
-    if not template.serialized:
-        logger.warning(
-            f'{template.msg_type.__name__} is published as a message, not from a '
-            f'serialized template ({template.fallback_reason}); it is slower')
+def ros_type_name(msg_type) -> str:
+    """Return 'pkg/msg/Name' of an rclpy message class."""
+    return f'{msg_type.__module__.split(".")[0]}/msg/{msg_type.__name__}'
+
+
+def _tf_message_type():
+    try:
+        from tf2_msgs.msg import TFMessage
+    except ImportError as error:
+        return None, f'{type(error).__name__}: {error}'
+    return TFMessage, None
+
+
+class Output:
+    """
+    One topic of the simulator: its publisher and the message it sends.
+
+    ``wanted`` (set by ``SimOutputs.refresh``): it has a subscriber or is recorded.
+    ``send()`` serializes the message, publishes the bytes to the subscribers and gives
+    them to ``record(topic, msgtype, data, stamp_ns)`` when the simulator records.
+    """
+
+    def __init__(self, node, msg_type, topic, qos, msg=None):
+        self.publisher = node.create_publisher(msg_type, topic, qos)
+        self.topic = self.publisher.topic_name
+        self.msgtype = ros_type_name(msg_type)
+        self.msg = msg
+        self.subscribed = False
+        self.wanted = False
+
+    def refresh(self, recording: bool) -> bool:
+        self.subscribed = self.publisher.get_subscription_count() > 0
+        self.wanted = self.subscribed or recording
+        return self.wanted
+
+    def send(self, stamp, record=None) -> None:
+        data = serialize_message(self.msg)
+        if self.subscribed:
+            self.publisher.publish(data)
+        if record is not None:
+            record(self.topic, self.msgtype, data, stamp[0] * 1_000_000_000 + stamp[1])
 
 
 class Subscribers(NamedTuple):
-    """Which outputs have subscribers (checked once per tick, ~1 us per topic)."""
+    """Which outputs are wanted: subscribed or recorded (checked once per tick)."""
 
     clock: bool = False
     joint_states: bool = False
@@ -75,44 +112,16 @@ class Subscribers(NamedTuple):
     com: bool = False
     module_poses: bool = False
     markers: bool = False
-
-
-class HeadTransformBroadcaster:
-    """odom -> head_link on /tf from a serialized template."""
-
-    def __init__(self, node, tf_types, odom_frame, head_frame):
-        TFMessage, TransformStamped = tf_types
-        transform = TransformStamped(child_frame_id=head_frame)
-        transform.header.frame_id = odom_frame
-        transform.transform.rotation.w = 1.0
-        prefix = 'transforms[0]'
-        self._out = SerializedTemplate(TFMessage(transforms=[transform]), {
-            'stamp': ('<i4', [f'{prefix}.header.stamp.sec', f'{prefix}.header.stamp.nanosec']),
-            'translation': _xy(f'{prefix}.transform.translation'),
-            'rotation': ('<f8', [f'{prefix}.transform.rotation.z',
-                                 f'{prefix}.transform.rotation.w']),
-        })
-        self._pub = node.create_publisher(TFMessage, '/tf', TF_QOS)
-        self.wanted = False
-        _warn_if_slow(node.get_logger(), self._out)
-
-    def refresh(self):
-        self.wanted = self._pub.get_subscription_count() > 0
-
-    def publish(self, stamp, x, y, yaw):
-        """Publish head_link at (x, y) m with ``yaw`` rad in odom, stamped (sec, nanosec)."""
-        out = self._out
-        out.view('stamp')[:] = stamp
-        out.view('translation')[:] = (x, y)
-        out.view('rotation')[:] = (math.sin(0.5 * yaw), math.cos(0.5 * yaw))
-        self._pub.publish(out.data())
+    tf: bool = False
 
 
 class SimOutputs:
     """
-    The simulator's publishers and the serialized templates they send.
+    The simulator's publishers and the messages they send.
 
-    ``tf`` (a HeadTransformBroadcaster or None) is set once the /tf publisher exists.
+    ``record`` (None, or ``record(topic, msgtype, data, stamp_ns)``): every output is
+    also handed to it, serialized, whether or not it has subscribers (``bringup
+    --record`` sets it to the bag writer's ``record``).
     """
 
     def __init__(self, node, sim, odom_frame, head_frame, *, visualization_every,
@@ -123,60 +132,64 @@ class SimOutputs:
         self._head_frame = head_frame
         self.visualization_every = visualization_every
         self.publish_clock_enabled = publish_clock
-        self.tf = None
+        self.record = None
         self.subscribers = Subscribers()
         self._last_clock_wall = -math.inf
         self._last_clock_stamp = None
-        self._clock_pub = node.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
-        self._joint_pub = node.create_publisher(JointState, 'joint_states', STATE_QOS)
-        self._odom_pub = node.create_publisher(Odometry, 'odom', STATE_QOS)
-        self._com_pub = node.create_publisher(PointStamped, 'com', STATE_QOS)
-        self._poses_pub = node.create_publisher(PoseArray, 'module_poses', STATE_QOS)
-        self._marker_pub = node.create_publisher(MarkerArray, 'markers', STATE_QOS)
+        self._clock = Output(node, ClockMsg, '/clock', CLOCK_QOS, ClockMsg())
+        self._joints = Output(node, JointState, 'joint_states', STATE_QOS)
+        self._odom = Output(node, Odometry, 'odom', STATE_QOS)
+        self._com = Output(node, PointStamped, 'com', STATE_QOS)
+        self._poses = Output(node, PoseArray, 'module_poses', STATE_QOS)
+        self._markers = Output(node, MarkerArray, 'markers', STATE_QOS)
+        # odom -> head_link on /tf (tf2_msgs; without it, no /tf).
+        tf_type, reason = _tf_message_type()
+        self._tf = None
+        if tf_type is None:
+            node.get_logger().warning(f'tf2_msgs is not importable ({reason}): no /tf')
+        else:
+            transform = TransformStamped(child_frame_id=head_frame)
+            transform.header.frame_id = odom_frame
+            self._tf = Output(node, tf_type, '/tf', TF_QOS, tf_type(transforms=[transform]))
         # The URDF (snake_ros.model.urdf), latched, as robot_state_publisher offers it.
-        self._description_pub = node.create_publisher(String, 'robot_description',
-                                                      DESCRIPTION_QOS)
+        self._description = Output(node, String, 'robot_description', DESCRIPTION_QOS)
+
+    @property
+    def publishes_tf(self) -> bool:
+        """Tell whether /tf is published (tf2_msgs is importable)."""
+        return self._tf is not None
+
+    def outputs(self) -> list:
+        """Every Output, robot_description first (e.g. to register them in a bag)."""
+        return [o for o in (self._description, self._clock, self._joints, self._odom,
+                            self._com, self._tf, self._poses, self._markers)
+                if o is not None]
 
     def publish_description(self, joint_limit: float) -> None:
         """robot_description: the URDF of the robot in force, joint limits ±joint_limit rad."""
-        self._description_pub.publish(String(data=robot_urdf(self._sim.robot, joint_limit)))
+        out = self._description
+        out.msg = String(data=robot_urdf(self._sim.robot, joint_limit))
+        out.refresh(self.record is not None)
+        out.subscribed = True           # latched: for subscribers that come later too
+        out.send((0, 0), self.record)
 
     def build(self, joint_names) -> None:
-        """Make the serialized templates of every output."""
+        """Make the messages of every output."""
         p = self._sim.robot.num_modules
         n = p - 1
         length = self._sim.robot.module_length
         odom_frame = self._odom_frame
-        self._clock_out = SerializedTemplate(
-            ClockMsg(), {'stamp': ('<i4', ['clock.sec', 'clock.nanosec'])})
-        joints = JointState(name=list(joint_names), position=[0.0] * n,
-                            velocity=[0.0] * n, effort=[0.0] * n)
-        self._joint_out = SerializedTemplate(joints, {
-            'stamp': STAMP,
-            'position': ('<f8', [f'position[{i}]' for i in range(n)]),
-            'velocity': ('<f8', [f'velocity[{i}]' for i in range(n)]),
-            'effort': ('<f8', [f'effort[{i}]' for i in range(n)]),
-        })
+        self._joints.msg = JointState(name=list(joint_names), position=[0.0] * n,
+                                      velocity=[0.0] * n, effort=[0.0] * n)
         odom = Odometry(child_frame_id=self._head_frame)
         odom.header.frame_id = odom_frame
-        self._odom_out = SerializedTemplate(odom, {
-            'stamp': STAMP,
-            'position': _xy('pose.pose.position'),
-            'orientation': ('<f8', ['pose.pose.orientation.z', 'pose.pose.orientation.w']),
-            'linear': _xy('twist.twist.linear'),
-            'angular': ('<f8', ['twist.twist.angular.z']),
-        })
+        self._odom.msg = odom
         com = PointStamped()
         com.header.frame_id = odom_frame
-        self._com_out = SerializedTemplate(com, {'stamp': STAMP, 'point': _xy('point')})
+        self._com.msg = com
         poses = PoseArray(poses=[Pose() for _ in range(p)])
         poses.header.frame_id = odom_frame
-        pose_fields = ('position.x', 'position.y', 'position.z', 'orientation.x',
-                       'orientation.y', 'orientation.z', 'orientation.w')
-        self._poses_out = SerializedTemplate(poses, {
-            'stamp': STAMP,
-            'poses': ('<f8', [f'poses[{j}].{f}' for j in range(p) for f in pose_fields]),
-        })
+        self._poses.msg = poses
         body = Marker(ns='snake', id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
         body.header.frame_id = odom_frame
         body.pose.orientation.w = 1.0
@@ -189,32 +202,15 @@ class SimOutputs:
         wheels.scale.x = wheels.scale.y = wheels.scale.z = 0.3 * length
         wheels.color.r, wheels.color.g, wheels.color.b, wheels.color.a = 0.2, 0.2, 0.2, 1.0
         wheels.points = [Point() for _ in range(p)]
-        self._markers_out = SerializedTemplate(MarkerArray(markers=[body, wheels]), {
-            'body_stamp': ('<i4', ['markers[0].header.stamp.sec',
-                                   'markers[0].header.stamp.nanosec']),
-            'wheels_stamp': ('<i4', ['markers[1].header.stamp.sec',
-                                     'markers[1].header.stamp.nanosec']),
-            'body': ('<f8', [f'markers[0].points[{j}].{c}' for j in range(p + 1)
-                             for c in 'xyz']),
-            'wheels': ('<f8', [f'markers[1].points[{j}].{c}' for j in range(p)
-                               for c in 'xyz']),
-        })
-        # Fixed parts: z = 0 and the module poses' orientation x = y = 0.
-        self._poses_view = self._poses_out.view('poses').reshape(p, 7)
-        self._body_view = self._markers_out.view('body').reshape(p + 1, 3)
-        self._wheels_view = self._markers_out.view('wheels').reshape(p, 3)
-        logger = self._node.get_logger()
-        for template in (self._clock_out, self._joint_out, self._odom_out, self._com_out,
-                         self._poses_out, self._markers_out):
-            _warn_if_slow(logger, template)
+        self._markers.msg = MarkerArray(markers=[body, wheels])
 
     def refresh(self) -> None:
-        """Check which outputs have subscribers (once per tick)."""
-        self.subscribers = Subscribers(*(pub.get_subscription_count() > 0 for pub in (
-            self._clock_pub, self._joint_pub, self._odom_pub, self._com_pub,
-            self._poses_pub, self._marker_pub)))
-        if self.tf is not None:
-            self.tf.refresh()
+        """Check which outputs are wanted (once per tick)."""
+        recording = self.record is not None
+        self.subscribers = Subscribers(*(
+            out is not None and out.refresh(recording) for out in (
+                self._clock, self._joints, self._odom, self._com, self._poses,
+                self._markers, self._tf)))
 
     def publish_clock(self, t, stamp=None, force=True, repeat=False, jumped=False) -> None:
         """
@@ -239,17 +235,16 @@ class SimOutputs:
             return                          # this time is out already
         self._last_clock_wall = now
         self._last_clock_stamp = stamp
-        self._clock_out.view('stamp')[:] = stamp
-        self._clock_pub.publish(self._clock_out.data())
+        _set_stamp(self._clock.msg.clock, stamp)
+        self._clock.send(stamp, self.record)
 
     def publish_state(self, state: PeriodState, repeat_clock=False) -> None:
         """
-        Publish ``state`` on every topic that has a subscriber.
+        Publish ``state`` on every topic that is wanted.
 
         module_poses and markers go out every ``visualization_every`` periods only.
         """
-        sim = self._sim
-        robot = sim.robot
+        record = self.record
         stamp = stamp_of(state.t)
         pose, eta, q = state.pose, state.eta, state.q
         wanted = self.subscribers
@@ -257,31 +252,35 @@ class SimOutputs:
         # (when /clock is thinned, it may lag the stamps by < CLOCK_MIN_WALL_S of wall time).
         if wanted.clock:
             self.publish_clock(state.t, stamp, force=False, repeat=repeat_clock)
-        if wanted.joint_states:
-            joints = self._joint_out
-            joints.view('stamp')[:] = stamp
-            joints.view('position')[:] = q
-            joints.view('velocity')[:] = state.qd
-            # The simulation's own torques at its current state (friction zones and
-            # all); for an earlier period of a multi-period step (uniform friction
-            # only, see Pacer.run_periods) the same Eq. from that period's state.
-            joints.view('effort')[:] = (sim.joint_torques() if state.current else
-                                        joint_torques(robot, eta, q, state.qd, state.qdd))
-            self._joint_pub.publish(joints.data())
+        if wanted.joint_states and state.effort is not None:
+            joints = self._joints.msg
+            _set_stamp(joints.header.stamp, stamp)
+            joints.position = q
+            joints.velocity = state.qd
+            joints.effort = state.effort
+            self._joints.send(stamp, record)
+        x, y, theta = pose.tolist()
+        # head_link = F_1 turned by pi about z: x forward out of the nose (contract).
+        yaw = theta + math.pi
+        half_sin, half_cos = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
         if wanted.odom:
-            # head_link = F_1 turned by pi about z: x forward out of the nose (contract).
-            x, y, theta = pose.tolist()
             v_x, v_y, omega_z = eta.tolist()
-            yaw = theta + math.pi
-            odom = self._odom_out
-            odom.view('stamp')[:] = stamp
-            odom.view('position')[:] = (x, y)
-            odom.view('orientation')[:] = (math.sin(0.5 * yaw), math.cos(0.5 * yaw))
-            odom.view('linear')[:] = (-v_x, -v_y)
-            odom.view('angular')[0] = omega_z
-            self._odom_pub.publish(odom.data())
-        if self.tf is not None and self.tf.wanted:
-            self.tf.publish(stamp, float(pose[0]), float(pose[1]), float(pose[2]) + math.pi)
+            odom = self._odom.msg
+            _set_stamp(odom.header.stamp, stamp)
+            position, orientation = odom.pose.pose.position, odom.pose.pose.orientation
+            position.x, position.y = x, y
+            orientation.z, orientation.w = half_sin, half_cos
+            twist = odom.twist.twist
+            twist.linear.x, twist.linear.y = -v_x, -v_y
+            twist.angular.z = omega_z
+            self._odom.send(stamp, record)
+        if wanted.tf:
+            transform = self._tf.msg.transforms[0]
+            _set_stamp(transform.header.stamp, stamp)
+            transform.transform.translation.x, transform.transform.translation.y = x, y
+            rotation = transform.transform.rotation
+            rotation.z, rotation.w = half_sin, half_cos
+            self._tf.send(stamp, record)
         visualize = state.index % self.visualization_every == 0
         want_poses = wanted.module_poses and visualize
         want_markers = wanted.markers and visualize
@@ -290,29 +289,35 @@ class SimOutputs:
 
     def _publish_shape(self, stamp, pose, q, want_com, want_poses, want_markers):
         """com, module_poses and markers: the module frames at joint angles ``q``."""
+        record = self.record
         robot = self._sim.robot
         origins, headings, centres = module_frames(
             pose, q, robot.module_length, robot.contact_offset)
         if want_com:
-            com = self._com_out
-            com.view('stamp')[:] = stamp
-            com.view('point')[:] = centres.mean(axis=0)    # Eq. 28
-            self._com_pub.publish(com.data())
+            com = self._com.msg
+            _set_stamp(com.header.stamp, stamp)
+            com.point.x, com.point.y = centres.mean(axis=0).tolist()    # Eq. 28
+            self._com.send(stamp, record)
         if want_poses:
             # Module centres G_j, oriented like head_link (x toward the nose).
-            poses = self._poses_view
-            self._poses_out.view('stamp')[:] = stamp
-            poses[:, 0:2] = centres
+            poses = self._poses.msg
+            _set_stamp(poses.header.stamp, stamp)
             half_yaw = 0.5 * (headings + math.pi)
-            poses[:, 5] = np.sin(half_yaw)
-            poses[:, 6] = np.cos(half_yaw)
-            self._poses_pub.publish(self._poses_out.data())
+            for item, (cx, cy), sz, cz in zip(poses.poses, centres.tolist(),
+                                              np.sin(half_yaw).tolist(),
+                                              np.cos(half_yaw).tolist()):
+                item.position.x, item.position.y = cx, cy
+                item.orientation.z, item.orientation.w = sz, cz
+            self._poses.send(stamp, record)
         if want_markers:
-            markers = self._markers_out
-            markers.view('body_stamp')[:] = stamp
-            markers.view('wheels_stamp')[:] = stamp
-            self._body_view[:-1, 0:2] = origins
-            self._body_view[-1, 0] = origins[-1, 0] + robot.module_length * math.cos(headings[-1])
-            self._body_view[-1, 1] = origins[-1, 1] + robot.module_length * math.sin(headings[-1])
-            self._wheels_view[:, 0:2] = centres
-            self._marker_pub.publish(markers.data())
+            body, wheels = self._markers.msg.markers
+            _set_stamp(body.header.stamp, stamp)
+            _set_stamp(wheels.header.stamp, stamp)
+            ends = origins.tolist()
+            ends.append([origins[-1, 0] + robot.module_length * math.cos(headings[-1]),
+                         origins[-1, 1] + robot.module_length * math.sin(headings[-1])])
+            for point, (px, py) in zip(body.points, ends):
+                point.x, point.y = px, py
+            for point, (px, py) in zip(wheels.points, centres.tolist()):
+                point.x, point.y = px, py
+            self._markers.send(stamp, record)

@@ -9,8 +9,7 @@ sim time (docs/model.md §8), and the visualization, ``module_poses`` and ``mark
 are ten times bigger than odom and meant for eyes (RViz, plots), so by default they
 go out every fifth publish period only.
 
-Speed. Outputs are written into serialized templates and published as bytes
-(snake_ros.nodes.sim_outputs), a topic without subscribers costs nothing, and
+Speed. A topic without subscribers costs nothing (snake_ros.nodes.sim_outputs), and
 the trajectory is sampled MOTION_BLOCK_PERIODS publish periods at a time.
 
 Time. The simulator is the clock source: every stamp and every ``/clock`` message
@@ -41,12 +40,12 @@ from snake_ros.model.trajectory import validate_trajectory
 from snake_ros.nodes import ros_common
 from snake_ros.nodes import sim_interface
 from snake_ros.nodes import sim_parameters
+from snake_ros.nodes.messages import to_seconds
 from snake_ros.nodes.pacing import Pacer
 from snake_ros.nodes.pacing import PacingHooks
 from snake_ros.nodes.pacing import WARN_THROTTLE_S
 from snake_ros.nodes.qos import STATE_HISTORY_DEPTH
 from snake_ros.nodes.qos import TRAJECTORY_QOS
-from snake_ros.nodes.rclpy_compat import take_messages
 from snake_ros.nodes.sim_outputs import SimOutputs
 from std_srvs.srv import Empty
 from trajectory_msgs.msg import JointTrajectory
@@ -70,9 +69,6 @@ class _NodeHooks(PacingHooks):
 
     def __init__(self, node):
         self._node = node
-
-    def take_trajectories(self):
-        self._node._take_trajectories()
 
     def refresh_outputs(self):
         self._node.outputs.refresh()
@@ -99,7 +95,7 @@ class _NodeHooks(PacingHooks):
 class SimulatorNode(ros_common.SnakeNode):
     """Wheeled snake simulator: joint_trajectory in, robot state and /clock out."""
 
-    def __init__(self, **kwargs):
+    def __init__(self, *, record=None, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         sim_parameters.declare_parameters(self)
         # Bad values from a parameter file raise ValueError here: the exit code says so.
@@ -118,8 +114,9 @@ class SimulatorNode(ros_common.SnakeNode):
             self, sim, ODOM_FRAME, HEAD_FRAME, publish_clock=get('publish_clock'),
             visualization_every=sim_parameters.visualization_every(
                 get('visualization_rate'), self.pacer.period))
+        self.outputs.record = record      # bringup --record: the bag writer's record
         self.outputs.publish_description(get('joint_limit'))
-        self._trajectory_sub = self.create_subscription(
+        self.create_subscription(
             JointTrajectory, 'joint_trajectory', self.receive_trajectory, TRAJECTORY_QOS)
         self.create_service(Empty, 'reset_simulation', self._on_reset)
         self.create_service(Empty, 'pause_physics', self._on_pause)
@@ -132,10 +129,8 @@ class SimulatorNode(ros_common.SnakeNode):
         self._timer = self.create_timer(self.pacer.timer_period(), self.pacer.tick,
                                         clock=self._steady)
         self.pacer.restart()
-        # The standard simulation services (simulation_interfaces) and /tf.
+        # The standard simulation services (simulation_interfaces).
         self.sim_interface = sim_interface.attach(self, ODOM_FRAME, HEAD_FRAME)
-        self.outputs.tf = self.sim_interface.tf
-        self.outputs.refresh()
         if get('use_sim_time'):
             self.get_logger().info(
                 'use_sim_time is true: this node is the clock source; stamps and /clock come '
@@ -161,7 +156,7 @@ class SimulatorNode(ros_common.SnakeNode):
                 points = validate_trajectory(
                     msg.joint_names, msg.points, self._joint_names, limits.position,
                     limits.velocity, limits.acceleration)
-                stamp = ros_common.to_seconds(msg.header.stamp)
+                stamp = to_seconds(msg.header.stamp)
                 start = resolve_start_time(stamp, now)
                 if stamp != 0.0:
                     check_not_stale(points, start, now)
@@ -187,20 +182,6 @@ class SimulatorNode(ros_common.SnakeNode):
                 f'of sim time), more than its own {duration:g} s: the joints wait until then. '
                 'Probable cause: its publisher does not use sim time (set use_sim_time true '
                 'on it; the simulator publishes /clock)', throttle_duration_sec=WARN_THROTTLE_S)
-
-    def _take_trajectories(self):
-        """
-        Handle every joint_trajectory that is already waiting, before stepping.
-
-        At real_time_factor 0 a tick covers many publish periods; a trajectory that the
-        executor would only hand over after the next tick would lag sim time by two ticks
-        (it is stamped with the command source's clock, one tick behind), and at a few
-        hundred times real time that is more than a gait's horizon. The timer and the
-        subscription share the node's mutually exclusive callback group, so the two never
-        take messages at the same time.
-        """
-        for msg in take_messages(self._trajectory_sub, raw=False):
-            self.receive_trajectory(msg)
 
     # ------------------------------------------------------------ services
 
@@ -239,8 +220,8 @@ class SimulatorNode(ros_common.SnakeNode):
 
 
 def main(args=None):
-    ros_common.spin_node(SimulatorNode, args, node_name=NODE_NAME,
-                         description=__doc__.split('\n\n')[0])
+    from snake_ros.nodes.ros_process import run_node
+    run_node(SimulatorNode, args, description=__doc__.split('\n\n')[0])
 
 
 if __name__ == '__main__':

@@ -65,7 +65,7 @@ from ..model.validation import check_range
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from ..nodes.startup import OneLineArgumentParser
+    from ..runtime.cli import OneLineArgumentParser
     parser = OneLineArgumentParser(
         prog='snake-adapt', description='Run the ground-adaptive gait in closed loop on a '
         'named scenario and write DIR/adapt.csv and DIR/adapt.png.')
@@ -117,13 +117,19 @@ def main(argv=None) -> int:
     Checks everything (``--out`` last of the checks), runs, writes DIR/adapt.csv and
     DIR/adapt.png atomically; or, with ``--from-bag``, rebuilds them from a recorded bag.
 
-    Every refusal is one line, exit code 2. A stop signal (``stop_signals.Stopped``,
-    raised by the entry point's handlers) or Ctrl-C ends the run with one line: the
+    Every refusal is one line, exit code 2. A stop signal (SIGINT or SIGTERM: the
+    running loop sees the stop flag and raises ``Stopped``) ends the run with one line: the
     cycles that finished are written (CSV and figure, without the reference sweep),
     the ROS engine's nodes are stopped, a bag being recorded is closed, and the exit
     code is 128 + the signal number (130 for Ctrl-C).
     """
-    from ..nodes.stop_signals import Stopped
+    from ..runtime.stop import StopFlag
+    with StopFlag():
+        return _main(argv)
+
+
+def _main(argv) -> int:
+    from ..runtime.stop import Stopped
 
     rows: list = []
     stage, scenario, out, title = 'starting', None, None, ''
@@ -152,7 +158,7 @@ def main(argv=None) -> int:
             ramp_time = float(params.get('omega_ramp_time', DEFAULT_RAMP_TIME))
             lead_time = float(params.get('omega_lead_time', DEFAULT_LEAD_TIME))
             if args.bag is not None:
-                from ..nodes.bag import BagError, check_new_bag_dir
+                from ..runtime.bag import BagError, check_new_bag_dir
                 try:
                     args.bag = check_new_bag_dir(args.bag, '--bag')
                 except BagError as error:

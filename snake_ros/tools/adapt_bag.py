@@ -31,7 +31,7 @@ import numpy as np
 from .closed_loop import (com_speed_between, CycleRow, DEFAULT_DT, DEFAULT_GAIT_PERIOD,
                           DEFAULT_PUBLISH_RATE, noise_hook)
 from ..model.dynamics import joint_torques, module_frames
-from ..nodes.bag import BagWriter, OfferedQos, read_messages
+from ..runtime.bag import BagWriter, OfferedQos, read_messages
 
 # The nodes' QoS (snake_ros.nodes.qos), as the ROS engine's bag records them as offered.
 _STATE = OfferedQos(depth=10)
@@ -295,7 +295,7 @@ def replay_main(parser, args) -> int:
     import os
 
     from .adapt_report import plot, reference_separations, summary, write_csv
-    from ..nodes.bag import BagError
+    from ..runtime.bag import BagError
     from .output import check_output_dir, OutputError
 
     if args.bag is not None:

@@ -24,6 +24,7 @@ from ..model.dynamics import module_frames, SnakeSimulation
 from ..model.gait import OmegaSchedule, SerpenoidGait
 from ..model.measures import slip_factor
 from ..model.params import GaitNodeParams, GaitParams, RobotParams, SimulatorSettings
+from ..runtime.stop import check_stop
 
 # The nodes' defaults of the loop's timing, from their dataclasses:
 DEFAULT_RAMP_TIME = GaitNodeParams.omega_ramp_time     # s
@@ -133,6 +134,7 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
         return np.concatenate(speeds) if speeds else np.empty(0)
 
     for _ in range(total):
+        check_stop()
         if omega != omegas.target:
             omegas.command(sim.t, omega, ramp_time, lead_time)
             advance(max(change_steps, 1))

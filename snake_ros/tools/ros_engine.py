@@ -29,6 +29,7 @@ from .scenario import Scenario
 from ..model.gait import SerpenoidGait
 from ..model.params import (default_config_path, gait_params_from, load_param_file,
                             robot_params_from)
+from ..runtime.stop import check_stop
 
 SPIN_STEP = 0.05              # s wall of one executor.spin_once while waiting
 
@@ -81,7 +82,7 @@ class RosEngine:
     (``param_sets``), the node's commands and ``command_mismatches`` against the twin's,
     and the nodes' ``exit_codes``.  ``environ`` (default: a copy of os.environ) is the
     base of the children's environment; the nodes also get SIGTERM if this process dies
-    (``stop_signals.child_environment``).  ``bag``: a directory (must not exist) that
+    (``runtime.stop.child_environment``).  ``bag``: a directory (must not exist) that
     the installed ``recorder`` fills with every topic, ``bag_custom_data`` in its metadata.
     """
 
@@ -134,7 +135,9 @@ class RosEngine:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
-        from ..nodes.stop_signals import child_environment
+        from rclpy.signals import SignalHandlerOptions
+
+        from ..runtime.stop import child_environment
 
         if self.domain is None:
             self.domain = self._reserve_domain()
@@ -147,7 +150,9 @@ class RosEngine:
         self.env = loopback_environment(child_environment(self.environ), self.domain)
         self.context = rclpy.Context()
         with _discovery_for_init(self.env):
-            rclpy.init(context=self.context, domain_id=self.domain)
+            # SIGINT and SIGTERM stay with snake-adapt's stop flag (checked below).
+            rclpy.init(context=self.context, domain_id=self.domain,
+                       signal_handler_options=SignalHandlerOptions.NO)
         self._bar = progress_bar(self.total, f'adapt {self.scenario.name} (ros)', 'cycle',
                                  self.progress)
         self.node = rclpy.create_node('snake_adapt_recorder', context=self.context)
@@ -212,7 +217,7 @@ class RosEngine:
         from std_msgs.msg import Float64
 
         from ..nodes.qos import STATE_QOS
-        from ..nodes.ros_common import to_seconds
+        from ..nodes.messages import to_seconds
 
         log, node = self.log, self.node
         # Every reading and command, none dropped while this process is busy.
@@ -243,6 +248,7 @@ class RosEngine:
             if time.monotonic() > self.deadline:
                 raise RuntimeError(f'--engine ros: timed out waiting for {what}')
             self.check_alive()
+            check_stop()
             self.executor.spin_once(timeout_sec=SPIN_STEP)
 
     def _call_empty(self, service: str) -> None:
@@ -276,6 +282,7 @@ class RosEngine:
                 raise RuntimeError(f'--engine ros: {len(self.rows)} of {self.total} cycles '
                                    f'after {self.timeout:.0f} s wall; logs in {self.log_dir}')
             self.check_alive()
+            check_stop()
             self.executor.spin_once(timeout_sec=SPIN_STEP)
             if changes is None and schedule and log.t is not None and log.t >= schedule[0][0]:
                 _, mu = schedule.pop(0)
@@ -365,7 +372,7 @@ def run_ros(scenario: Scenario, params_path: Optional[str] = None, cycles: Optio
     Run the closed loop through the installed executables: start, run, stop a RosEngine.
 
     The nodes are stopped whatever happens (an exception, a stop signal raised as
-    ``stop_signals.Stopped``); see ``RosEngine`` for the arguments.
+    ``runtime.stop.Stopped``); see ``RosEngine`` for the arguments.
     """
     with RosEngine(scenario, params_path, cycles=cycles, domain=domain,
                    real_time_factor=real_time_factor, progress=progress, timeout=timeout,

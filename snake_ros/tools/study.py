@@ -32,10 +32,11 @@ from . import study_results
 from .output import check_output_dir, OutputError
 from .study_exec import Runner, validate_protocol
 from .study_grid import Axis, DEFAULT_OMEGA_DEG, parse_spec, StudyGrid
-from .study_run import StopRequest, Study, StudyStopped
+from .study_run import Study, StudyStopped
 from .sweep_grid import DEFAULT_PROTOCOL
 from ..model.params import gait_params_from, load_param_file, robot_params_from
 from ..model.protocols import DEFAULT_MAX_CYCLES, DEFAULT_SETTLE, PROTOCOLS
+from ..runtime.stop import StopFlag
 
 STUDY_KEYS = ('grid', 'protocol', 'settle_cycles', 'max_cycles', 'params')
 
@@ -167,62 +168,56 @@ def main(argv=None) -> int:
         study = prepare(args)
     except (ValueError, OutputError) as error:
         parser.error(str(error))
-    stop = StopRequest()
-
-    def request_stop(signum, frame):
-        if stop.requested:               # a second Ctrl-C: stop now, the journal is whole
-            raise KeyboardInterrupt
-        stop.signal = signum
-    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    runner = None
-    try:
+    # A stop signal sets the flag (the study stops after the cells in flight, the journal
+    # whole); a second one raises KeyboardInterrupt (stop at once, below).
+    with StopFlag() as stop:
+        runner = None
         try:
-            journal = study.open_journal(args.resume)
-        except ValueError as error:
-            parser.error(str(error))
-        with journal:
-            done_before = int(study.done.sum())
-            if done_before:
-                print(f'study: resuming, {done_before} of {study.grid.num_cells} cells already '
-                      'done', flush=True)
             try:
-                runner = _runner(args)
-                runner.wait_for_workers()
-            except (OSError, TimeoutError) as error:
-                where = args.scheduler or 'the local cluster'
-                print(f'study: {where}: cannot run tasks there: {type(error).__name__}: '
-                      f"{str(error).splitlines()[0] if str(error) else ''}", file=sys.stderr)
-                return 1
-            try:
-                stats = study.run(runner, journal, stop, progress=not args.no_progress,
-                                  batch=args.batch)
-            except StudyStopped as stopped:
-                runner = None    # run() closed it
-                name = signal.Signals(stopped.signum).name
-                print(f'study: stopped by {name}: {stopped.done} of {stopped.total} cells done '
-                      f'(kept in {study.journal_path}); run again with --resume to finish',
-                      flush=True)
-                return 128 + stopped.signum
-            except RuntimeError as error:
-                print(f'study: {error}', file=sys.stderr)
-                return 1
-            except KeyboardInterrupt:    # a second Ctrl-C: stop at once, the journal is whole
-                print(f'study: stopped at once: {int(study.done.sum())} of '
-                      f'{study.grid.num_cells} cells done (kept in {study.journal_path}); '
-                      'run again with --resume to finish', flush=True)
-                return 128 + signal.SIGINT
-        tables = study.write_results()
-        for line in study_results.run_summary(study, stats, runner) + \
-                study_results.best_lines(study, tables):
-            print(line)
-        print(f"wrote {study.grid.num_cells} cells to {os.path.join(study.out_dir, 'study.csv')}, "
-              'separation.csv, best.csv')
-        return 0
-    finally:
-        if runner is not None:
-            runner.close(cancel=True)
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+                journal = study.open_journal(args.resume)
+            except ValueError as error:
+                parser.error(str(error))
+            with journal:
+                done_before = int(study.done.sum())
+                if done_before:
+                    print(f'study: resuming, {done_before} of {study.grid.num_cells} cells '
+                          'already done', flush=True)
+                try:
+                    runner = _runner(args)
+                    runner.wait_for_workers()
+                except (OSError, TimeoutError) as error:
+                    where = args.scheduler or 'the local cluster'
+                    print(f'study: {where}: cannot run tasks there: {type(error).__name__}: '
+                          f"{str(error).splitlines()[0] if str(error) else ''}", file=sys.stderr)
+                    return 1
+                try:
+                    stats = study.run(runner, journal, stop, progress=not args.no_progress,
+                                      batch=args.batch)
+                except StudyStopped as stopped:
+                    runner = None    # run() closed it
+                    name = signal.Signals(stopped.signum).name
+                    print(f'study: stopped by {name}: {stopped.done} of {stopped.total} cells '
+                          f'done (kept in {study.journal_path}); run again with --resume to finish',
+                          flush=True)
+                    return 128 + stopped.signum
+                except RuntimeError as error:
+                    print(f'study: {error}', file=sys.stderr)
+                    return 1
+                except KeyboardInterrupt:    # a second Ctrl-C: stop at once, the journal is whole
+                    print(f'study: stopped at once: {int(study.done.sum())} of '
+                          f'{study.grid.num_cells} cells done (kept in {study.journal_path}); '
+                          'run again with --resume to finish', flush=True)
+                    return 128 + signal.SIGINT
+            tables = study.write_results()
+            for line in study_results.run_summary(study, stats, runner) + \
+                    study_results.best_lines(study, tables):
+                print(line)
+            csv = os.path.join(study.out_dir, 'study.csv')
+            print(f'wrote {study.grid.num_cells} cells to {csv}, separation.csv, best.csv')
+            return 0
+        finally:
+            if runner is not None:
+                runner.close(cancel=True)
 
 
 if __name__ == '__main__':

@@ -4,8 +4,8 @@ One study in memory and on disk: its cells, their journal, and the loop that run
 ``Study`` holds the grid, the protocol and the measures of every cell done so far; its
 journal (``journal.csv``, appended and flushed as each task ends, with ``study.json``
 saying what the study is) lets ``--resume`` finish an interrupted study; ``run`` hands
-the pending cells to a ``study_exec.Runner`` and collects the results.  ``StopRequest``
-is how the CLI's signal handlers ask it to stop.  No rclpy.
+the pending cells to a ``study_exec.Runner`` and collects the results.  A
+``runtime.stop.StopFlag`` is how the CLI's signal handlers ask it to stop.  No rclpy.
 """
 
 from __future__ import annotations
@@ -24,21 +24,11 @@ from .reporting import progress_bar
 from .study_exec import Runner, Task, Unit, validate_protocol
 from .study_grid import format_value, OMEGA_AXIS, StudyGrid
 from .sweep_report import SWEEP_COLUMNS
+from ..runtime.stop import StopFlag
 
 JOURNAL = 'journal.csv'
 MANIFEST = 'study.json'
 _FLOATS = 6            # omega_deg_s ... com_speed_m_s: the float measures of a cell
-
-
-class StopRequest:
-    """Set by the SIGINT/SIGTERM handlers of ``main``; the study loop polls it."""
-
-    def __init__(self):
-        self.signal = None
-
-    @property
-    def requested(self) -> bool:
-        return self.signal is not None
 
 
 class StudyStopped(Exception):
@@ -211,7 +201,7 @@ class Study:
         return Task(tuple(self.unit(i) for i in indices), self.protocol, self.settle_cycles,
                     self.max_cycles if self.protocol == 'steady' else None)
 
-    def run(self, runner: Runner, journal, stop: StopRequest | None = None,
+    def run(self, runner: Runner, journal, stop: StopFlag | None = None,
             progress: bool = True, batch: int = 1) -> dict:
         """
         Run every pending unit on ``runner``, ``batch`` units per task.
@@ -222,7 +212,7 @@ class Study:
         when ``stop`` is requested (finished results are kept), RuntimeError naming the
         cell when a task fails.
         """
-        stop = stop or StopRequest()
+        stop = stop or StopFlag()
         pending = self.pending()
         if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
             raise ValueError(f'batch = {batch!r} is not allowed: must be an integer >= 1')

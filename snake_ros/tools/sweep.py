@@ -14,34 +14,26 @@ protocols (DIR/ramp, DIR/steady, DIR/rest), draws DIR/protocols.png and prints t
 
 from __future__ import annotations
 
-from ..nodes import stop_signals
+import argparse
+from dataclasses import asdict, dataclass
+import math
+import multiprocessing
+import os
+import queue as queue_module
+import sys
 
-# Run as ``python -m snake_ros.tools.sweep``: a Ctrl-C while the heavy modules below are still
-# importing is noted, not a traceback.  (The ``sweep`` console script does this in
-# snake_ros.entry before it imports this module; a plain import installs nothing.)
-if __name__ == '__main__':
-    stop_signals.hold_tool_signals()
-
-# I100: stop_signals has to be imported before everything else (see above).
-import argparse  # noqa: E402, I100
-from dataclasses import asdict, dataclass  # noqa: E402
-import math  # noqa: E402
-import multiprocessing  # noqa: E402
-import os  # noqa: E402
-import queue as queue_module  # noqa: E402
-import sys  # noqa: E402
-
-from .output import check_output_dir, OutputError, write_csv_atomic  # noqa: E402
-from .reporting import progress_bar  # noqa: E402
-from .sweep_grid import (DEFAULT_MU_K_RATIO, DEFAULT_PROTOCOL, parse_list,  # noqa: E402
+from .output import check_output_dir, OutputError, write_csv_atomic
+from .reporting import progress_bar
+from .sweep_grid import (DEFAULT_MU_K_RATIO, DEFAULT_PROTOCOL, parse_list,
                          parse_omega_grid)
-from .sweep_report import (plot_figures, plot_protocols, PROTOCOLS_FIGURE,  # noqa: E402
+from .sweep_report import (plot_figures, plot_protocols, PROTOCOLS_FIGURE,
                            Separation, SEPARATION_COLUMNS, separation_lines, separation_table,
                            separations, SWEEP_COLUMNS, unconverged_summary)
-from ..model import protocols  # noqa: E402
-from ..model.params import (gait_params_from, GaitParams, load_param_file,  # noqa: E402
+from ..model import protocols
+from ..model.params import (gait_params_from, GaitParams, load_param_file,
                             robot_params_from, RobotParams)
-from ..model.validation import check_range  # noqa: E402
+from ..model.validation import check_range
+from ..runtime.stop import check_stop, Stopped, StopFlag, worker_ignores_stop_signals
 
 DEFAULT_MU_S = '0,0.2,0.4,0.6,0.8,1.0'
 # 20, 40, ..., 3000 deg/s: the paper's range in steps of 20 deg/s.  The ramp adds a start-up
@@ -71,7 +63,7 @@ _PROGRESS_QUEUE = None            # set in each worker process
 
 def _worker_init(progress_queue) -> None:
     global _PROGRESS_QUEUE
-    stop_signals.worker_ignores_stop_signals()
+    worker_ignores_stop_signals()
     _PROGRESS_QUEUE = progress_queue
 
 
@@ -103,7 +95,7 @@ def _warm_up(robot: RobotParams, gait: GaitParams) -> None:
 class SweepStopped(Exception):
     """The sweep was stopped; ``points`` holds the μ values that completed, whole."""
 
-    def __init__(self, signal: 'stop_signals.Stopped', points: list[SweepPoint],
+    def __init__(self, signal: Stopped, points: list[SweepPoint],
                  mu_done: list, mu_total: int):
         super().__init__(signal.name)
         self.signal = signal
@@ -133,7 +125,7 @@ def run_sweep(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: flo
     ``settle_cycles`` / ``max_cycles`` None take the protocol's defaults.  ``ramp`` runs
     one task per μ (ω in the given, ascending, order); ``steady`` and ``rest`` one per
     cell.  Raises ValueError for bad options (before any work), and SweepStopped when a
-    stop signal arrives inside ``stop_signals.raising()``.
+    stop signal arrives while a StopFlag is in force (``runtime.stop``).
     """
     mu_s_values = [float(m) for m in mu_s_values]
     omega_deg = [float(w) for w in omega_deg]
@@ -161,14 +153,17 @@ def run_sweep(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: flo
     try:
         try:
             if jobs == 1:
+                def report(units):
+                    bar.update(units)
+                    check_stop()
                 for i in order:
-                    task = tasks[i][:-1] + (bar.update,)
-                    results[i] = _run_task(task)
+                    check_stop()
+                    results[i] = _run_task(tasks[i][:-1] + (report,))
             else:
                 _run_parallel(tasks, order, jobs, results, bar)
         finally:
             bar.close()
-    except stop_signals.Stopped as stop:
+    except Stopped as stop:
         done, points = [], []
         for mu in mu_s_values:
             rows = [r for t, r in zip(tasks, results) if t[3] == mu]
@@ -184,12 +179,10 @@ def _run_parallel(tasks, order, jobs, results, bar) -> None:
     progress_queue = context.Queue()
     pool = None
     try:
-        with stop_signals.blocked():      # workers start with the stop signals held back
-            pool = context.Pool(jobs, initializer=_worker_init, initargs=(progress_queue,))
-        # (a stop signal held back during the fork is raised here, and the pool is
-        # terminated below like at any other moment)
+        pool = context.Pool(jobs, initializer=_worker_init, initargs=(progress_queue,))
         handles = {i: pool.apply_async(_run_task, (tasks[i],)) for i in order}
         while handles:
+            check_stop()                # the pool is terminated below
             for i in [i for i, h in handles.items() if h.ready()]:
                 results[i] = handles.pop(i).get()
             if handles:
@@ -221,7 +214,7 @@ def write_results(out_dir: str, points: list[SweepPoint], seps: list[Separation]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from ..nodes.startup import OneLineArgumentParser
+    from ..runtime.cli import OneLineArgumentParser
     parser = OneLineArgumentParser(
         prog='sweep', description='Sweep friction and gait frequency on the snake model and '
         "reproduce the paper's Figs. 3-5.")
@@ -274,13 +267,12 @@ def _run_protocol(args, robot, gait, mu_s_values, omega_deg, protocol, out_dir,
     """
     Run one protocol into ``out_dir``: CSVs, figures, the printed summary.
 
-    Returns (points, seps) or raises stop_signals.Stopped after writing what completed.
+    Returns (points, seps) or raises Stopped (reported) after writing what completed.
     """
     try:
-        with stop_signals.raising():
-            points = run_sweep(robot, gait, mu_s_values, args.mu_k_ratio, omega_deg,
-                               args.settle_cycles, args.jobs, progress=not args.no_progress,
-                               protocol=protocol, max_cycles=args.max_cycles)
+        points = run_sweep(robot, gait, mu_s_values, args.mu_k_ratio, omega_deg,
+                           args.settle_cycles, args.jobs, progress=not args.no_progress,
+                           protocol=protocol, max_cycles=args.max_cycles)
     except SweepStopped as stopped:
         if stopped.points:
             write_results(out_dir, stopped.points, separations(stopped.points))
@@ -288,57 +280,42 @@ def _run_protocol(args, robot, gait, mu_s_values, omega_deg, protocol, out_dir,
         stopped.signal.reported = True
         raise stopped.signal from None
     seps = separations(points)
-    write_results(out_dir, points, seps)          # signals only noted while writing
-    if stop_signals.tool_signal_received() is None:
-        with stop_signals.raising():
-            try:
-                plot_figures(points, seps, out_dir)
-            except stop_signals.Stopped as stop:
-                print(f'sweep: stopped by {stop.name} ({protocol}) while drawing; '
-                      f"{os.path.join(out_dir, 'sweep.csv')} and separation.csv are "
-                      'complete, some figures were not written', file=sys.stderr)
-                stop.reported = True
-                raise
+    write_results(out_dir, points, seps)          # a stop signal is only noted meanwhile
+    try:
+        check_stop()
+        plot_figures(points, seps, out_dir)
+        check_stop()
+    except Stopped as stop:
+        print(f'sweep: stopped by {stop.name} ({protocol}); '
+              f"{os.path.join(out_dir, 'sweep.csv')} and separation.csv are complete, "
+              'figures may be missing', file=sys.stderr)
+        stop.reported = True
+        raise
     for line in unconverged_summary(points):
         print(line, file=sys.stderr)
     if not quiet:
         for line in separation_lines(protocol, seps):
             print(line)
-    if stop_signals.tool_signal_received() is not None:
-        signum = stop_signals.tool_signal_received()
-        stop = stop_signals.Stopped(signum)
-        print(f'sweep: stopped by {stop.name} ({protocol}) while writing; '
-              f"{os.path.join(out_dir, 'sweep.csv')} and separation.csv are complete, "
-              'no figures', file=sys.stderr)
-        stop.reported = True
-        raise stop
     return points, seps
 
 
 def main(argv=None) -> int:
     """Run the sweep CLI; returns the exit code (2 for bad input, 128 + signal when stopped)."""
-    # Handlers the entry point installed stay until the process exits: put back here, a stop
-    # signal during the interpreter's shutdown would end the process by the default action.
-    held_here = not stop_signals.tool_signals_held() and stop_signals.hold_tool_signals()
-    try:
-        return _main(argv)
-    except stop_signals.Stopped as stop:
-        if not getattr(stop, 'reported', False):
-            print(f'sweep: stopped by {stop.name}', file=sys.stderr)
-        return stop.exit_code
-    finally:
-        if held_here:
-            stop_signals.release_tool_signals()
+    with StopFlag():
+        try:
+            return _main(argv)
+        except Stopped as stop:
+            if not getattr(stop, 'reported', False):
+                print(f'sweep: stopped by {stop.name}', file=sys.stderr)
+            return stop.exit_code
+        except KeyboardInterrupt:        # a second stop signal: at once
+            print('sweep: stopped at once', file=sys.stderr)
+            return 130
 
 
 def _main(argv) -> int:
-    if stop_signals.tool_signal_received() is not None:      # stopped while starting up
-        stop = stop_signals.Stopped(stop_signals.tool_signal_received())
-        print(f'sweep: stopped by {stop.name} while starting; nothing written', file=sys.stderr)
-        return stop.exit_code
     parser = build_parser()
-    with stop_signals.raising():
-        args = parser.parse_args(argv)
+    args = parser.parse_args(argv)
     try:
         if args.compare and (args.protocol or args.settle_cycles is not None
                              or args.max_cycles is not None):
@@ -372,8 +349,8 @@ def _main(argv) -> int:
             args, robot, gait, mu_s_values, omega_deg, name, out_dirs[name], quiet=True)
     mus = sorted(set(mu_s_values))
     figure_mu = 0.6 if 0.6 in mus else mus[len(mus) // 2]
-    with stop_signals.raising():
-        plot_protocols(points_by, seps_by, figure_mu, os.path.join(out_dir, PROTOCOLS_FIGURE))
+    check_stop()
+    plot_protocols(points_by, seps_by, figure_mu, os.path.join(out_dir, PROTOCOLS_FIGURE))
     for line in separation_table(seps_by):
         print(line)
     print(f"wrote the three protocols to {out_dir}/{{{','.join(protocols.PROTOCOLS)}}} and "

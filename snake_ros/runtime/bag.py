@@ -10,7 +10,8 @@ Metadata version 9, the one Jazzy's ``ros2 bag`` writes (offered_qos_profiles as
 list; Humble's rosbag2 reads only up to 8).
 
 No rclpy: the recorder node (snake_ros.nodes.recorder_node) and the model engine of snake-adapt
-(snake_ros.tools.adapt_bag) are thin layers over this module.
+(snake_ros.tools.adapt_bag) are thin layers over this module, which uses rosbags' public
+Writer (add_connection, write) and Reader.
 """
 
 from __future__ import annotations
@@ -153,13 +154,10 @@ class BagWriter:
         self._connections = {}
         self.counts: dict[str, int] = {}
         self._open = False
-        self._fast = None
-        self._chunks_flushed = 0
 
     def open(self) -> 'BagWriter':  # noqa: A003 - the name of rosbags' Writer.open
         self._writer.open()
         self._open = True
-        self._fast = _FastMcapWrite.attach(self._writer)
         return self
 
     def __enter__(self):
@@ -186,13 +184,8 @@ class BagWriter:
 
     def write(self, topic: str, log_time_ns: int, data) -> None:
         """Store serialized CDR ``data`` of an added topic at ``log_time_ns`` (sim time)."""
-        connection = self._connections[topic]
-        if self._fast is not None:
-            self._fast.write(connection, int(log_time_ns), data)
-        else:
-            self._writer.write(connection, int(log_time_ns), data)
+        self._writer.write(self._connections[topic], int(log_time_ns), data)
         self.counts[topic] += 1
-        self._flush_closed_chunks()
 
     def write_message(self, topic: str, log_time_ns: int, message) -> None:
         """Serialize a rosbags message object to CDR and store it."""
@@ -208,82 +201,6 @@ class BagWriter:
         if self._open:
             self._open = False
             self._writer.close()
-
-    def _flush_closed_chunks(self):
-        # rosbags keeps the MCAP file in a Python buffered writer; flush it each time a
-        # chunk (1 MiB of messages) is written, so that a SIGKILL loses at most the chunk
-        # still being filled. Private attributes of rosbags' McapWriter (0.11): storage,
-        # storage.chunks, storage.bio.
-        storage = getattr(self._writer, 'storage', None)
-        chunks = getattr(storage, 'chunks', None)
-        if chunks is not None and len(chunks) != self._chunks_flushed:
-            self._chunks_flushed = len(chunks)
-            storage.bio.flush()
-
-
-class _FastMcapWrite:
-    """
-    rosbags' MCAP message write (Writer.write + McapWriter.write) in one call.
-
-    Works around the cost of rosbags 0.11's per-message path (a BytesIO and six small
-    writes per record): 12.4 us per message against 4.0 us here (50000 odom messages,
-    this machine), which at ~370 messages per second of sim time is most of what the
-    recorder itself costs. It writes the same MCAP Message record (opcode 0x05: channel
-    id, sequence 0, log and publish time) into the chunk rosbags is filling and updates
-    the same bookkeeping (private attributes of rosbags 0.11's Writer and McapWriter), so
-    rosbags closes chunks, indexes and the summary as usual. ``attach`` returns None
-    (use the public write) when those attributes are not there.
-    """
-
-    _HEADER = struct.Struct('<BQHIQQ')      # opcode, record length, channel, seq, times
-    _CHUNK_LIMIT = 2 ** 20                  # rosbags closes a chunk past 1 MiB
-
-    def __init__(self, writer, storage):
-        self._writer = writer
-        self._storage = storage
-
-    @classmethod
-    def attach(cls, writer):
-        storage = getattr(writer, 'storage', None)
-        needed = ('chunk', 'channel_stats', 'close_chunk', 'message_start_time',
-                  'message_end_time')
-        chunk = getattr(storage, 'chunk', None)
-        if (storage is None or type(storage).__name__ != 'McapWriter'
-                or not all(hasattr(storage, name) for name in needed)
-                or not all(hasattr(chunk, name) for name in ('bio', 'msgs',
-                                                             'message_start_time',
-                                                             'message_end_time'))
-                or not all(hasattr(writer, name) for name in ('counts', 'min_timestamp',
-                                                              'max_timestamp'))
-                or getattr(writer, 'compression_mode', None) is None
-                or writer.compression_mode.name != 'NONE'):
-            return None
-        return cls(writer, storage)
-
-    def write(self, connection, timestamp: int, data) -> None:
-        storage, writer = self._storage, self._writer
-        cid = connection.id
-        if timestamp < storage.message_start_time:
-            storage.message_start_time = timestamp
-        if timestamp > storage.message_end_time:
-            storage.message_end_time = timestamp
-        storage.channel_stats[cid] += 1
-        chunk = storage.chunk
-        if timestamp < chunk.message_start_time:
-            chunk.message_start_time = timestamp
-        if timestamp > chunk.message_end_time:
-            chunk.message_end_time = timestamp
-        bio = chunk.bio
-        chunk.msgs[cid].append((timestamp, bio.tell()))
-        bio.write(self._HEADER.pack(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
-        bio.write(data)
-        writer.counts[cid] += 1
-        if timestamp < writer.min_timestamp:
-            writer.min_timestamp = timestamp
-        if timestamp > writer.max_timestamp:
-            writer.max_timestamp = timestamp
-        if bio.tell() > self._CHUNK_LIMIT:
-            storage.close_chunk()
 
 
 # ------------------------------------------------------------------ reading
@@ -379,10 +296,10 @@ __all__ = ['METADATA_VERSION', 'recover', 'PACKAGE_TOPICS', 'BagError', 'check_n
 
 
 def main(argv=None) -> int:
-    """``python -m snake_ros.nodes.bag recover FILE.mcap NEW_DIR``: see :func:`recover`."""
+    """``python -m snake_ros.runtime.bag recover FILE.mcap NEW_DIR``: see :func:`recover`."""
     import argparse
     parser = argparse.ArgumentParser(
-        prog='python -m snake_ros.nodes.bag', description='Bag tools. recover: copy what a '
+        prog='python -m snake_ros.runtime.bag', description='Bag tools. recover: copy what a '
         'SIGKILLed recording left (an .mcap without summary) into a new, complete bag.')
     parser.add_argument('command', choices=('recover',))
     parser.add_argument('mcap_file')
