@@ -4,8 +4,8 @@ What a reliable odom subscriber loses at real_time_factor 0 (state topic history
 Starts the installed simulator alone at real_time_factor 0 and reads odom for
 DURATION s of wall time with snake_ros.nodes.qos.STATE_RECORDER_QOS on rclpy's
 EventsExecutor, which it spins for 2 ms every POLL_S s (0 = all the time, a reader that
-keeps up; 0.15 or 1.0 a starved one). Prints samples received and lost (gaps in the 100 Hz stamps), the
-reader's worst poll gap and the simulator's RSS.
+keeps up; 0.15 or 1.0 a starved one). Prints samples received and lost (gaps in the
+100 Hz stamps), the reader's worst poll gap and the simulator's RSS.
 
     . scripts/ros_env.sh
     ROS_DOMAIN_ID=121 python benchmarks/state_loss.py POLL_S DURATION
@@ -22,9 +22,9 @@ from nav_msgs.msg import Odometry  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 
-from snake_ros.nodes.qos import STATE_RECORDER_QOS  # noqa: E402
 from rclpy.experimental.events_executor import EventsExecutor  # noqa: E402
 from snake_ros.nodes.messages import odometry_stamp_and_forward_speed  # noqa: E402
+from snake_ros.nodes.qos import STATE_RECORDER_QOS  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

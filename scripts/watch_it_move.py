@@ -25,7 +25,7 @@ import subprocess
 import sys
 import time
 
-from snake_ros.runtime.stop import check_stop, Stopped, StopFlag
+from snake_ros.runtime.stop import check_stop, StopFlag, Stopped
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)

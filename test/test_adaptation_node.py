@@ -16,8 +16,8 @@ from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from snake_ros.nodes.adaptation_node import AdaptationNode
-from snake_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS
 from snake_ros.nodes.messages import time_msg
+from snake_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS
 from std_msgs.msg import Float64
 
 OMEGA = 2.0 * math.pi        # rad/s: one cycle per second of sim time

@@ -11,7 +11,7 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from snake_ros.runtime.bag import (BagError, BagWriter, check_new_bag_dir, header_stamp_ns,
-                                 METADATA_VERSION, OfferedQos, read_messages, recover)
+                                   METADATA_VERSION, OfferedQos, read_messages, recover)
 from std_msgs.msg import Float64, String
 from visualization_msgs.msg import Marker, MarkerArray
 

@@ -17,8 +17,8 @@ from rosgraph_msgs.msg import Clock
 from snake_ros.model.gait import SerpenoidGait
 from snake_ros.model.params import GaitParams, RobotParams
 from snake_ros.nodes.gait_node import GaitNode
-from snake_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, TRAJECTORY_QOS
 from snake_ros.nodes.messages import time_msg, to_seconds
+from snake_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, TRAJECTORY_QOS
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 

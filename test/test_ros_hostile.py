@@ -22,9 +22,8 @@ from ros_harness import (assert_clean_exit, joint_positions, joint_state_is_fini
 from sensor_msgs.msg import JointState
 from snake_ros.model.params import RobotParams
 from snake_ros.model.trajectory import Trajectory, validate_trajectory
+from snake_ros.nodes.messages import duration_msg, odometry_stamp_and_forward_speed, time_msg
 from snake_ros.nodes.qos import STATE_RECORDER_QOS
-from snake_ros.nodes.messages import odometry_stamp_and_forward_speed
-from snake_ros.nodes.messages import duration_msg, time_msg
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 

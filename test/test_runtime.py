@@ -1,6 +1,8 @@
 """
-snake_ros.runtime in-process: the tools' stop flag, the one-line command-line errors, and
-the start-up values of the nodes (SnakeNode) against what a user types.
+snake_ros.runtime in-process: the stop flag, the one-line errors, the start-up values.
+
+The tools' stop flag, the command-line helpers, and how the nodes (SnakeNode) take the
+start-up values a user types.
 """
 
 import os

@@ -17,8 +17,8 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from snake_ros.model.gait import SerpenoidGait
 from snake_ros.model.params import GaitParams, RobotParams
-from snake_ros.nodes.qos import CLOCK_SUBSCRIBER_QOS
 from snake_ros.nodes.messages import duration_msg, time_msg, to_seconds
+from snake_ros.nodes.qos import CLOCK_SUBSCRIBER_QOS
 from snake_ros.nodes.simulator_node import SimulatorNode
 from std_srvs.srv import Empty
 from trajectory_msgs.msg import JointTrajectory

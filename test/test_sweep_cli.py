@@ -194,16 +194,18 @@ def test_a_small_sweep_runs_and_prints_its_protocol(tmp_path):
 
 
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
-def test_signal_while_starting_up_is_one_line(tmp_path, signum):
-    """Sent as soon as the sweep's handler is in place, before numpy and numba import."""
+def test_signal_as_soon_as_the_handler_is_in_is_one_line(tmp_path, signum):
+    """Sent as soon as the sweep's stop flag is in place, before any cell is done."""
     run = Sweep(['--out', str(tmp_path / 'o'), '--no-progress'])
     run.wait_for(Sweep.handles_sigterm, 'stop-signal handler', timeout=DEADLINE)
     run.process.send_signal(signum)
     code, stdout, stderr = run.finish()
     assert code == 128 + signum, stderr
-    assert _lines(stderr) == [f'sweep: stopped by {signal.Signals(signum).name} while '
-                              'starting; nothing written']
-    assert stdout == '' and not (tmp_path / 'o').exists()
+    lines = _lines(stderr)
+    assert len(lines) == 1 and lines[0].startswith(
+        f'sweep: stopped by {signal.Signals(signum).name}') and lines[0].endswith(
+        'nothing written'), lines
+    assert stdout == '' and not list((tmp_path / 'o').glob('*.csv'))
 
 
 def _ramp_argv(out, mus):

@@ -24,10 +24,10 @@ from rclpy.serialization import deserialize_message
 from snake_ros.nodes import ros_common
 from std_msgs.msg import Float64
 
-from .qos import COMMAND_QOS
-from .qos import STATE_QOS
 from .messages import odometry_stamp_and_forward_speed
 from .messages import to_seconds
+from .qos import COMMAND_QOS
+from .qos import STATE_QOS
 from .ros_common import accept
 from .ros_common import bool_descriptor
 from .ros_common import float_descriptor
@@ -51,6 +51,7 @@ DEFAULTS = AdaptationParams()
 ODOM_MEASURE_QOS = copy.copy(STATE_QOS)
 STRATEGY_PARAMETERS = ('strategy', 'omega_start', 'omega_min', 'omega_max')
 CHECKED_PARAMETERS = STRATEGY_PARAMETERS + ('gait_timeout',)
+
 
 class AdaptationNode(ros_common.SnakeNode):
     """Publishes slip_factor once per cycle and, when enabled, gait/omega_cmd."""

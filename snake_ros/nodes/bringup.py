@@ -33,6 +33,7 @@ from rclpy.parameter import Parameter
 from rclpy.parameter import parameter_dict_from_yaml_file
 
 from .ros_process import build, init, parse_args, report_start_up, spin
+from ..runtime.stop import StopFlag
 from ..model.params import default_config_path
 from ..runtime.bag import BagError, check_new_bag_dir
 from ..runtime.cli import fail
@@ -112,10 +113,14 @@ def main(args=None):
     init(prog, argv)
     nodes = []
     try:
-        for factory in node_factories(default_config_path(), record):
-            nodes.append(build(prog, factory))
-        report_start_up(nodes)
-        spin(nodes)
+        with StopFlag(at_once=False) as stop:
+            for factory in node_factories(default_config_path(), record):
+                if not stop.requested:
+                    nodes.append(build(prog, factory))
+            report_start_up(nodes)
+            spin(nodes, stop)
+    except KeyboardInterrupt:       # a signal before the flag was in place
+        pass
     finally:
         for node in reversed(nodes):
             node.destroy_node()

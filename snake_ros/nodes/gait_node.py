@@ -40,10 +40,10 @@ from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
 
+from .messages import duration_msg
 from .qos import COMMAND_QOS
 from .qos import TRAJECTORY_QOS
 from .ros_common import accept
-from .messages import duration_msg
 from .ros_common import bool_descriptor
 from .ros_common import float_descriptor
 from .ros_common import int_descriptor

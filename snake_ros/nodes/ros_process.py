@@ -5,16 +5,18 @@ The executable's own flags are read with ``remove_ros_args`` + argparse (``--hel
 line for a bad flag, exit 2); ``rclpy.init`` reads the ROS arguments and rcl reports a
 bad one (one line, exit 1); a node that refuses a start-up parameter ends the process
 with one line naming parameter, value and allowed range (exit 1); then the nodes spin
-until SIGINT or SIGTERM (rclpy's handlers shut the context down: exit 0, no
-traceback), and ``destroy_node`` + ``rclpy.try_shutdown`` end it.
+until SIGINT or SIGTERM (exit 0, no traceback), and ``destroy_node`` +
+``rclpy.try_shutdown`` end it. The signals set the stop flag of ``runtime.stop`` (rclpy's
+own handlers are off): the executor stops between two callbacks and the context goes
+down after it, so no callback is cut short in a publish on a dead context.
 """
 
 import os
-import signal
 import sys
 
 import rclpy
 from rclpy.exceptions import ParameterException
+from rclpy.signals import SignalHandlerOptions
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.utilities import remove_ros_args
@@ -24,6 +26,10 @@ from ..runtime.cli import fail
 from ..runtime.cli import OneLineArgumentParser
 from ..runtime.cli import section_warnings
 from ..runtime.stop import stop_with_parent
+from ..runtime.stop import StopFlag
+
+# Wall time of one turn of the executor: how soon a stop signal is seen.
+SPIN_STEP_S = 0.1
 
 ROS_ARGS_HELP = ('Node parameters go after --ros-args: -p NAME:=VALUE, --params-file FILE '
                  '(-r __ns:=/NS, --log-level LEVEL, ...). A bad value ends the node with '
@@ -45,15 +51,12 @@ def parse_args(argv, description: str, add_arguments=None):
 
 
 def init(prog: str, argv) -> None:
-    """rclpy.init(argv); what rcl refuses ends the process with one line, exit code 1."""
+    """Start rclpy with ``argv``; what rcl refuses ends the process in one line, exit 1."""
     stop_with_parent()
     for text in section_warnings(argv):
         sys.stderr.write(f'{prog}: warning: {text}\n')
-    # rclpy's handlers shut the context down on SIGINT and SIGTERM, and call the handler
-    # that was there before: Python's would raise KeyboardInterrupt inside a callback.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        rclpy.init(args=argv)
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except (RuntimeError, ValueError) as error:     # RCLError, UnknownROSArgsError
         fail(prog, f'ROS arguments refused: {str(error).split(", at ")[0]}', 1)
 
@@ -83,25 +86,23 @@ def report_start_up(nodes) -> None:
         node.get_logger().info(effective_settings(node.get_name(), values))
 
 
-def spin(nodes) -> None:
-    """Spin ``nodes`` on one executor until the context is shut down (SIGINT, SIGTERM)."""
+def spin(nodes, stop: StopFlag) -> None:
+    """Spin ``nodes`` on one executor until ``stop`` is set (SIGINT, SIGTERM)."""
     executor = EventsExecutor()
     for node in nodes:
         executor.add_node(node)
     try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
+        while not stop.requested and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_STEP_S)
+    except ExternalShutdownException:
         pass
-    except RuntimeError:
-        if rclpy.ok():
-            raise           # else a publish or take that the shutdown cut short
     finally:
         executor.shutdown()
 
 
 def run_node(factory, args=None, description: str = '', add_arguments=None) -> None:
     """
-    The main() of a single-node executable: parse, init, build, spin, destroy, shut down.
+    Run a single-node executable: parse, init, build, spin, destroy, shut down.
 
     ``factory()`` builds the node; with ``add_arguments(parser)`` (the executable's own
     flags) it is ``factory(options)``.
@@ -111,9 +112,10 @@ def run_node(factory, args=None, description: str = '', add_arguments=None) -> N
     init(prog, argv)
     node = None
     try:
-        node = build(prog, factory if add_arguments is None else lambda: factory(options))
-        report_start_up([node])
-        spin([node])
+        with StopFlag(at_once=False) as stop:
+            node = build(prog, factory if add_arguments is None else lambda: factory(options))
+            report_start_up([node])
+            spin([node], stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -1,17 +1,19 @@
 """
 Stopping the snake_ros tools and children, without rclpy.
 
-- :class:`StopFlag`: the tools' stop handler (sweep, snake-study, snake-adapt). Inside
-  ``with StopFlag() as stop:`` SIGINT or SIGTERM sets the flag; long loops check it
-  (``stop.requested``, or :func:`check_stop`, which raises :class:`Stopped`), keep what
-  finished and exit with ``stop.exit_code``, 128 + the signal number. A second signal
-  raises KeyboardInterrupt: stop at once.
+- :class:`StopFlag`: the stop handler of the tools (sweep, snake-study, snake-adapt) and
+  the node executables. Inside ``with StopFlag() as stop:`` SIGINT or SIGTERM sets the
+  flag; long loops check it (``stop.requested``, or :func:`check_stop`, which raises
+  :class:`Stopped`), keep what finished and exit with ``stop.exit_code``, 128 + the
+  signal number (a node: 0). A second signal raises KeyboardInterrupt: stop at once
+  (``at_once=False``: it is ignored).
 - :func:`stop_with_parent`: a child started with ``SNAKE_ROS_STOP_WITH_PARENT`` in its
   environment (:func:`child_environment`) gets SIGTERM when that parent dies, even by
   SIGKILL (Linux ``prctl(PR_SET_PDEATHSIG)``), so the nodes that ``snake-adapt --engine
   ros`` starts never outlive it.
 
-The node executables use rclpy's own signal handling (snake_ros.nodes.ros_process).
+The node executables spin until the flag is set (snake_ros.nodes.ros_process), so that
+rclpy's context goes down only after the executor has stopped running callbacks.
 """
 
 import os
@@ -50,8 +52,9 @@ _ACTIVE = []            # the StopFlag in force (innermost last)
 class StopFlag:
     """Set by SIGINT or SIGTERM while in force (``with``); see the module docstring."""
 
-    def __init__(self):
+    def __init__(self, at_once: bool = True):
         self.signal = None          # the first stop signal received, or None
+        self._at_once = at_once     # a second signal raises KeyboardInterrupt
         self._previous = {}
 
     @property
@@ -73,7 +76,9 @@ class StopFlag:
 
     def _handle(self, signum, frame):
         if self.signal is not None:
-            raise KeyboardInterrupt         # a second signal: stop at once
+            if self._at_once:
+                raise KeyboardInterrupt     # a second signal: stop at once
+            return
         self.signal = signum
 
     def __enter__(self):

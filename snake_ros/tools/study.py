@@ -197,7 +197,8 @@ def main(argv=None) -> int:
                     runner = None    # run() closed it
                     name = signal.Signals(stopped.signum).name
                     print(f'study: stopped by {name}: {stopped.done} of {stopped.total} cells '
-                          f'done (kept in {study.journal_path}); run again with --resume to finish',
+                          f'done (kept in {study.journal_path}); run again with --resume to '
+                          'finish',
                           flush=True)
                     return 128 + stopped.signum
                 except RuntimeError as error:

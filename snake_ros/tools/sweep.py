@@ -33,7 +33,7 @@ from ..model import protocols
 from ..model.params import (gait_params_from, GaitParams, load_param_file,
                             robot_params_from, RobotParams)
 from ..model.validation import check_range
-from ..runtime.stop import check_stop, Stopped, StopFlag, worker_ignores_stop_signals
+from ..runtime.stop import check_stop, StopFlag, Stopped, worker_ignores_stop_signals
 
 DEFAULT_MU_S = '0,0.2,0.4,0.6,0.8,1.0'
 # 20, 40, ..., 3000 deg/s: the paper's range in steps of 20 deg/s.  The ramp adds a start-up
@@ -262,6 +262,17 @@ def _stopped_message(stopped: SweepStopped, out_dir: str, protocol: str) -> str:
             f"({done}) to {os.path.join(out_dir, 'sweep.csv')} and separation.csv, no figures")
 
 
+def _check_stop_while(protocol: str, stage: str, what: str) -> None:
+    """Raise Stopped (reported in one line) if a stop signal came while at ``stage``."""
+    try:
+        check_stop()
+    except Stopped as stop:
+        print(f'sweep: stopped by {stop.name} ({protocol}) while {stage}; {what}',
+              file=sys.stderr)
+        stop.reported = True
+        raise
+
+
 def _run_protocol(args, robot, gait, mu_s_values, omega_deg, protocol, out_dir,
                   quiet=False):
     """
@@ -281,16 +292,10 @@ def _run_protocol(args, robot, gait, mu_s_values, omega_deg, protocol, out_dir,
         raise stopped.signal from None
     seps = separations(points)
     write_results(out_dir, points, seps)          # a stop signal is only noted meanwhile
-    try:
-        check_stop()
-        plot_figures(points, seps, out_dir)
-        check_stop()
-    except Stopped as stop:
-        print(f'sweep: stopped by {stop.name} ({protocol}); '
-              f"{os.path.join(out_dir, 'sweep.csv')} and separation.csv are complete, "
-              'figures may be missing', file=sys.stderr)
-        stop.reported = True
-        raise
+    csvs = f"{os.path.join(out_dir, 'sweep.csv')} and separation.csv"
+    _check_stop_while(protocol, 'writing', f'{csvs} are complete, no figures')
+    plot_figures(points, seps, out_dir)
+    _check_stop_while(protocol, 'drawing', f'{csvs} and the figures are complete')
     for line in unconverged_summary(points):
         print(line, file=sys.stderr)
     if not quiet:
