@@ -39,7 +39,8 @@ EXECUTABLES = {
 # source, in one line. (A shell script: setuptools copies it as it is.)
 WRAPPER = """#!/bin/sh
 # {name}: {target} (written by setup.py)
-exec {python} -c 'import sys
+exec {python} -c 'import signal, sys
+signal.signal(signal.SIGINT, signal.SIG_DFL)    # no traceback while still importing
 try:
     from {module} import {function} as main
 except ImportError as error:

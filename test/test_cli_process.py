@@ -339,7 +339,8 @@ def test_bringup_applies_a_global_parameter_and_names_an_unknown_one():
         sim = ros.parameters('snake_simulator')
         assert sim.get('mu_s', 'mu_k') == [0.9, 0.5]     # not config/snake.yaml's 0.6, 0.48
         assert text.count("parameter 'omegaa'") == 1, text
-        assert "did you mean 'omega'?" in text
+        assert "parameter 'omegaa' is not a parameter of any node of this process and is " \
+               "ignored; did you mean 'omega'?" in text
         assert 'omega=1.74533 rad/s (100 deg/s)' in text
         assert proc.stop() == 0, proc.output()
 

@@ -126,6 +126,11 @@ def test_fail_prints_one_line(capsys):
 # ------------------------------------------------------------------ start-up values
 
 
+def unknown_parameter_warnings(nodes):
+    from snake_ros.nodes.ros_process import unknown_parameter_warnings as warnings
+    return warnings(nodes)
+
+
 def _gait(context, **values):
     from snake_ros.nodes.gait_node import GaitNode
     overrides = [Parameter(name, value=value) for name, value in values.items()]
@@ -139,22 +144,28 @@ def test_start_up_values_are_checked_converted_and_win_over_defaults(context):
         omega = node.get_parameter('omega').value
         assert omega == 2.0 and type(omega) is float           # integer taken as double
         assert node.get_parameter('horizon').value == 2.0       # the default given
-        assert node.unknown_parameter_warnings() == [
+        assert node.unknown_parameters() == ['mu_ss']
+        assert unknown_parameter_warnings([node]) == [
             "parameter 'mu_ss' is not a parameter of snake_gait and is ignored"]
-        # another node's parameter (a shared /** section) is not reported
-        assert node.unknown_parameter_warnings(known_elsewhere={'mu_ss'}) == []
     finally:
         node.destroy_node()
 
 
-def test_a_misspelt_start_up_value_is_named_with_the_nearest_parameter(context):
-    node = _gait(context, omegaa=1.0)
+def test_a_misspelt_start_up_value_is_named_once_with_the_nearest_parameter(context):
+    from snake_ros.nodes.adaptation_node import AdaptationNode
+    node = _gait(context, omegaa=1.0, omega_start=0.5)
+    other = AdaptationNode(context=context, parameter_overrides=[
+        Parameter('omegaa', value=1.0), Parameter('omega_start', value=0.5)])
     try:
-        assert node.unknown_parameter_warnings() == [
-            "parameter 'omegaa' is not a parameter of snake_gait and is ignored; did you "
-            "mean 'omega'?"]
+        assert "parameter 'omegaa' is not a parameter of snake_gait and is ignored; did you " \
+            "mean 'omega'?" in unknown_parameter_warnings([node])
+        # in one process: each name once; one that another node declares is not a mistake
+        lines = unknown_parameter_warnings([node, other])
+        assert lines == ["parameter 'omegaa' is not a parameter of any node of this process "
+                         "and is ignored; did you mean 'omega'?"], lines
     finally:
         node.destroy_node()
+        other.destroy_node()
 
 
 @pytest.mark.parametrize('name, value, expected', [

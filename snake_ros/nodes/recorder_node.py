@@ -209,14 +209,20 @@ class RecorderNode(Node):
 
 
 def _recorder(options):
-    overrides = []
-    if options.output is not None:      # BagError (a ValueError): one line, exit code 1
-        overrides = [Parameter('output', value=check_new_bag_dir(options.output, '--output'))]
+    overrides = [] if options.output is None else [Parameter('output', value=options.output)]
     return RecorderNode(parameter_overrides=overrides)
 
 
+def _new_bag_dir(path):
+    import argparse
+    try:
+        return check_new_bag_dir(path, '--output')
+    except ValueError as error:          # BagError
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def _add_arguments(parser):
-    parser.add_argument('-o', '--output', default=None,
+    parser.add_argument('-o', '--output', default=None, type=_new_bag_dir,
                         help='bag directory to create; it must not exist (or -p output:=DIR)')
 
 

@@ -217,8 +217,8 @@ class SnakeNode(Node):
       (rclpy's own exception says it in a sentence that ends the traceback);
     - ``defaults`` ({name: value}, e.g. bringup's config/snake.yaml) replace the declared
       defaults, and any start-up value (command line, parameter file) wins over them;
-    - :meth:`unknown_parameter_warnings` names each start-up value that the node did not
-      declare, with the nearest declared name.
+    - :meth:`unknown_parameters` names each start-up value that the node did not declare
+      (``ros_process.unknown_parameter_warnings`` reports them with the nearest name).
 
     The start-up values come through rclpy's public API: with
     ``automatically_declare_parameters_from_overrides`` the Node constructor hands every
@@ -279,25 +279,9 @@ class SnakeNode(Node):
             entries.append((entry[0], value, descriptor))
         return super().declare_parameters(namespace, entries, ignore_override=True)
 
-    def unknown_parameter_warnings(self, known_elsewhere=()) -> list:
-        """
-        One line per start-up value that the node did not declare (it is ignored).
-
-        A name that no parameter of this node is close to and that ``known_elsewhere``
-        holds (another node's parameter, e.g. from a shared ``/**`` section) is not
-        reported.
-        """
-        import difflib
-        declared = list(self.get_parameters_by_prefix(''))
-        lines = []
-        for name in sorted(self._startup_values or {}):
-            close = difflib.get_close_matches(name, declared, n=1, cutoff=0.6)
-            if not close and name in known_elsewhere:
-                continue
-            hint = f'; did you mean {close[0]!r}?' if close else ''
-            lines.append(f'parameter {name!r} is not a parameter of {self.get_name()} and '
-                         f'is ignored{hint}')
-        return lines
+    def unknown_parameters(self) -> list:
+        """Return the names of the start-up values that the node did not declare (ignored)."""
+        return sorted(self._startup_values or {})
 
     def set_parameters(self, parameter_list):
         return super().set_parameters(self._integers_as_doubles(parameter_list))

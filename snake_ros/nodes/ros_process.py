@@ -74,14 +74,31 @@ def build(prog: str, factory):
         raise SystemExit(0)
 
 
+def unknown_parameter_warnings(nodes) -> list:
+    """
+    One line per start-up value that no node of ``nodes`` declares, with the nearest name.
+
+    Each is named once (a ``/**`` value reaches every node); one that another node
+    declares is that node's (a shared section), not a mistake.
+    """
+    import difflib
+    declared = sorted(set().union(*(node.get_parameters_by_prefix('') for node in nodes)))
+    unknown = sorted(set().union(*(getattr(node, 'unknown_parameters', list)()
+                                   for node in nodes)) - set(declared))
+    where = nodes[0].get_name() if len(nodes) == 1 else 'any node of this process'
+    lines = []
+    for name in unknown:
+        close = difflib.get_close_matches(name, declared, n=1, cutoff=0.6)
+        hint = f'; did you mean {close[0]!r}?' if close else ''
+        lines.append(f'parameter {name!r} is not a parameter of {where} and is ignored{hint}')
+    return lines
+
+
 def report_start_up(nodes) -> None:
     """Warn about start-up values no node takes; log each node's settings in force."""
-    declared = {node.get_name(): set(node.get_parameters_by_prefix('')) for node in nodes}
+    for text in unknown_parameter_warnings(nodes):
+        nodes[0].get_logger().warning(text)
     for node in nodes:
-        elsewhere = set().union(*(names for name, names in declared.items()
-                                  if name != node.get_name()))
-        for text in getattr(node, 'unknown_parameter_warnings', lambda _: [])(elsewhere):
-            node.get_logger().warning(text)
         values = {n: p.value for n, p in node.get_parameters_by_prefix('').items()}
         node.get_logger().info(effective_settings(node.get_name(), values))
 
@@ -124,4 +141,5 @@ def run_node(factory, args=None, description: str = '', add_arguments=None) -> N
         rclpy.try_shutdown()
 
 
-__all__ = ['parse_args', 'init', 'build', 'report_start_up', 'spin', 'run_node']
+__all__ = ['parse_args', 'init', 'build', 'unknown_parameter_warnings', 'report_start_up',
+           'spin', 'run_node']
