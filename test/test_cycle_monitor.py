@@ -132,3 +132,19 @@ def test_cycle_stats_properties():
     stats = CycleStats(1.0, 3.0, 0.25)
     assert stats.duration == 2.0
     assert stats.mean_omega == pytest.approx(math.pi)
+
+
+def test_the_monitor_and_the_model_runner_take_the_same_cycle_mean():
+    """At a fixed step that fits the cycle, the monitor's mean is ``cycle_mean``'s, the runner's."""
+    from snake_ros.model.separation import cycle_mean
+    steps, dt = 400, 0.0025
+    omega = 2 * math.pi / (steps * dt)
+    times = dt * np.arange(2 * steps + 1)
+    speeds = 0.3 + 0.1 * np.sin(3 * omega * times + 0.2) + 0.01 * times
+    cycles = feed(CycleMonitor(), times, speeds, np.full_like(times, omega))
+    assert len(cycles) == 2
+    for k, cycle in enumerate(cycles):
+        expected = cycle_mean(speeds[k * steps:(k + 1) * steps + 1])
+        assert cycle.mean_forward_speed == pytest.approx(expected, rel=1e-12)
+    assert cycles[1].mean_forward_speed != pytest.approx(cycles[0].mean_forward_speed,
+                                                         rel=1e-6)

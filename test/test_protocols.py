@@ -18,6 +18,7 @@ import pytest
 from snake_ros.model import protocols
 from snake_ros.model.measures import run_gait
 from snake_ros.model.params import GaitParams, RobotParams
+from snake_ros.model.runner import GaitRunner, StepState
 
 GAIT = GaitParams()
 
@@ -69,7 +70,7 @@ def test_ramp_boundaries_keep_phase_joints_pose_and_momentum_continuous():
     model = IndependentSnake.from_attributes(robot)
     weight = robot.module_mass * robot.gravity
     grid = [200.0, 300.0, 450.0, 700.0, 1100.0]
-    run = protocols.CycleRun(robot, GAIT)
+    run = GaitRunner(robot, GAIT)
     previous = None
     for n, omega_deg in enumerate(grid):
         omega = math.radians(omega_deg)
@@ -105,7 +106,7 @@ def test_ramp_boundaries_keep_phase_joints_pose_and_momentum_continuous():
             assert abs(l_new - l_old) <= 1.01 * impulse * robot.total_length
             # ... whereas with η held, the jump of q̇ alone would change the momentum
             # more than ten times as much: η follows q̇ so that the momentum carries over.
-            frozen = protocols.StepState(first.phase, first.q, first.qd, first.pose,
+            frozen = StepState(first.phase, first.q, first.qd, first.pose,
                                          old_last.eta)
             p_frozen, _ = _momenta(model, frozen)
             assert np.hypot(*(p_frozen - p_old)) > 10 * np.hypot(*(p_new - p_old))
@@ -134,7 +135,7 @@ def test_independent_formulation_reproduces_a_short_ramp():
     the cycle means) is the same code at any ε.
     """
     robot = RobotParams(mu_s=0.6, mu_k=0.48, friction_velocity_eps=0.05)
-    run = protocols.CycleRun(robot, GAIT, dt_max=1.0, steps_per_cycle=102400)
+    run = GaitRunner(robot, GAIT, dt_max=1.0, steps_per_cycle=102400)
     ours = []
     for omega_deg in RAMP_DEG:
         run.hold(math.radians(omega_deg))
@@ -144,13 +145,13 @@ def test_independent_formulation_reproduces_a_short_ramp():
                               GAIT.wave_number, GAIT.direction, rtol=1e-9, atol=1e-11)
     np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-6)
     # the steps of ω matter: the ramp is not four cycles from rest
-    rest = [protocols.CycleRun(robot, GAIT, dt_max=1.0, steps_per_cycle=1600)
+    rest = [GaitRunner(robot, GAIT, dt_max=1.0, steps_per_cycle=1600)
             for _ in RAMP_DEG]
     for r, w in zip(rest, RAMP_DEG):
         r.hold(math.radians(w))
     assert abs(rest[2].cycle().mean_v1x - theirs[2]) > 1e-3
     # and the default step is close: within 0.05 % of the speed
-    run = protocols.CycleRun(robot, GAIT)
+    run = GaitRunner(robot, GAIT)
     for omega_deg, reference in zip(RAMP_DEG, theirs):
         run.hold(math.radians(omega_deg))
         assert run.cycle().mean_v1x == pytest.approx(reference, rel=5e-4)
@@ -164,7 +165,7 @@ def test_ramp_runs_the_grid_in_one_simulation():
     assert [c.omega_deg_s for c in cells] == grid
     assert calls == [1] * 6 and all(c.cycles == 2 for c in cells)
     # The same by hand: one CycleRun, two cycles per value, the second measured.
-    run = protocols.CycleRun(robot, GAIT)
+    run = GaitRunner(robot, GAIT)
     for cell, omega_deg in zip(cells, grid):
         run.hold(math.radians(omega_deg))
         run.cycle()
@@ -174,7 +175,7 @@ def test_ramp_runs_the_grid_in_one_simulation():
 
 
 def _cycle_means(robot, omega_deg, count):
-    run = protocols.CycleRun(robot, GAIT)
+    run = GaitRunner(robot, GAIT)
     run.hold(math.radians(omega_deg))
     return [run.cycle() for _ in range(count)]
 

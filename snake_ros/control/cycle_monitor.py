@@ -4,7 +4,8 @@ Cycle-mean forward speed, one value per complete undulation cycle (docs/model.md
 A cycle is a phase advance of 2π of the gait, φ = ∫ω dt, so it stays one cycle when
 ω changes on the way.  Samples are (t, v_forward, ω): time (s), the head's forward
 speed (m/s, head-first positive, odom twist.linear.x) and the ω in use (rad/s).  Both
-integrals are trapezoidal, and a cycle ends at the exact instant (interpolated
+integrals are trapezoidal (the mean is ``model.separation.cycle_mean``, the model
+runner's), and a cycle ends at the exact instant (interpolated
 inside the sample interval) at which φ reaches 2π; the remainder starts the next one.
 No rclpy here: the adaptation node feeds it and the tests drive it directly.
 """
@@ -14,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 
+from ..model.separation import cycle_mean
 from ..model.validation import check_finite, check_positive, check_range
 
 TWO_PI = 2.0 * math.pi
@@ -59,7 +61,8 @@ class CycleMonitor:
         self._last = None        # (t, v, omega) of the previous sample
         self._t_start = None     # start time of the cycle in progress
         self._phase = 0.0        # φ accumulated in the cycle in progress (rad)
-        self._distance = 0.0     # ∫v dt accumulated in the cycle in progress (m)
+        self._speeds = []        # v at the start of the cycle and at each sample since (m/s)
+        self._intervals = []     # the durations between them (s)
 
     @property
     def phase(self) -> float:
@@ -93,24 +96,25 @@ class CycleMonitor:
         s_done = 0.0                                 # fraction of the interval consumed
         while True:
             omega_a = omega0 + (omega - omega0) * s_done
-            v_a = v0 + (v_forward - v0) * s_done
             rest = 1.0 - s_done
             d_phase_full = 0.5 * (omega_a + omega) * rest * dt
             needed = TWO_PI - self._phase
             if d_phase_full < needed:
                 self._phase += d_phase_full
-                self._distance += 0.5 * (v_a + v_forward) * rest * dt
+                self._speeds.append(v_forward)
+                self._intervals.append(rest * dt)
                 break
             # φ(σ) = ω_a σ dt + (ω - ω0) σ² dt / 2 = needed, σ ∈ (0, rest].
             sigma = self._crossing(omega_a, omega - omega0, dt, needed, rest)
             v_c = v0 + (v_forward - v0) * (s_done + sigma)
             t_c = t0 + (s_done + sigma) * dt
-            self._distance += 0.5 * (v_a + v_c) * sigma * dt
-            duration = t_c - self._t_start
-            completed.append(CycleStats(self._t_start, t_c, self._distance / duration))
+            self._speeds.append(v_c)
+            self._intervals.append(sigma * dt)
+            completed.append(CycleStats(self._t_start, t_c,
+                                        cycle_mean(self._speeds, self._intervals)))
             self._t_start = t_c
             self._phase = 0.0
-            self._distance = 0.0
+            self._speeds, self._intervals = [v_c], []
             s_done += sigma
             if s_done >= 1.0:
                 break
@@ -121,7 +125,7 @@ class CycleMonitor:
         self._last = (t, v, omega)
         self._t_start = t
         self._phase = 0.0
-        self._distance = 0.0
+        self._speeds, self._intervals = [v], []
 
     @staticmethod
     def _crossing(omega_a: float, d_omega: float, dt: float, needed: float, rest: float) -> float:

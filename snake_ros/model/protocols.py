@@ -12,9 +12,9 @@ The three ways to measure one (μ, ω) cell of the sweep: ``ramp``, ``steady`` a
 - ``rest``: each cell from rest, ``settle_cycles`` cycles, then one measured cycle (the
   start-up transient is still in it).
 
-The measures of a cycle are those of ``snake_ros.model.measures``: v1x = |cycle mean of V_1x|
-(m/s, trapezoidal over the cycle's steps), the slip factor of Eq. 21 (%) and the CoM speed
-D/T of Eqs. 29-30 (m/s).  No rclpy.
+Each protocol steps the model through ``runner.GaitRunner``; the measures of a cycle are
+its ``CycleMeasure``: v1x = |cycle mean of V_1x| (m/s, trapezoidal over the cycle's steps),
+the slip factor of Eq. 21 (%) and the CoM speed D/T of Eqs. 29-30 (m/s).  No rclpy.
 """
 
 from __future__ import annotations
@@ -25,10 +25,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .dynamics import default_dt, SnakeSimulation, zero_momentum_head_velocity
-from .gait import SerpenoidGait
-from .measures import slip_factor
-from .params import FrictionZones, GaitParams, RobotParams
+from .params import GaitParams, RobotParams
+from .runner import CycleMeasure, GaitRunner
 
 PROTOCOLS = ('ramp', 'steady', 'rest')
 DEFAULT_SETTLE = {'ramp': 0, 'steady': None, 'rest': 1}
@@ -43,7 +41,6 @@ OMEGA_DEG_MIN = 1.0              # deg/s
 OMEGA_DEG_MAX = 36000.0          # deg/s (100 Hz)
 MAX_SETTLE_CYCLES = 1000
 MAX_CYCLES_LIMIT = 1000
-CHUNK_STEPS = 65536              # steps integrated per call, bounds memory at low ω
 
 
 @dataclass(frozen=True)
@@ -65,142 +62,6 @@ class CellResult:
     com_speed_m_s: float
     cycles: int
     converged: bool
-
-
-@dataclass(frozen=True)
-class CycleMeasure:
-    """One simulated cycle at constant ω: the cycle means and where the cycle ended."""
-
-    omega: float             # rad/s
-    celerity: float          # c = ω/k, m/s
-    mean_v1x: float          # signed cycle mean of V_1x in F_1, m/s
-    v1x: float               # |mean_v1x|, m/s
-    slip_percent: float      # Eq. 21, %
-    com_speed: float         # D/T, Eqs. 29-30, m/s
-    steps: int               # integration steps in the cycle
-    dt: float                # s
-
-
-@dataclass(frozen=True)
-class StepState:
-    """
-    The state after one integration step.
-
-    φ (rad), q (rad), q̇ (rad/s), head pose (x, y m, θ rad) and head twist η_1
-    (m/s, m/s, rad/s in F_1).
-    """
-
-    phase: float
-    q: np.ndarray
-    qd: np.ndarray
-    pose: np.ndarray
-    eta: np.ndarray
-
-
-class CycleRun:
-    """
-    One continuous simulation from rest, advanced one complete gait cycle at a time.
-
-    ``hold(omega)`` sets the ω of the following cycles (rad/s); it may only be called at a
-    cycle boundary, where the phase is φ = 2πn.  The first ``hold`` starts the robot at
-    rest (head twist zero, joints on the gait at φ = 0).  Each ω gets its own step
-    ``dt = T / round(T / default_dt(ω))`` (a whole number of steps per cycle); on a change
-    of step the integrator restarts its two-step history.  Between changes of ω the phase
-    is φ_0 + ω·dt·k over the held cycles, the same samples ``measures.run_gait`` uses, so a
-    run that holds one ω reproduces it bit for bit.
-    """
-
-    def __init__(self, robot: RobotParams, gait: GaitParams, zones: FrictionZones | None = None,
-                 dt_max: float = 2.0e-3, steps_per_cycle: int = 400):
-        self.robot = robot
-        self.serpenoid = SerpenoidGait(robot, gait)
-        self.zones = zones
-        self.dt_max = float(dt_max)
-        self.steps_per_cycle = int(steps_per_cycle)
-        self.sim: SnakeSimulation | None = None
-        self.cycles = 0                 # complete cycles simulated so far
-        self.omega: float | None = None
-        self._block_phase = 0.0         # φ at the start of the current hold, rad
-        self._block_steps = 0           # steps since the start of the current hold
-        self._steps = 0
-        self._dt = 0.0
-        self._jump = False              # ω changed at this boundary: q̇ and η jump
-        self.ends: tuple | None = None  # (first, last) StepState of the last cycle
-
-    @property
-    def phase(self) -> float:
-        """φ now (rad)."""
-        return self._block_phase + self.omega * self._dt * self._block_steps \
-            if self.omega is not None else 0.0
-
-    def step_for(self, omega: float) -> tuple[int, float]:
-        """Return (steps per cycle, dt in s) used at ω (rad/s)."""
-        period = self.serpenoid.period(omega)
-        dt = default_dt(omega, self.dt_max, self.steps_per_cycle)
-        steps = max(int(round(period / dt)), 4)
-        return steps, period / steps
-
-    def hold(self, omega: float) -> None:
-        """Run the following cycles at ω (rad/s), starting at the current boundary."""
-        if not (math.isfinite(omega) and omega > 0.0):
-            raise ValueError(f'omega = {omega!r} is not allowed: must be > 0 rad/s')
-        steps, dt = self.step_for(omega)
-        if self.sim is None:
-            self.sim = SnakeSimulation(self.robot, self.zones, dt)
-            q0, qd0, _ = self.serpenoid.joint_motion(0.0, omega)
-            self.sim.reset(q0, qd0)
-        else:
-            self.sim.set_dt(dt)
-            self._jump = float(omega) != self.omega
-        self.omega = float(omega)
-        self._steps, self._dt = steps, dt
-        self._block_phase = 0.0 if self.cycles == 0 else 2.0 * math.pi * self.cycles
-        self._block_steps = 0
-
-    def cycle(self) -> CycleMeasure:
-        """
-        Simulate one complete cycle at the held ω and measure it.
-
-        Long cycles are stepped in chunks of CHUNK_STEPS (same samples, same result), so
-        memory stays bounded at low ω.  ``self.ends`` then holds the first and the last
-        step of the cycle (``StepState``).
-        """
-        if self.sim is None:
-            raise RuntimeError('CycleRun.cycle() before hold(omega)')
-        omega, steps, dt, sim = self.omega, self._steps, self._dt, self.sim
-        com_start = sim.com()
-        v1x_samples = np.empty(steps + 1)
-        v1x_samples[0] = sim.eta[0]
-        if self._jump:
-            # The cycle starts just after the step in q̇: the composite momentum
-            # M+ η_1 + M^T q̇ (Eq. 23) carries over, so η_1 jumps with q̇.
-            _, qd_start, _ = self.serpenoid.joint_motion(self._block_phase, omega)
-            v1x_samples[0] = (sim.eta + zero_momentum_head_velocity(self.robot, sim.q, qd_start)
-                              - zero_momentum_head_velocity(self.robot, sim.q, sim.qd))[0]
-            self._jump = False
-        first = None
-        for begin in range(0, steps, CHUNK_STEPS):
-            end = min(steps, begin + CHUNK_STEPS)
-            phase = self._block_phase + omega * dt * np.arange(self._block_steps + begin + 1,
-                                                               self._block_steps + end + 1)
-            q, qd, _ = joints = self.serpenoid.joint_motion(phase, omega)
-            record = sim.advance(*joints)
-            v1x_samples[begin + 1:end + 1] = record.eta[:, 0]
-            if first is None:
-                first = StepState(float(phase[0]), q[0], qd[0], record.pose[0], record.eta[0])
-        last = StepState(float(phase[-1]), q[-1], qd[-1], record.pose[-1], record.eta[-1])
-        self.ends = (first, last)
-        com_end = sim.com()
-        self._block_steps += steps
-        self.cycles += 1
-        # Trapezoidal cycle mean of V_1x, including the sample at the start of the cycle.
-        mean_v1x = float(np.sum(v1x_samples[1:] + v1x_samples[:-1]) / (2.0 * steps))
-        v1x = abs(mean_v1x)
-        celerity = self.serpenoid.celerity(omega)
-        period = self.serpenoid.period(omega)
-        com_speed = float(np.hypot(*(com_end - com_start))) / period        # Eqs. 29-30
-        return CycleMeasure(omega, celerity, mean_v1x, v1x, slip_factor(celerity, v1x),
-                            com_speed, steps, dt)
 
 
 def _result(omega_deg: float, measure: CycleMeasure, cycles: int, converged: bool) -> CellResult:
@@ -288,7 +149,7 @@ def run_cell(robot: RobotParams, gait: GaitParams, protocol: str, omega_deg: flo
         raise ValueError("--protocol = 'ramp' is not a single cell: use run_ramp over the "
                          'whole grid')
     validate_protocol_options(protocol, [omega_deg], settle_cycles, max_cycles)
-    run = CycleRun(robot, gait)
+    run = GaitRunner(robot, gait)
     run.hold(math.radians(omega_deg))
     if protocol == 'rest':
         settle = DEFAULT_SETTLE['rest'] if settle_cycles is None else settle_cycles
@@ -319,7 +180,7 @@ def run_ramp(robot: RobotParams, gait: GaitParams, omega_deg: Sequence[float],
     """
     settle = DEFAULT_SETTLE['ramp'] if settle_cycles is None else settle_cycles
     validate_protocol_options('ramp', omega_deg, settle, None)
-    run = CycleRun(robot, gait)
+    run = GaitRunner(robot, gait)
     results = []
     for value in omega_deg:
         run.hold(math.radians(value))

@@ -1,8 +1,10 @@
 """
-Slip factor (Eq. 21) and the point-of-separation rule, without the physics.
+Cycle mean, slip factor (Eq. 21) and the point-of-separation rule, without the physics.
 
-What the controller needs to judge a measured cycle: ε from the celerity and the cycle-mean
-forward speed, and the thresholds that mark separation.  Imports numpy and the range
+What the controller needs to judge a measured cycle: the trapezoidal cycle mean of a
+speed (the one implementation, for the model's ``runner.GaitRunner`` and the adaptation
+node's ``CycleMonitor``), ε from the celerity and the cycle-mean forward speed, and the
+thresholds that mark separation.  Imports numpy and the range
 checks only (no dynamics, no numba, no rclpy), so the adaptation node can use it without
 loading the simulator.  ``snake_ros.model.measures`` re-exports every name here.
 """
@@ -17,6 +19,20 @@ from .validation import check_range
 
 SEPARATION_THRESHOLD_PP = 1.0   # slip above plateau + this (percentage points) marks separation
 NO_PLATEAU_SLIP = 50.0          # a lowest-ω slip above this (%) means no grip at all
+
+
+def cycle_mean(samples, intervals=None) -> float:
+    """
+    Trapezoidal mean of one cycle's samples v_0 .. v_n (any unit).
+
+    ``intervals`` are the n durations between them (s); None means equal intervals, where
+    the mean is Σ(v_i + v_{i+1}) / 2n.
+    """
+    samples = np.asarray(samples, dtype=float)
+    if intervals is None:
+        return float(np.sum(samples[1:] + samples[:-1]) / (2.0 * (samples.size - 1)))
+    intervals = np.asarray(intervals, dtype=float)
+    return float(np.sum((samples[1:] + samples[:-1]) * intervals) / (2.0 * np.sum(intervals)))
 
 
 def slip_factor(celerity: float, v1x: float) -> float:

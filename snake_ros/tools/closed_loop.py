@@ -1,7 +1,8 @@
 """
 The closed loop on the model: ``SnakeSimulation`` and a strategy, one cycle at a time.
 
-``run_model`` runs a scenario as the nodes do it: the gait's phase integral
+``run_model`` runs a scenario as the nodes do it, stepping the model through
+``runner.GaitRunner`` (its cycle measure): the gait's phase integral
 (``OmegaSchedule``) reaches a new ω by the gait node's smoothstep ramp of
 ``omega_ramp_time`` that starts ``omega_lead_time`` after the command, and a cycle (2π
 of phase at the new ω) starts when the ramp ends; the strategy sees every cycle and
@@ -20,10 +21,10 @@ import numpy as np
 from .reporting import progress_bar
 from .scenario import build_strategy, Scenario
 from ..control.strategy import CycleMeasurement, Strategy
-from ..model.dynamics import module_frames, SnakeSimulation
+from ..model.dynamics import module_frames
 from ..model.gait import OmegaSchedule, SerpenoidGait
-from ..model.measures import slip_factor
 from ..model.params import GaitNodeParams, GaitParams, RobotParams, SimulatorSettings
+from ..model.runner import GaitRunner
 
 # The nodes' defaults of the loop's timing, from their dataclasses:
 DEFAULT_RAMP_TIME = GaitNodeParams.omega_ramp_time     # s
@@ -94,11 +95,10 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
                                              mu_k=scenario.mu_k(scenario.mu_s))
     gait = gait or GaitParams()
     strategy = strategy or build_strategy(scenario)
-    serpenoid = SerpenoidGait(robot, gait)
+    runner = GaitRunner(robot, gait, scenario.zones)
+    serpenoid = runner.serpenoid
     omega = strategy.reset(scenario.omega_start).omega
-    sim = SnakeSimulation(robot, scenario.zones, dt)
-    q0, qd0, _ = serpenoid.joint_motion(0.0, omega)
-    sim.reset(q0, qd0, pose=crawl_pose(robot, gait))
+    sim = runner.start(omega, dt, pose=crawl_pose(robot, gait))
     omegas = OmegaSchedule(omega, sim.t)
     schedule = list(scenario.schedule)
     state = strategy.state
@@ -108,7 +108,9 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
     bar = progress_bar(total, f'adapt {scenario.name}', 'cycle', progress)
     rows = [] if rows is None else rows
 
-    def advance(count):
+    def advance(begin, end):
+        """Steps begin+1 .. end from now (sim.t is at step begin); their V_1x."""
+        count = end - begin
         times = sim.t + dt * np.arange(1, count + 1)
         phase, omega_now, omega_dot = omegas.sample(times)
         q, qd, qdd = serpenoid.joint_motion(phase, omega_now, omega_dot)   # Eqs. 16-18
@@ -122,7 +124,7 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
                 stop = min(count, start + max(to_change, 0))
             if stop > start:
                 record = sim.advance(q[start:stop], qd[start:stop], qdd[start:stop])
-                speeds.append(-record.eta[:, 0])
+                speeds.append(record.eta[:, 0])
                 if bag is not None:
                     bag.steps(record, q[start:stop], qd[start:stop], qdd[start:stop],
                               np.broadcast_to(omega_now, (count,))[start:stop], sim.robot)
@@ -135,15 +137,12 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
     for _ in range(total):
         if omega != omegas.target:
             omegas.command(sim.t, omega, ramp_time, lead_time)
-            advance(max(change_steps, 1))
+            advance(0, max(change_steps, 1))
         steps = max(8, int(round(2.0 * math.pi / (omega * dt))))
         t_start = sim.t
-        com_start = sim.com()
-        v_start = -sim.eta[0]
-        speeds = np.concatenate(([v_start], advance(steps)))
-        mean_forward = float(np.sum(speeds[1:] + speeds[:-1]) / (2.0 * steps))
-        period = steps * dt
-        celerity = serpenoid.celerity(omega)
+        cycle = runner.measure(steps, omega, steps * dt, advance)
+        mean_forward = -cycle.mean_v1x          # head-first positive
+        celerity = cycle.celerity
         measurement = CycleMeasurement(sim.t, omega, celerity, mean_forward)
         seen = measurement_hook(measurement) if measurement_hook else measurement
         decision = strategy.update(seen)
@@ -152,9 +151,8 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
                    else sim.robot.mu_s)
         rows.append(CycleRow(
             time_s=sim.t, omega_rad_s=omega, celerity_m_s=celerity, v1x_m_s=mean_forward,
-            slip_percent=slip_factor(celerity, mean_forward), mu_s_head=mu_head,
-            state=state, t_start=t_start,
-            com_speed=float(np.hypot(*(sim.com() - com_start))) / period,
+            slip_percent=cycle.slip_percent, mu_s_head=mu_head,
+            state=state, t_start=t_start, com_speed=cycle.com_speed,
             head_x=head_x, next_omega=decision.omega, next_state=decision.state))
         if bag is not None:
             bag.cycle(sim.t, rows[-1].slip_percent)

@@ -41,6 +41,7 @@ from .sweep_report import (plot_figures, plot_protocols, PROTOCOLS_FIGURE,  # no
 from ..model import protocols  # noqa: E402
 from ..model.params import (gait_params_from, GaitParams, load_param_file,  # noqa: E402
                             robot_params_from, RobotParams)
+from ..model.runner import GaitRunner  # noqa: E402
 from ..model.validation import check_range  # noqa: E402
 
 DEFAULT_MU_S = '0,0.2,0.4,0.6,0.8,1.0'
@@ -95,7 +96,7 @@ def _run_task(task):
 
 def _warm_up(robot: RobotParams, gait: GaitParams) -> None:
     """Compile the kernels once before workers fork, so each worker inherits them."""
-    run = protocols.CycleRun(robot, gait)
+    run = GaitRunner(robot, gait)
     run.hold(math.radians(2000.0))
     run.cycle()
 
