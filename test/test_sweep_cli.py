@@ -325,3 +325,34 @@ def test_signal_while_writing_finishes_the_csvs_and_says_so(tmp_path):
     assert len(lines) == 1 and 'while writing' in lines[0] and 'are complete' in lines[0]
     assert _assert_whole(str(out), 2) == ['0.6']
     assert not [n for n in os.listdir(out) if n.endswith('.png')]
+
+
+def test_a_stopped_steady_sweep_keeps_its_cells_and_resume_finishes(tmp_path):
+    """Ctrl-C mid-run: the finished cells stay in the study journal; --resume ends the run."""
+    out = tmp_path / 'o'
+    argv = ['--protocol', 'steady', '--mu-s', '0.2,0.6', '--omega-deg', '20:1000:40',
+            '--jobs', '2', '--no-progress']
+    run = Sweep(argv + ['--out', str(out)])
+    journal = out / 'journal.csv'
+
+    def cells_kept(_):
+        return journal.exists() and len(journal.read_text().splitlines()) >= 6
+    run.wait_for(cells_kept, 'finished cells in the journal')
+    run.process.send_signal(signal.SIGINT)
+    code, _, stderr = run.finish()
+    assert code == 130 and 'Traceback' not in stderr, stderr
+    message = _lines(stderr)[-1]
+    assert message.startswith('sweep: stopped by SIGINT (steady)') and '--resume' in message
+    done, total = re.search(r'(\d+) of (\d+) cells kept in', message).groups()
+    assert 5 <= int(done) < int(total) == 80
+    assert len(journal.read_text().splitlines()) == int(done) + 1
+    refused = _run(argv + ['--out', str(out)])
+    assert refused.returncode == 2 and len(_lines(refused.stderr)) == 1
+    assert '--resume' in refused.stderr
+    resumed = _run(argv + ['--out', str(out), '--resume'])
+    assert resumed.returncode == 0, resumed.stderr
+    whole = _run(argv + ['--out', str(tmp_path / 'whole')])
+    assert whole.returncode == 0, whole.stderr
+    for name in ('sweep.csv', 'separation.csv'):
+        assert (out / name).read_bytes() == (tmp_path / 'whole' / name).read_bytes(), name
+    assert not journal.exists()

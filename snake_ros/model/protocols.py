@@ -168,15 +168,17 @@ def run_cell(robot: RobotParams, gait: GaitParams, protocol: str, omega_deg: flo
 
 def run_ramp(robot: RobotParams, gait: GaitParams, omega_deg: Sequence[float],
              settle_cycles: int = 0,
-             progress: Callable[[int], None] | None = None) -> list[CellResult]:
+             progress: Callable[[int], None] | None = None,
+             until: Callable[[list], bool] | None = None) -> list[CellResult]:
     """
     Run the paper's protocol for one μ (carried by ``robot``): one continuous run from rest.
 
     ω takes the values of ``omega_deg`` (deg/s, strictly ascending), each held
     ``settle_cycles`` + 1 complete cycles, the last of which is measured.  Returns one
     CellResult per grid value, in grid order.  ``progress(n)`` is called with the number
-    of cycles completed since the previous call (1 each cycle).  Raises ValueError as
-    ``validate_protocol_options``.
+    of cycles completed since the previous call (1 each cycle).  ``until(cells)``, called
+    after each cell with the cells so far, ends the run early when it returns True.
+    Raises ValueError as ``validate_protocol_options``.
     """
     settle = DEFAULT_SETTLE['ramp'] if settle_cycles is None else settle_cycles
     validate_protocol_options('ramp', omega_deg, settle, None)
@@ -189,4 +191,6 @@ def run_ramp(robot: RobotParams, gait: GaitParams, omega_deg: Sequence[float],
             if progress is not None:
                 progress(1)
         results.append(_result(value, measure, settle + 1, True))
+        if until is not None and until(results):
+            break
     return results

@@ -32,12 +32,13 @@ def reference_separations(robot: RobotParams, gait: GaitParams, mu_s_values,
 
     The default grid is 20°/s (the plateau) and 2 % steps from 60 to 2000°/s.
     """
-    from .sweep import run_sweep, separations
+    from .sweep import execute, separations, sweep_study
     grid = omega_deg if omega_deg is not None else default_reference_grid()
-    points = run_sweep(robot, gait, sorted(set(mu_s_values)), mu_k_ratio, grid,
-                       jobs=1, progress=False, protocol=protocol)
+    study = sweep_study(robot, gait, sorted(set(mu_s_values)), mu_k_ratio, grid,
+                        protocol=protocol)
+    execute(study, jobs=1, progress=False)
     return {sep.mu_s: (None if sep.omega_sep_deg_s is None else
-                       math.radians(sep.omega_sep_deg_s)) for sep in separations(points)}
+                       math.radians(sep.omega_sep_deg_s)) for sep in separations(study)}
 
 
 def default_reference_grid() -> list[float]:

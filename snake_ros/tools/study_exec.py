@@ -1,9 +1,10 @@
 """
 Where the cells of a study run: one task function and one executor interface.
 
-The executor interface covers a local process pool, a Dask LocalCluster and an existing
-Dask cluster.  Every mode hands back ``concurrent.futures`` futures (Dask through
-``Client.get_executor``), so the study's loop is the same code in all three.  A task is
+The executor interface covers this process (one worker, tasks run as they are submitted),
+a local process pool, a Dask LocalCluster and an existing Dask cluster.  Every mode hands
+back ``concurrent.futures`` futures (Dask through ``Client.get_executor``), so the study's
+loop is the same code in all four.  A task is
 one cell, or one μ-ramp (every ω of a group in one continuous run) for the ramp
 protocol; it is a pure function of its inputs, so a cell gives the same bits wherever
 and in whichever order it runs.  Numba's kernels are compiled (or loaded from numba's
@@ -17,12 +18,13 @@ import concurrent.futures as cf
 from dataclasses import dataclass
 import multiprocessing
 import os
-import signal
 import time
 
+from . import study_search
 from ..model import protocols as _protocols
 from ..model.params import GaitParams, RobotParams
 from ..model.protocols import PROTOCOLS
+from ..nodes import stop_signals
 
 
 @dataclass(frozen=True)
@@ -43,6 +45,7 @@ class Task:
     protocol: str
     settle_cycles: int | None
     max_cycles: int | None
+    find: str | None = None     # 'separation': a ramp stops past the separation threshold
 
     @property
     def cells(self) -> tuple:
@@ -73,11 +76,20 @@ def validate_protocol(protocol: str, omega_deg, settle_cycles, max_cycles) -> No
 
 
 def simulate(robot: RobotParams, gait: GaitParams, protocol: str, omega_deg, settle_cycles,
-             max_cycles) -> list[tuple]:
-    """Measures of each ω (deg/s) under ``protocol``: a list of tuples as in TaskResult."""
+             max_cycles, find: str | None = None) -> list[tuple]:
+    """
+    Measures of each ω (deg/s) under ``protocol``: a list of tuples as in TaskResult.
+
+    With ``find`` a ramp ends at its first cell past the separation threshold, so the list
+    may be shorter than ``omega_deg``.
+    """
     if protocol == 'ramp':
+        until = None
+        if find is not None:
+            def until(cells):
+                return study_search.ramp_should_stop([c.slip_percent for c in cells])
         cells = _protocols.run_ramp(robot, gait, list(omega_deg),
-                                    settle_cycles=settle_cycles or 0)
+                                    settle_cycles=settle_cycles or 0, until=until)
     else:
         cells = [_protocols.run_cell(robot, gait, protocol, w, settle_cycles=settle_cycles,
                                      max_cycles=max_cycles) for w in omega_deg]
@@ -111,24 +123,67 @@ def run_task(task: Task) -> TaskResult:
     """Run one task (in a worker process): warm up if this process has not, then simulate."""
     warm = warm_up()
     start, start_cpu = time.perf_counter(), time.thread_time()
-    measures = []
+    measures, cells = [], []
     for unit in task.units:
-        measures += simulate(unit.robot, unit.gait, task.protocol, unit.omega_deg,
-                             task.settle_cycles, task.max_cycles)
-    return TaskResult(task.cells, tuple(measures), os.getpid(), os.uname().nodename, warm,
+        done = simulate(unit.robot, unit.gait, task.protocol, unit.omega_deg,
+                        task.settle_cycles, task.max_cycles, task.find)
+        measures += done
+        cells += unit.cells[:len(done)]
+    return TaskResult(tuple(cells), tuple(measures), os.getpid(), os.uname().nodename, warm,
                       time.perf_counter() - start, time.thread_time() - start_cpu)
 
 
-def _pool_worker_init() -> None:
-    """Pool workers leave SIGINT to the study's main process, which stops them cleanly."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+class _Pool:
+    """
+    A forked multiprocessing pool behind ``concurrent.futures`` futures.
+
+    Unlike ProcessPoolExecutor it can stop at once: ``shutdown(cancel_futures=True)``
+    terminates the workers, running tasks included.  Workers ignore SIGINT (a terminal
+    sends it to the whole group) and leave the stop signals to the main process.
+    """
+
+    def __init__(self, jobs: int):
+        with stop_signals.blocked():      # workers never start with the parent's handlers
+            self._pool = multiprocessing.get_context('fork').Pool(
+                jobs, initializer=stop_signals.worker_ignores_stop_signals)
+
+    def submit(self, function, *args) -> cf.Future:
+        future = cf.Future()
+        future.set_running_or_notify_cancel()
+        self._pool.apply_async(function, args, callback=future.set_result,
+                               error_callback=future.set_exception)
+        return future
+
+    def shutdown(self, wait: bool = True, cancel_futures: bool = False) -> None:
+        if cancel_futures:
+            self._pool.terminate()
+        else:
+            self._pool.close()
+        if wait or cancel_futures:
+            self._pool.join()
+
+
+class _Inline:
+    """Run each task in this process as it is submitted (one worker, no fork)."""
+
+    def submit(self, function, *args) -> cf.Future:
+        future = cf.Future()
+        future.set_running_or_notify_cancel()
+        try:
+            future.set_result(function(*args))
+        except Exception as error:
+            future.set_exception(error)
+        return future
+
+    def shutdown(self, wait: bool = True, cancel_futures: bool = False) -> None:
+        pass
 
 
 class Runner:
     """
     A concurrent.futures executor plus what the study needs to know about it.
 
-    ``mode`` is 'pool', 'local-cluster' or 'scheduler'.  ``submit(task)`` returns a
+    ``mode`` is 'inline' (this process), 'pool', 'local-cluster' or 'scheduler'.  ``submit(task)`` returns a
     concurrent.futures.Future of a TaskResult; ``workers()`` the number of worker
     processes (threads for Dask) that can run tasks now; ``close(cancel)`` stops it.
     """
@@ -138,14 +193,13 @@ class Runner:
         self.parent_warm_up_s = 0.0
         self._cluster = None
         self._client = None
-        if mode == 'pool':
+        if mode in ('inline', 'pool'):
             # Forked workers inherit the kernels compiled here: one compile for the pool.
             self.parent_warm_up_s = warm_up()
-            self._jobs = jobs
-            self.executor = cf.ProcessPoolExecutor(
-                max_workers=jobs, mp_context=multiprocessing.get_context('fork'),
-                initializer=_pool_worker_init)
-            self.address = f'local process pool of {jobs}'
+            self._jobs = jobs if mode == 'pool' else 1
+            self.executor = _Pool(jobs) if mode == 'pool' else _Inline()
+            self.address = f'local process pool of {jobs}' if mode == 'pool' else \
+                'this process'
             return
         import logging
 
@@ -163,7 +217,8 @@ class Runner:
             self._client = Client(scheduler, timeout='20s')
             self.address = f'Dask scheduler {scheduler}'
         else:
-            raise ValueError(f'mode = {mode!r} is not allowed: pool, local-cluster or scheduler')
+            raise ValueError(f'mode = {mode!r} is not allowed: inline, pool, local-cluster or '
+                             'scheduler')
         # pure=False: every submission is a new task, never deduplicated by argument hash.
         self.executor = self._client.get_executor(pure=False)
 
@@ -171,6 +226,10 @@ class Runner:
         if self._client is None:
             return self._jobs
         return max(1, sum(self._client.nthreads().values()))
+
+    def window(self) -> int:
+        """Return how many tasks to keep submitted: 1 in this process, else 4 per worker + 4."""
+        return 1 if self.mode == 'inline' else 4 * self.workers() + 4
 
     def wait_for_workers(self, timeout: float = 60.0) -> None:
         """Block until a Dask cluster has at least one worker (pool: returns at once)."""
@@ -181,7 +240,7 @@ class Runner:
         return self.executor.submit(run_task, task)
 
     def close(self, cancel: bool = False) -> None:
-        """Stop: ``cancel`` drops queued tasks (a pool still finishes the running ones)."""
+        """Stop: ``cancel`` drops the tasks not finished (a pool terminates its workers)."""
         try:
             if self._client is None:
                 self.executor.shutdown(wait=True, cancel_futures=cancel)

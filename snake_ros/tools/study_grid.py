@@ -140,12 +140,15 @@ def check_axis_values(axis: Axis, robot: RobotParams, gait: GaitParams) -> None:
             raise ValueError(f'--grid {axis.name}: {error}') from None
 
 
-def scaled_robot(base: RobotParams, values: dict, grid_names) -> RobotParams:
+def scaled_robot(base: RobotParams, values: dict, grid_names,
+                 mu_k_ratio: float | None = None) -> RobotParams:
     """
     Return the base robot with the grid's robot ``values`` applied (validated).
 
     A module that is made heavier or longer keeps its shape: unless they are grid axes
     themselves, ``module_inertia`` scales with m·L² and ``contact_offset`` with L.
+    μ_k is ratio·μ_s rounded to 12 digits, or, with ``mu_k_ratio`` (the sweep's rule),
+    μ_s·mu_k_ratio as computed.
     """
     changes = {k: v for k, v in values.items() if k in ROBOT_AXES}
     mass = changes.get('module_mass', base.module_mass)
@@ -158,8 +161,10 @@ def scaled_robot(base: RobotParams, values: dict, grid_names) -> RobotParams:
             length != base.module_length:
         changes['contact_offset'] = base.contact_offset * length / base.module_length
     mu_s = changes.get('mu_s', base.mu_s)
-    ratio = values.get('mu_k_ratio', base_ratio(base))
-    changes['mu_k'] = clean(ratio * mu_s)
+    if mu_k_ratio is not None:
+        changes['mu_k'] = mu_s * mu_k_ratio
+    else:
+        changes['mu_k'] = clean(values.get('mu_k_ratio', base_ratio(base)) * mu_s)
     return base.replace(**changes)
 
 
@@ -187,9 +192,15 @@ class Group:
 
 
 class StudyGrid:
-    """Axes of one study on a base robot and gait; cells and groups in a fixed order."""
+    """
+    Axes of one study on a base robot and gait; cells and groups in a fixed order.
 
-    def __init__(self, axes: list[Axis], robot: RobotParams, gait: GaitParams):
+    ``mu_k_ratio`` (the sweep's preset) sets μ_k = μ_s·mu_k_ratio, unrounded, in every
+    group; by default μ_k follows the ``mu_k_ratio`` axis or the base robot's ratio.
+    """
+
+    def __init__(self, axes: list[Axis], robot: RobotParams, gait: GaitParams,
+                 mu_k_ratio: float | None = None):
         names = [axis.name for axis in axes]
         for name in names:
             check_axis_name(name)
@@ -210,6 +221,7 @@ class StudyGrid:
         self.omega_deg = self.axes[-1].values
         self.base_robot = robot
         self.base_gait = gait
+        self.mu_k_ratio = mu_k_ratio
         self.groups = self._groups()
 
     def _groups(self) -> list[Group]:
@@ -220,7 +232,7 @@ class StudyGrid:
         for index, multi in enumerate(np.ndindex(*shape) if shape else [()]):
             values = {a.name: a.values[i] for a, i in zip(self.group_axes, multi)}
             try:
-                robot = scaled_robot(self.base_robot, values, names)
+                robot = scaled_robot(self.base_robot, values, names, self.mu_k_ratio)
                 gait = scaled_gait(self.base_gait, values)
             except ValueError as error:
                 where = ', '.join(f'{k} = {format_value(v)}' for k, v in values.items())

@@ -30,11 +30,11 @@ def write_study_csv(study) -> str:
     return path
 
 
-def separations(study) -> list[dict]:
-    """One row per group: ω_sep (the measured protocol's) and the measures there."""
+def separations(study, groups=None) -> list[dict]:
+    """One row per group (all, or those of ``groups``): ω_sep and the measures there."""
     rows = []
     omegas = list(study.grid.omega_deg)
-    for group in study.grid.groups:
+    for group in (study.grid.groups if groups is None else groups):
         cells = study.grid.group_cells(group.index)
         block = study.floats[cells.start:cells.stop]
         index = (find_separation(omegas, block[:, 4]) if len(omegas) >= 2 else None)

@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from . import study_results
+from . import study_results, study_search
 from .output import atomic_open
 from .reporting import progress_bar
 from .study_exec import Runner, Task, Unit, validate_protocol
@@ -53,13 +53,19 @@ class Study:
     """One study: its grid, protocol, output directory and the cells done so far."""
 
     def __init__(self, grid: StudyGrid, protocol: str, settle_cycles: int | None,
-                 max_cycles: int | None, out_dir: str):
+                 max_cycles: int | None, out_dir: str | None, label: str = 'study',
+                 find: str | None = None):
         validate_protocol(protocol, grid.omega_deg, settle_cycles, max_cycles)
         self.grid = grid
         self.protocol = protocol
         self.settle_cycles = settle_cycles
         self.max_cycles = max_cycles
         self.out_dir = out_dir
+        self.label = label            # the progress bar's, e.g. 'sweep (ramp)'
+        if find is not None and find not in study_search.FINDS:
+            raise ValueError(f'--find = {find!r} is not allowed: use '
+                             f"{', '.join(study_search.FINDS)}")
+        self.find = find              # None: every cell; 'separation': the search
         self.columns = grid.names + [c for c in SWEEP_COLUMNS if c not in grid.names]
         n = grid.num_cells
         self.floats = np.full((n, _FLOATS), np.nan)
@@ -72,6 +78,10 @@ class Study:
             'max_cycles': max_cycles, 'axes': grid.describe(),
             'robot': asdict(grid.base_robot), 'gait': asdict(grid.base_gait),
             'columns': self.columns}
+        if grid.mu_k_ratio is not None:
+            self.manifest['mu_k_ratio'] = grid.mu_k_ratio
+        if find is not None:
+            self.manifest['find'] = find
 
     # ------------------------------------------------------------------ journal
     @property
@@ -209,25 +219,64 @@ class Study:
     def task(self, indices) -> Task:
         """Make a task of the units ``indices`` (see ``pending``)."""
         return Task(tuple(self.unit(i) for i in indices), self.protocol, self.settle_cycles,
-                    self.max_cycles if self.protocol == 'steady' else None)
+                    self.max_cycles if self.protocol == 'steady' else None, self.find)
 
+    def remove_journal(self) -> None:
+        """Remove journal.csv and study.json (the sweep's, once its results are written)."""
+        for name in (JOURNAL, MANIFEST):
+            path = os.path.join(self.out_dir, name)
+            if os.path.exists(path):
+                os.unlink(path)
+
+    # ------------------------------------------------------------------ search
+    def group_slips(self, group: int) -> dict:
+        """{grid index of ω: slip (%)} of the cells of ``group`` done so far."""
+        cells = self.grid.group_cells(group)
+        done = np.flatnonzero(self.done[cells.start:cells.stop])
+        return {int(i): float(self.floats[cells.start + i, 4]) for i in done}
+
+    def search_units(self, group: int) -> list[int]:
+        """The units (cells, or the group for ramp) a search of ``group`` needs next."""
+        n = len(self.grid.omega_deg)
+        slips = self.group_slips(group)
+        if self.protocol == 'ramp':
+            return [] if study_search.ramp_finished(slips, n) else [group]
+        start = self.grid.group_cells(group).start
+        return [start + i for i in study_search.next_indices(slips, n)]
+
+    def searched_groups(self) -> list:
+        """The groups whose search has finished (all of them once ``run`` returns)."""
+        return [g for g in self.grid.groups if not self.search_units(g.index)]
+
+    def non_monotone_groups(self) -> list:
+        """Searched groups whose slip comes back to the plateau above the first crossing."""
+        return [g for g in self.grid.groups
+                if study_search.non_monotone(self.group_slips(g.index))]
+
+    # --------------------------------------------------------------------- run
     def run(self, runner: Runner, journal, stop: StopRequest | None = None,
             progress: bool = True, batch: int = 1) -> dict:
         """
         Run every pending unit on ``runner``, ``batch`` units per task.
 
-        Each result is appended to ``journal``.
+        Each result is appended to ``journal`` (None: kept in memory only).  With
+        ``find`` the pending units are those the search of each group asks for, a round
+        at a time per group (see ``study_search``).
 
         Returns statistics (wall time, warm-ups, worker processes).  Raises StudyStopped
         when ``stop`` is requested (finished results are kept), RuntimeError naming the
         cell when a task fails.
         """
         stop = stop or StopRequest()
-        pending = self.pending()
         if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
             raise ValueError(f'batch = {batch!r} is not allowed: must be an integer >= 1')
-        num_tasks = -(-len(pending) // batch)
-        total = self.grid.num_cells
+        if self.find is None:
+            queue = [int(u) for u in self.pending()]
+        else:
+            queue = [u for g in self.grid.groups for u in self.search_units(g.index)]
+        queued = set(queue)
+        num_tasks = 0
+        total = self.grid.num_cells if self.find is None else None
         start = time.perf_counter()
         warm_ups = {}
         pids = {}
@@ -235,10 +284,11 @@ class Study:
         compute_cpu = {}
         in_flight: dict[cf.Future, Task] = {}
         runner.wait_for_workers()
-        window = 4 * runner.workers() + 4
-        next_task = 0
-        bar = None
+        window = runner.window()
+        bar = progress_bar(total, self.label, 'cell', progress, initial=int(self.done.sum()),
+                           smoothing=0.05)
         last_window_check = time.monotonic()
+        n = len(self.grid.omega_deg)
 
         def collect(future, task):
             nonlocal compute
@@ -250,44 +300,51 @@ class Study:
                                    f'{type(error).__name__}: {error}') from error
             for cell, measures in zip(result.cells, result.measures):
                 self.record(cell, measures)
-                journal.write(f'{cell},{self.lines[cell]}')
-            journal.flush()
+                if journal is not None:
+                    journal.write(f'{cell},{self.lines[cell]}')
+            if journal is not None:
+                journal.flush()
             key = (result.host, result.pid)
             pids[key] = pids.get(key, 0) + len(result.cells)
             if result.warm_up_s > 0:
                 warm_ups[key] = result.warm_up_s
             compute += result.compute_s
             compute_cpu[key] = compute_cpu.get(key, 0.0) + result.compute_cpu_s
-            if bar is not None:
-                bar.update(len(result.cells))
+            bar.update(len(result.cells))
+            if self.find is not None:
+                for unit in task.units:
+                    queued.discard(unit.cells[0] if self.protocol != 'ramp'
+                                   else unit.cells[0] // n)
+                for group in sorted({c // n for c in task.cells}):
+                    for u in self.search_units(group):
+                        if u not in queued:
+                            queued.add(u)
+                            queue.append(u)
 
         try:
-            while next_task < num_tasks or in_flight:
+            while queue or in_flight:
                 if stop.requested:
                     break
-                while next_task < num_tasks and len(in_flight) < window:
-                    task = self.task(pending[next_task * batch:(next_task + 1) * batch])
+                while queue and len(in_flight) < window and not stop.requested:
+                    task = self.task(queue[:batch])
+                    del queue[:batch]
                     in_flight[runner.submit(task)] = task
-                    next_task += 1
-                if bar is None:
-                    bar = progress_bar(total, 'study', 'cell', progress,
-                                       initial=int(self.done.sum()), smoothing=0.05)
+                    num_tasks += 1
                 finished, _ = cf.wait(list(in_flight), timeout=0.25,
                                       return_when=cf.FIRST_COMPLETED)
                 for future in finished:
                     collect(future, in_flight.pop(future))
                 if time.monotonic() - last_window_check > 2.0:   # workers may come and go
-                    window = 4 * runner.workers() + 4
+                    window = runner.window()
                     last_window_check = time.monotonic()
             if stop.requested:
                 runner.close(cancel=True)
                 for future, task in list(in_flight.items()):
                     if future.done() and not future.cancelled() and future.exception() is None:
                         collect(future, task)
-                raise StudyStopped(stop.signal, int(self.done.sum()), total)
+                raise StudyStopped(stop.signal, int(self.done.sum()), self.grid.num_cells)
         finally:
-            if bar is not None:
-                bar.close()
+            bar.close()
         return {'wall_s': time.perf_counter() - start, 'warm_ups': warm_ups,
                 'processes': pids, 'compute_s': compute, 'compute_cpu_s': compute_cpu,
                 'tasks': num_tasks}

@@ -3,13 +3,18 @@
 
     sweep --protocol ramp|steady|rest --mu-s 0,0.2,0.4,0.6,0.8,1.0 --mu-k-ratio 0.8 \
           --omega-deg 20:3000:150 --settle-cycles N --max-cycles N --out DIR \
-          --params FILE.yaml --jobs N
+          --params FILE.yaml --jobs N [--resume]
     sweep --compare [same grid options] --out DIR
 
 Writes DIR/sweep.csv, DIR/separation.csv and DIR/fig3_propulsion_speed.png,
 DIR/fig4_slip_factor.png, DIR/fig5_com_speed.png.  ``--compare`` runs the three
 protocols (DIR/ramp, DIR/steady, DIR/rest), draws DIR/protocols.png and prints the
-ω_sep table.  The protocols are those of ``snake_ros.model.protocols``.  No rclpy.
+ω_sep table.  The protocols are those of ``snake_ros.model.protocols``.
+
+The sweep is a preset of the study engine: a (μ_s, ω) ``study_run.Study`` run on a
+``study_exec.Runner`` (this process for ``--jobs 1``, else a process pool), with the
+study's journal in DIR while it runs (removed once the results are written), so a
+stopped sweep keeps its finished cells and ``--resume`` finishes it.  No rclpy.
 """
 
 from __future__ import annotations
@@ -24,24 +29,24 @@ if __name__ == '__main__':
 
 # I100: stop_signals has to be imported before everything else (see above).
 import argparse  # noqa: E402, I100
-from dataclasses import asdict, dataclass  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
 import math  # noqa: E402
-import multiprocessing  # noqa: E402
 import os  # noqa: E402
-import queue as queue_module  # noqa: E402
 import sys  # noqa: E402
 
+from . import study_results  # noqa: E402
 from .output import check_output_dir, OutputError, write_csv_atomic  # noqa: E402
-from .reporting import progress_bar  # noqa: E402
+from .study_exec import Runner  # noqa: E402
+from .study_grid import Axis, OMEGA_AXIS, StudyGrid  # noqa: E402
+from .study_run import StopRequest, Study, StudyStopped  # noqa: E402
 from .sweep_grid import (DEFAULT_MU_K_RATIO, DEFAULT_PROTOCOL, parse_list,  # noqa: E402
                          parse_omega_grid)
 from .sweep_report import (plot_figures, plot_protocols, PROTOCOLS_FIGURE,  # noqa: E402
                            Separation, SEPARATION_COLUMNS, separation_lines, separation_table,
-                           separations, SWEEP_COLUMNS, unconverged_summary)
+                           SWEEP_COLUMNS, unconverged_summary)
 from ..model import protocols  # noqa: E402
 from ..model.params import (gait_params_from, GaitParams, load_param_file,  # noqa: E402
                             robot_params_from, RobotParams)
-from ..model.runner import GaitRunner  # noqa: E402
 from ..model.validation import check_range  # noqa: E402
 
 DEFAULT_MU_S = '0,0.2,0.4,0.6,0.8,1.0'
@@ -67,50 +72,34 @@ class SweepPoint(protocols.CellResult):
 
 # --------------------------------------------------------------------- the sweep
 
-_PROGRESS_QUEUE = None            # set in each worker process
-
-
-def _worker_init(progress_queue) -> None:
-    global _PROGRESS_QUEUE
-    stop_signals.worker_ignores_stop_signals()
-    _PROGRESS_QUEUE = progress_queue
-
-
-def _report(units: int) -> None:
-    if _PROGRESS_QUEUE is not None:
-        _PROGRESS_QUEUE.put(units)
-
-
-def _run_task(task):
-    """One task in a worker or in-process: a whole ramp for one μ, or one cell."""
-    kind, robot, gait, mu_s, mu_k, omegas, settle, max_cycles, report = task
-    report = report or _report
-    robot = robot.replace(mu_s=mu_s, mu_k=mu_k)
-    if kind == 'ramp':
-        cells = protocols.run_ramp(robot, gait, omegas, settle, progress=report)
-    else:
-        cells = [protocols.run_cell(robot, gait, kind, omegas[0], settle, max_cycles)]
-        report(1)
-    return [SweepPoint(**asdict(c), mu_s=mu_s, mu_k=mu_k, protocol=kind) for c in cells]
-
-
-def _warm_up(robot: RobotParams, gait: GaitParams) -> None:
-    """Compile the kernels once before workers fork, so each worker inherits them."""
-    run = GaitRunner(robot, gait)
-    run.hold(math.radians(2000.0))
-    run.cycle()
-
 
 class SweepStopped(Exception):
-    """The sweep was stopped; ``points`` holds the μ values that completed, whole."""
+    """
+    The sweep was stopped; ``points`` holds the μ values that completed, whole.
+
+    ``done`` of ``total`` cells are in the study (and its journal, if it has one).
+    """
 
     def __init__(self, signal: 'stop_signals.Stopped', points: list[SweepPoint],
-                 mu_done: list, mu_total: int):
+                 mu_done: list, mu_total: int, done: int = 0, total: int = 0):
         super().__init__(signal.name)
         self.signal = signal
         self.points = points
         self.mu_done = mu_done
         self.mu_total = mu_total
+        self.done = done
+        self.total = total
+
+
+class _ToolStop(StopRequest):
+    """The study loop's stop request: the first stop signal the tool's handlers noted."""
+
+    def __init__(self):
+        pass
+
+    @property
+    def signal(self):
+        return stop_signals.tool_signal_received()
 
 
 def check_friction(robot: RobotParams, mu_s_values, mu_k_ratio: float) -> None:
@@ -124,17 +113,16 @@ def check_friction(robot: RobotParams, mu_s_values, mu_k_ratio: float) -> None:
                          'allowed: values repeat')
 
 
-def run_sweep(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: float,
-              omega_deg, settle_cycles: int | None = None, jobs: int = 1,
-              progress: bool = True, protocol: str = DEFAULT_PROTOCOL,
-              max_cycles: int | None = None) -> list[SweepPoint]:
+def sweep_study(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: float,
+                omega_deg, settle_cycles: int | None = None, protocol: str = DEFAULT_PROTOCOL,
+                max_cycles: int | None = None, out_dir: str | None = None) -> Study:
     """
-    All (μ_s, ω) cells by ``protocol``, ordered by μ_s then ω; ``jobs`` worker processes.
+    The sweep as a study: the grid (μ_s as given, then ω) of the study engine.
 
-    ``settle_cycles`` / ``max_cycles`` None take the protocol's defaults.  ``ramp`` runs
-    one task per μ (ω in the given, ascending, order); ``steady`` and ``rest`` one per
-    cell.  Raises ValueError for bad options (before any work), and SweepStopped when a
-    stop signal arrives inside ``stop_signals.raising()``.
+    μ_k = μ_s·``mu_k_ratio`` as computed, and the ω values as given (ascending for
+    ``ramp``; sorted for ``steady`` and ``rest``), so the cells are the sweep's to the
+    bit.  ``settle_cycles`` / ``max_cycles`` None take the protocol's defaults.  Raises
+    ValueError for bad options (one line).
     """
     mu_s_values = [float(m) for m in mu_s_values]
     omega_deg = [float(w) for w in omega_deg]
@@ -143,70 +131,80 @@ def run_sweep(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: flo
     if protocol != 'ramp':
         omega_deg = sorted(omega_deg)
     settle = protocols.DEFAULT_SETTLE[protocol] if settle_cycles is None else settle_cycles
-    if protocol == 'ramp':
-        tasks = [('ramp', robot, gait, mu, mu * mu_k_ratio, omega_deg, settle, None, None)
-                 for mu in mu_s_values]
-        units, unit = [len(omega_deg) * (settle + 1)] * len(tasks), 'cycle'
-        order = list(range(len(tasks)))
-    else:
-        tasks = [(protocol, robot, gait, mu, mu * mu_k_ratio, [w], settle, max_cycles, None)
-                 for mu in mu_s_values for w in omega_deg]
-        units, unit = [1] * len(tasks), 'cell'
-        # Low ω cells simulate the longest: start them first so the workers finish together.
-        order = sorted(range(len(tasks)), key=lambda i: tasks[i][5][0])
-    total = sum(units)
-    _warm_up(robot, gait)
-    results: list[list[SweepPoint] | None] = [None] * len(tasks)
-    bar = progress_bar(total, f'sweep ({protocol})', unit, progress)
-    jobs = max(1, min(int(jobs), len(tasks)))
-    try:
-        try:
-            if jobs == 1:
-                for i in order:
-                    task = tasks[i][:-1] + (bar.update,)
-                    results[i] = _run_task(task)
-            else:
-                _run_parallel(tasks, order, jobs, results, bar)
-        finally:
-            bar.close()
-    except stop_signals.Stopped as stop:
-        done, points = [], []
-        for mu in mu_s_values:
-            rows = [r for t, r in zip(tasks, results) if t[3] == mu]
-            if rows and all(r is not None for r in rows):
-                done.append(mu)
-                points.extend(p for r in rows for p in r)
-        raise SweepStopped(stop, points, done, len(mu_s_values)) from None
-    return [p for r in results for p in r]
+    grid = StudyGrid([Axis('mu_s', tuple(mu_s_values)), Axis(OMEGA_AXIS, tuple(omega_deg))],
+                     robot, gait, mu_k_ratio=float(mu_k_ratio))
+    return Study(grid, protocol, settle, max_cycles, out_dir, label=f'sweep ({protocol})')
 
 
-def _run_parallel(tasks, order, jobs, results, bar) -> None:
-    context = multiprocessing.get_context('fork')
-    progress_queue = context.Queue()
-    pool = None
+def points(study: Study, groups=None) -> list[SweepPoint]:
+    """The cells of ``groups`` (default all) as SweepPoints, in grid order."""
+    result = []
+    for group in (study.grid.groups if groups is None else groups):
+        for cell in study.grid.group_cells(group.index):
+            if not study.done[cell]:
+                continue
+            floats = study.floats[cell]
+            result.append(SweepPoint(
+                *(float(v) for v in floats), int(study.cycles[cell]),
+                bool(study.converged[cell]), mu_s=group.robot.mu_s, mu_k=group.robot.mu_k,
+                protocol=study.protocol))
+    return result
+
+
+def separations(study: Study, groups=None) -> list[Separation]:
+    """ω_sep and the measures there, one row per μ_s in ascending order (the study's rule)."""
+    rows = study_results.separations(study, groups)
+    return [Separation(row['mu_s'], row['mu_k'], row['omega_sep_deg_s'],
+                       row['celerity_sep_m_s'], row['v1x_sep_m_s'], row['com_speed_sep_m_s'])
+            for row in sorted(rows, key=lambda r: r['mu_s'])]
+
+
+def complete_groups(study: Study) -> list:
+    """The groups (μ_s values) whose every cell is done."""
+    return [g for g in study.grid.groups
+            if study.done[study.grid.group_cells(g.index).start:
+                          study.grid.group_cells(g.index).stop].all()]
+
+
+def execute(study: Study, jobs: int = 1, progress: bool = True, journal=None) -> dict:
+    """
+    Run the pending cells of a sweep on the study engine: this process or ``jobs`` workers.
+
+    Returns the study's run statistics.  Raises SweepStopped when a stop signal arrives
+    (noted by the tool's handlers, or raised inside ``stop_signals.raising()``); what
+    finished is in ``study`` and ``journal``.
+    """
+    units = len(study.pending())
+    jobs = max(1, min(int(jobs), units or 1))
+    runner = None
     try:
-        with stop_signals.blocked():      # workers start with the stop signals held back
-            pool = context.Pool(jobs, initializer=_worker_init, initargs=(progress_queue,))
-        # (a stop signal held back during the fork is raised here, and the pool is
-        # terminated below like at any other moment)
-        handles = {i: pool.apply_async(_run_task, (tasks[i],)) for i in order}
-        while handles:
-            for i in [i for i, h in handles.items() if h.ready()]:
-                results[i] = handles.pop(i).get()
-            if handles:
-                try:
-                    bar.update(progress_queue.get(timeout=0.02))
-                except queue_module.Empty:
-                    pass
-        while True:
-            try:
-                bar.update(progress_queue.get_nowait())
-            except queue_module.Empty:
-                break
+        runner = Runner('inline') if jobs == 1 else Runner('pool', jobs=jobs)
+        return study.run(runner, journal, _ToolStop(), progress=progress)
+    except (StudyStopped, stop_signals.Stopped) as stop:
+        signum = stop.signum
+        done = complete_groups(study)
+        raise SweepStopped(stop_signals.Stopped(signum), points(study, done),
+                           [g.robot.mu_s for g in done], len(study.grid.groups),
+                           int(study.done.sum()), study.grid.num_cells) from None
     finally:
-        if pool is not None:
-            pool.terminate()
-            pool.join()
+        if runner is not None:
+            runner.close(cancel=True)
+
+
+def run_sweep(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: float,
+              omega_deg, settle_cycles: int | None = None, jobs: int = 1,
+              progress: bool = True, protocol: str = DEFAULT_PROTOCOL,
+              max_cycles: int | None = None) -> list[SweepPoint]:
+    """
+    All (μ_s, ω) cells by ``protocol``, ordered by μ_s (as given) then ω; ``jobs`` workers.
+
+    The sweep preset of the study engine (``sweep_study`` and ``execute``), in memory.
+    Raises ValueError for bad options (before any work), and SweepStopped on a stop signal.
+    """
+    study = sweep_study(robot, gait, mu_s_values, mu_k_ratio, omega_deg, settle_cycles,
+                        protocol, max_cycles)
+    execute(study, jobs, progress)
+    return points(study)
 
 
 # ------------------------------------------------------------------------ output
@@ -256,51 +254,58 @@ def build_parser() -> argparse.ArgumentParser:
                         "package's config/snake.yaml)")
     parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
                         help='worker processes (default: all cores)')
+    parser.add_argument('--resume', action='store_true',
+                        help='finish the stopped sweep in --out: run only the cells its '
+                        'journal lacks')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
     return parser
 
 
-def _stopped_message(stopped: SweepStopped, out_dir: str, protocol: str) -> str:
+def _stopped_message(stopped: SweepStopped, study: Study) -> str:
+    protocol, out_dir = study.protocol, study.out_dir
+    kept = (f'{stopped.done} of {stopped.total} cells kept in {study.journal_path}: run '
+            'again with --resume to finish')
     if not stopped.points:
         return (f'sweep: stopped by {stopped.signal.name} ({protocol}) before any mu_s '
-                'value was complete; nothing written')
+                f'value was complete; {kept}')
     done = ', '.join(f'{m:g}' for m in stopped.mu_done)
     return (f'sweep: stopped by {stopped.signal.name} ({protocol}); wrote the '
             f'{len(stopped.mu_done)} of {stopped.mu_total} mu_s values that completed '
-            f"({done}) to {os.path.join(out_dir, 'sweep.csv')} and separation.csv, no figures")
+            f"({done}) to {os.path.join(out_dir, 'sweep.csv')} and separation.csv, no "
+            f'figures; {kept}')
 
 
-def _run_protocol(args, robot, gait, mu_s_values, omega_deg, protocol, out_dir,
-                  quiet=False):
+def _run_protocol(args, study: Study, journal, quiet=False):
     """
-    Run one protocol into ``out_dir``: CSVs, figures, the printed summary.
+    Run one protocol's study into its directory: CSVs, figures, the printed summary.
 
-    Returns (points, seps) or raises stop_signals.Stopped after writing what completed.
+    Returns (points, seps) or raises stop_signals.Stopped after writing what completed
+    (whole μ curves; every finished cell stays in the journal for ``--resume``).
     """
+    protocol, out_dir = study.protocol, study.out_dir
     try:
-        with stop_signals.raising():
-            points = run_sweep(robot, gait, mu_s_values, args.mu_k_ratio, omega_deg,
-                               args.settle_cycles, args.jobs, progress=not args.no_progress,
-                               protocol=protocol, max_cycles=args.max_cycles)
+        with journal:
+            execute(study, args.jobs, progress=not args.no_progress, journal=journal)
     except SweepStopped as stopped:
         if stopped.points:
-            write_results(out_dir, stopped.points, separations(stopped.points))
-        print(_stopped_message(stopped, out_dir, protocol), file=sys.stderr)
+            write_results(out_dir, stopped.points, separations(study, complete_groups(study)))
+        print(_stopped_message(stopped, study), file=sys.stderr)
         stopped.signal.reported = True
         raise stopped.signal from None
-    seps = separations(points)
-    write_results(out_dir, points, seps)          # signals only noted while writing
+    sweep_points, seps = points(study), separations(study)
+    write_results(out_dir, sweep_points, seps)          # signals only noted while writing
+    study.remove_journal()
     if stop_signals.tool_signal_received() is None:
         with stop_signals.raising():
             try:
-                plot_figures(points, seps, out_dir)
+                plot_figures(sweep_points, seps, out_dir)
             except stop_signals.Stopped as stop:
                 print(f'sweep: stopped by {stop.name} ({protocol}) while drawing; '
                       f"{os.path.join(out_dir, 'sweep.csv')} and separation.csv are "
                       'complete, some figures were not written', file=sys.stderr)
                 stop.reported = True
                 raise
-    for line in unconverged_summary(points):
+    for line in unconverged_summary(sweep_points):
         print(line, file=sys.stderr)
     if not quiet:
         for line in separation_lines(protocol, seps):
@@ -313,7 +318,7 @@ def _run_protocol(args, robot, gait, mu_s_values, omega_deg, protocol, out_dir,
               'no figures', file=sys.stderr)
         stop.reported = True
         raise stop
-    return points, seps
+    return sweep_points, seps
 
 
 def main(argv=None) -> int:
@@ -360,17 +365,21 @@ def _main(argv) -> int:
         check_friction(robot, mu_s_values, args.mu_k_ratio)
         out_dir = check_output_dir(args.out)
         out_dirs = {name: check_output_dir(os.path.join(args.out, name))
-                    for name in protocols.PROTOCOLS} if args.compare else {}
+                    for name in protocols.PROTOCOLS} if args.compare else {protocol: out_dir}
+        studies = {name: sweep_study(robot, gait, mu_s_values, args.mu_k_ratio, omega_deg,
+                                     args.settle_cycles, name, args.max_cycles, where)
+                   for name, where in out_dirs.items()}
+        journals = {name: study.open_journal(args.resume) for name, study in studies.items()}
     except (ValueError, OutputError) as error:
         parser.error(str(error))
     if not args.compare:
-        points, _ = _run_protocol(args, robot, gait, mu_s_values, omega_deg, protocol, out_dir)
-        print(f'wrote {len(points)} cells ({protocol} protocol) to {out_dir}')
+        points_done, _ = _run_protocol(args, studies[protocol], journals[protocol])
+        print(f'wrote {len(points_done)} cells ({protocol} protocol) to {out_dir}')
         return 0
     points_by, seps_by = {}, {}
     for name in protocols.PROTOCOLS:
-        points_by[name], seps_by[name] = _run_protocol(
-            args, robot, gait, mu_s_values, omega_deg, name, out_dirs[name], quiet=True)
+        points_by[name], seps_by[name] = _run_protocol(args, studies[name], journals[name],
+                                                       quiet=True)
     mus = sorted(set(mu_s_values))
     figure_mu = 0.6 if 0.6 in mus else mus[len(mus) // 2]
     with stop_signals.raising():

@@ -1,8 +1,8 @@
 """
 The sweep's analysis and reports: ω_sep per μ, Figs. 3-5, the protocol comparison.
 
-``separations`` applies the separation rule of ``measures.find_separation`` to the cells
-of each μ_s; ``plot_figures`` draws the paper's Figs. 3-5 and ``plot_protocols`` the slip of
+The ω_sep per μ_s comes from the study engine (``study_results.separations``, the rule of
+``measures.find_separation``); ``plot_figures`` draws the paper's Figs. 3-5 and ``plot_protocols`` the slip of
 each protocol at one μ_s, through ``reporting.saved_figure``; ``separation_table`` and
 ``separation_lines`` are the printed summaries.  No rclpy.
 """
@@ -15,7 +15,6 @@ import os
 import numpy as np
 
 from .reporting import ground_line, saved_figure
-from ..model.measures import find_separation
 
 MEASURE_COLUMNS = ['mu_s', 'mu_k', 'omega_deg_s', 'omega_rad_s', 'celerity_m_s', 'v1x_m_s',
                    'slip_percent', 'com_speed_m_s']
@@ -36,22 +35,6 @@ class Separation:
     celerity_sep_m_s: float | None
     v1x_sep_m_s: float | None
     com_speed_sep_m_s: float | None
-
-
-def separations(points: list) -> list[Separation]:
-    """ω_sep and the measures there, one row per μ_s (the rule of measures.find_separation)."""
-    table = []
-    for mu_s in sorted({p.mu_s for p in points}):
-        row = sorted((p for p in points if p.mu_s == mu_s), key=lambda p: p.omega_deg_s)
-        index = (find_separation([p.omega_deg_s for p in row], [p.slip_percent for p in row])
-                 if len(row) >= 2 else None)
-        if index is None:
-            table.append(Separation(mu_s, row[0].mu_k, None, None, None, None))
-        else:
-            p = row[index]
-            table.append(Separation(mu_s, p.mu_k, p.omega_deg_s, p.celerity_m_s, p.v1x_m_s,
-                                    p.com_speed_m_s))
-    return table
 
 
 def sqrt_mu_exponent(seps: list[Separation]) -> float | None:
