@@ -135,7 +135,7 @@ def test_cycle_stats_properties():
 
 
 def test_the_monitor_and_the_model_runner_take_the_same_cycle_mean():
-    """At a fixed step that fits the cycle, the monitor's mean is ``cycle_mean``'s, the runner's."""
+    """At a step that fits the cycle, the monitor's mean is ``cycle_mean``'s (the runner's)."""
     from snake_ros.model.separation import cycle_mean
     steps, dt = 400, 0.0025
     omega = 2 * math.pi / (steps * dt)

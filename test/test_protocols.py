@@ -106,8 +106,7 @@ def test_ramp_boundaries_keep_phase_joints_pose_and_momentum_continuous():
             assert abs(l_new - l_old) <= 1.01 * impulse * robot.total_length
             # ... whereas with η held, the jump of q̇ alone would change the momentum
             # more than ten times as much: η follows q̇ so that the momentum carries over.
-            frozen = StepState(first.phase, first.q, first.qd, first.pose,
-                                         old_last.eta)
+            frozen = StepState(first.phase, first.q, first.qd, first.pose, old_last.eta)
             p_frozen, _ = _momenta(model, frozen)
             assert np.hypot(*(p_frozen - p_old)) > 10 * np.hypot(*(p_new - p_old))
         previous = (omega, last)

@@ -277,3 +277,60 @@ def test_installed_executables_show_the_contract_options(snake_executable):
         for option in ('--grid', '--protocol', '--out', '--scheduler', '--local-cluster',
                        '--resume', '--no-progress', '--study'):
             assert option in result.stdout
+
+
+# ------------------------------------------------- what a user meets on the command line
+
+
+def test_a_repeated_grid_axis_is_refused_in_one_line(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        study.main(['--grid', 'mu_s=0.2', '--grid', 'mu_s=0.4', '--out', str(tmp_path / 'o')])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and '--grid mu_s is given twice' in err[0] and 'mu_s=0.2,0.4' in err[0]
+    assert not (tmp_path / 'o').exists()
+
+
+@pytest.mark.parametrize('argv, words', [
+    (['--grid', 'mu_s=x'], '--grid mu_s'),
+    (['--bogus'], 'unrecognized arguments: --bogus'),
+    (['--protocol', 'fast'], '--protocol'),
+    (['--resolution', '5'], 'not allowed without --find'),
+])
+def test_errors_are_one_line_under_the_tool_name(tmp_path, capsys, argv, words):
+    with pytest.raises(SystemExit) as exit_info:
+        study.main(argv + ['--out', str(tmp_path / 'o')])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0], err
+    assert err[0].startswith(('snake-study: error:', 'study: error:'))
+
+
+def test_the_cost_is_said_before_the_start_and_dry_run_only_says_it(tmp_path, capsys):
+    out = tmp_path / 'o'
+    assert study.main(TINY + ['--out', str(out), '--dry-run']) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('study: 16 cells (rest protocol): about ')
+    assert 'measured here on' in lines[0] and 'journal about' in lines[0]
+    assert not out.exists()
+
+
+def test_more_than_1e5_cells_asks_for_yes(tmp_path, capsys):
+    big = ['--grid', 'mu_s=0.1:1.0:100', '--grid', 'omega_deg=20:5000:1001',
+           '--protocol', 'rest', '--no-progress']
+    with pytest.raises(SystemExit) as exit_info:
+        study.main(big + ['--out', str(tmp_path / 'o')])
+    assert exit_info.value.code == 2
+    captured = capsys.readouterr()
+    assert captured.out.startswith('study: 100,100 cells')
+    assert '--yes' in captured.err and len(captured.err.strip().splitlines()) == 1
+    assert not (tmp_path / 'o' / 'journal.csv').exists()
+
+
+def test_a_ramp_grid_too_coarse_to_resolve_separation_warns(tmp_path, capsys):
+    argv = ['--grid', 'mu_s=0.2,1.0', '--grid', 'omega_deg=20:3000:60', '--no-progress',
+            '--jobs', '1']
+    assert study.main(argv + ['--out', str(tmp_path / 'o')]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'warning: 1 of 2 groups separate at the first omega' in err[0]
+    assert (tmp_path / 'o' / 'separation.png').read_bytes()[:4] == b'\x89PNG'

@@ -220,6 +220,17 @@ def test_ramp_each_step_of_omega_costs_slip_like_delta_omega_squared_over_mu(
     assert seps[0.0]['omega_sep_deg_s'] == ''
 
 
+def test_the_searched_default_sweep_finds_the_full_scan_separation(default_sweep, tmp_path):
+    """--find separation: each μ's ramp stops past the threshold; ω_sep is the full scan's."""
+    out = _run(tmp_path, '--find', 'separation')
+    assert (out / 'separation.csv').read_bytes() == \
+        (default_sweep / 'separation.csv').read_bytes()
+    full = {(r['mu_s'], r['omega_deg_s']): r for r in _rows(default_sweep / 'sweep.csv')}
+    searched = _rows(out / 'sweep.csv')
+    assert len(searched) < len(full) / 4
+    assert all(full[(r['mu_s'], r['omega_deg_s'])] == r for r in searched)
+
+
 def test_ramp_slip_depends_on_history_above_separation(default_sweep, rest_sweep):
     """Coming from grip, the ramp keeps far more speed than a start from rest."""
     ramp, rest = _curves(default_sweep), _curves(rest_sweep)
@@ -245,6 +256,11 @@ def test_steady_separation_grows_like_sqrt_mu(tmp_path):
     assert {r['protocol'] for r in rows} == {'steady'}
     below = [r for r in rows if float(r['omega_deg_s']) <= 300]
     assert all(r['converged'] == 'true' and 2 <= int(r['cycles']) <= 6 for r in below)
+    # the search finds the same ω_sep from far fewer cells
+    searched = _run(tmp_path / 'searched', '--protocol', 'steady', '--mu-s',
+                    '0.2,0.4,0.6,0.8,1.0', '--omega-deg', '100:800:71', '--find', 'separation')
+    assert (searched / 'separation.csv').read_bytes() == (out / 'separation.csv').read_bytes()
+    assert len(_rows(searched / 'sweep.csv')) < len(rows) / 3
 
 
 def test_steady_cli_flags_cells_that_do_not_converge(tmp_path, capsys):

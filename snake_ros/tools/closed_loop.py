@@ -109,7 +109,7 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
     rows = [] if rows is None else rows
 
     def advance(begin, end):
-        """Steps begin+1 .. end from now (sim.t is at step begin); their V_1x."""
+        """Integrate steps begin+1 .. end (sim.t is at step begin); return their V_1x."""
         count = end - begin
         times = sim.t + dt * np.arange(1, count + 1)
         phase, omega_now, omega_dot = omegas.sample(times)

@@ -28,16 +28,17 @@ import os
 import signal
 import sys
 
-from . import study_results
+from . import study_results, study_search
 from .output import check_output_dir, OutputError
 from .study_exec import Runner, validate_protocol
-from .study_grid import Axis, DEFAULT_OMEGA_DEG, parse_spec, StudyGrid
+from .study_grid import Axis, DEFAULT_OMEGA_DEG, OMEGA_AXIS, parse_spec, StudyGrid
 from .study_run import StopRequest, Study, StudyStopped
 from .sweep_grid import DEFAULT_PROTOCOL
 from ..model.params import gait_params_from, load_param_file, robot_params_from
 from ..model.protocols import DEFAULT_MAX_CYCLES, DEFAULT_SETTLE, PROTOCOLS
 
 STUDY_KEYS = ('grid', 'protocol', 'settle_cycles', 'max_cycles', 'params')
+MAX_CELLS_UNASKED = 100000       # a study of more cells than this needs --yes
 
 
 # ----------------------------------------------------------------------- the CLI
@@ -64,9 +65,13 @@ def load_study_file(path: str) -> dict:
     return document
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog='study', description='Parameter study of the snake model over any grid of '
+def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
+    from ..nodes.startup import OneLineArgumentParser
+    if prog is None:
+        name = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else ''
+        prog = name if name in ('study', 'snake-study') else 'snake-study'
+    parser = OneLineArgumentParser(
+        prog=prog, description='Parameter study of the snake model over any grid of '
         'robot, gait and ground parameters, on a local process pool or a Dask cluster.')
     parser.add_argument('--grid', action='append', default=[], metavar='NAME=SPEC',
                         help='a grid axis: NAME is mu_s, mu_k_ratio, omega_deg (deg/s), '
@@ -104,6 +109,17 @@ def build_parser() -> argparse.ArgumentParser:
                         help='units of work per task: K cells (K mu-ramps for the ramp '
                         "protocol) per task, to spread Dask's per-task overhead on short "
                         'cells (default 1); results do not depend on it')
+    parser.add_argument('--find', default=None, choices=study_search.FINDS,
+                        help='search omega_sep per group (bracket and bisect omega) instead '
+                        'of running every cell; the output files keep their columns')
+    parser.add_argument('--resolution', type=float, default=None, metavar='DEG',
+                        help='with --find: search omega in steps of DEG deg/s over the '
+                        "omega_deg axis's range instead of on its values")
+    parser.add_argument('--dry-run', action='store_true',
+                        help='print what the study will cost (cells, time, journal size) '
+                        'and stop')
+    parser.add_argument('--yes', action='store_true',
+                        help=f'run a study of more than {MAX_CELLS_UNASKED:,} cells')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
     return parser
 
@@ -114,12 +130,18 @@ def prepare(args) -> Study:
     axes = {}
     for name, spec in settings['grid'].items():
         axes[str(name)] = spec
+    given = {}
     for item in args.grid:
         if '=' not in item:
             raise ValueError(f'--grid {item!r} is not NAME=SPEC (e.g. mu_s=0.2:1.0:5)')
         name, spec = item.split('=', 1)
-        axes.pop(name.strip(), None)
-        axes[name.strip()] = spec.strip()
+        name, spec = name.strip(), spec.strip()
+        if name in given:
+            raise ValueError(f'--grid {name} is given twice ({given[name]!r} and {spec!r}): '
+                             f'give it once, e.g. --grid {name}={given[name]},{spec}')
+        given[name] = spec
+        axes.pop(name, None)             # the command line overrides the study file
+        axes[name] = spec
     protocol = args.protocol or settings.get('protocol') or DEFAULT_PROTOCOL
     settle = args.settle_cycles if args.settle_cycles is not None else \
         settings.get('settle_cycles')
@@ -133,10 +155,18 @@ def prepare(args) -> Study:
     params = load_param_file(args.params or settings.get('params') or default_config_path())
     robot, gait = robot_params_from(params), gait_params_from(params)
     from .study_grid import check_axis_name
+    if args.resolution is not None and args.find is None:
+        raise ValueError(f'--resolution = {args.resolution:g} is not allowed without --find '
+                         'separation')
     parsed = []
     for name, spec in axes.items():
         check_axis_name(name)
         parsed.append(Axis(name, parse_spec(name, spec)))
+    if args.resolution is not None:
+        omega = next((a for a in parsed if a.name == OMEGA_AXIS),
+                     Axis(OMEGA_AXIS, parse_spec(OMEGA_AXIS, DEFAULT_OMEGA_DEG)))
+        parsed = [a for a in parsed if a.name != OMEGA_AXIS] + \
+            [Axis(OMEGA_AXIS, study_search.search_grid(omega.values, args.resolution))]
     grid = StudyGrid(parsed, robot, gait)
     validate_protocol(protocol, grid.omega_deg, settle, max_cycles)
     if args.batch < 1:
@@ -149,7 +179,7 @@ def prepare(args) -> Study:
         raise ValueError(f'--scheduler = {args.scheduler!r} is not allowed: give '
                          'tcp://HOST:PORT')
     out = check_output_dir(args.out)
-    return Study(grid, protocol, settle, max_cycles, out)
+    return Study(grid, protocol, settle, max_cycles, out, find=args.find)
 
 
 def _runner(args) -> Runner:
@@ -163,10 +193,24 @@ def _runner(args) -> Runner:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    out_existed = os.path.isdir(args.out)
     try:
         study = prepare(args)
+        study.load_journal(args.resume)
     except (ValueError, OutputError) as error:
         parser.error(str(error))
+    workers = args.local_cluster or (None if args.scheduler else
+                                     (args.jobs or os.cpu_count() or 1))
+    cost = study_results.estimate(study)
+    print(study_results.cost_line(study, cost, workers), flush=True)
+    if args.dry_run:
+        if not out_existed and not os.listdir(study.out_dir):
+            os.rmdir(study.out_dir)          # made by the output check: leave nothing
+        return 0
+    if cost['cells'] > MAX_CELLS_UNASKED and not args.yes:
+        parser.error(f"{cost['cells']:,.0f} cells to run is more than "
+                     f'{MAX_CELLS_UNASKED:,}: add --yes to run them (or --dry-run to see '
+                     'the estimate only)')
     stop = StopRequest()
 
     def request_stop(signum, frame):
@@ -183,14 +227,14 @@ def main(argv=None) -> int:
         with journal:
             done_before = int(study.done.sum())
             if done_before:
-                print(f'study: resuming, {done_before} of {study.grid.num_cells} cells already '
-                      'done', flush=True)
+                print(f'{parser.prog}: resuming, {done_before} of {study.grid.num_cells} cells '
+                      'already done', flush=True)
             try:
                 runner = _runner(args)
                 runner.wait_for_workers()
             except (OSError, TimeoutError) as error:
                 where = args.scheduler or 'the local cluster'
-                print(f'study: {where}: cannot run tasks there: {type(error).__name__}: '
+                print(f'{parser.prog}: {where}: cannot run tasks there: {type(error).__name__}: '
                       f"{str(error).splitlines()[0] if str(error) else ''}", file=sys.stderr)
                 return 1
             try:
@@ -199,24 +243,28 @@ def main(argv=None) -> int:
             except StudyStopped as stopped:
                 runner = None    # run() closed it
                 name = signal.Signals(stopped.signum).name
-                print(f'study: stopped by {name}: {stopped.done} of {stopped.total} cells done '
+                print(f'{parser.prog}: stopped by {name}: {stopped.done} of {stopped.total} '
+                      'cells done '
                       f'(kept in {study.journal_path}); run again with --resume to finish',
                       flush=True)
                 return 128 + stopped.signum
             except RuntimeError as error:
-                print(f'study: {error}', file=sys.stderr)
+                print(f'{parser.prog}: {error}', file=sys.stderr)
                 return 1
             except KeyboardInterrupt:    # a second Ctrl-C: stop at once, the journal is whole
-                print(f'study: stopped at once: {int(study.done.sum())} of '
+                print(f'{parser.prog}: stopped at once: {int(study.done.sum())} of '
                       f'{study.grid.num_cells} cells done (kept in {study.journal_path}); '
                       'run again with --resume to finish', flush=True)
                 return 128 + signal.SIGINT
         tables = study.write_results()
+        for line in study_results.warnings(study, tables):
+            print(line, file=sys.stderr)
         for line in study_results.run_summary(study, stats, runner) + \
                 study_results.best_lines(study, tables):
             print(line)
-        print(f"wrote {study.grid.num_cells} cells to {os.path.join(study.out_dir, 'study.csv')}, "
-              'separation.csv, best.csv')
+        print(f'wrote {int(study.done.sum())} cells to '
+              f"{os.path.join(study.out_dir, 'study.csv')}, separation.csv, best.csv, "
+              f'{study_results.SEPARATION_FIGURE}')
         return 0
     finally:
         if runner is not None:

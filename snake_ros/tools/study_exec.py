@@ -84,10 +84,7 @@ def simulate(robot: RobotParams, gait: GaitParams, protocol: str, omega_deg, set
     may be shorter than ``omega_deg``.
     """
     if protocol == 'ramp':
-        until = None
-        if find is not None:
-            def until(cells):
-                return study_search.ramp_should_stop([c.slip_percent for c in cells])
+        until = None if find is None else _past_separation
         cells = _protocols.run_ramp(robot, gait, list(omega_deg),
                                     settle_cycles=settle_cycles or 0, until=until)
     else:
@@ -95,6 +92,10 @@ def simulate(robot: RobotParams, gait: GaitParams, protocol: str, omega_deg, set
                                      max_cycles=max_cycles) for w in omega_deg]
     return [(c.omega_deg_s, c.omega_rad_s, c.celerity_m_s, c.v1x_m_s, c.slip_percent,
              c.com_speed_m_s, int(c.cycles), bool(c.converged)) for c in cells]
+
+
+def _past_separation(cells) -> bool:
+    return study_search.ramp_should_stop([c.slip_percent for c in cells])
 
 
 _WARM_PID = None        # pid of the process whose kernels are compiled (a fork inherits it)
@@ -183,9 +184,10 @@ class Runner:
     """
     A concurrent.futures executor plus what the study needs to know about it.
 
-    ``mode`` is 'inline' (this process), 'pool', 'local-cluster' or 'scheduler'.  ``submit(task)`` returns a
-    concurrent.futures.Future of a TaskResult; ``workers()`` the number of worker
-    processes (threads for Dask) that can run tasks now; ``close(cancel)`` stops it.
+    ``mode`` is 'inline' (this process), 'pool', 'local-cluster' or 'scheduler'.
+    ``submit(task)`` returns a concurrent.futures.Future of a TaskResult; ``workers()``
+    the number of worker processes (threads for Dask) that can run tasks now;
+    ``close(cancel)`` stops it.
     """
 
     def __init__(self, mode: str, jobs: int = 1, scheduler: str | None = None):

@@ -73,6 +73,7 @@ class Study:
         self.converged = np.zeros(n, dtype=bool)
         self.done = np.zeros(n, dtype=bool)
         self.lines: dict[int, str] = {}
+        self._loaded = False          # load_journal has run
         self.manifest = {
             'format': 1, 'protocol': protocol, 'settle_cycles': settle_cycles,
             'max_cycles': max_cycles, 'axes': grid.describe(),
@@ -126,13 +127,15 @@ class Study:
         self.done[cell] = True
         self.lines[cell] = line if line is not None else self.row(cell, measures)
 
-    def open_journal(self, resume: bool):
+    def load_journal(self, resume: bool = True) -> None:
         """
-        Start (or, with ``resume``, reload and compact) the journal.
+        Check DIR and, with ``resume``, load the cells its journal holds (once).
 
-        Returns it open for appending.  Raises ValueError when ``resume`` is not given
-        but DIR holds a study, or when ``resume`` finds a different study there.
+        Raises ValueError when ``resume`` is not given but DIR holds a study, or when
+        ``resume`` finds a different study there.
         """
+        if self._loaded:
+            return
         manifest_path = os.path.join(self.out_dir, MANIFEST)
         existing = self._journal_lines()
         if existing and not resume:
@@ -153,6 +156,16 @@ class Study:
                                  'grid, protocol and parameters, or another --out')
             for line in existing:
                 self._load_line(line)
+        self._loaded = True
+
+    def open_journal(self, resume: bool):
+        """
+        Start (or, with ``resume``, reload and compact) the journal.
+
+        Returns it open for appending.  Raises ValueError as ``load_journal``.
+        """
+        self.load_journal(resume)
+        manifest_path = os.path.join(self.out_dir, MANIFEST)
         with atomic_open(manifest_path, 'w', encoding='utf-8') as stream:
             json.dump(self.manifest, stream, indent=1)
         # Compact: only whole, valid rows, in one pass, so a torn last line is dropped.
@@ -236,7 +249,7 @@ class Study:
         return {int(i): float(self.floats[cells.start + i, 4]) for i in done}
 
     def search_units(self, group: int) -> list[int]:
-        """The units (cells, or the group for ramp) a search of ``group`` needs next."""
+        """Return the units (cells, or the group for ramp) a search of ``group`` needs next."""
         n = len(self.grid.omega_deg)
         slips = self.group_slips(group)
         if self.protocol == 'ramp':
@@ -245,11 +258,11 @@ class Study:
         return [start + i for i in study_search.next_indices(slips, n)]
 
     def searched_groups(self) -> list:
-        """The groups whose search has finished (all of them once ``run`` returns)."""
+        """Return the groups whose search has finished (all of them once ``run`` returns)."""
         return [g for g in self.grid.groups if not self.search_units(g.index)]
 
     def non_monotone_groups(self) -> list:
-        """Searched groups whose slip comes back to the plateau above the first crossing."""
+        """Return the searched groups whose slip is back at the plateau above the crossing."""
         return [g for g in self.grid.groups
                 if study_search.non_monotone(self.group_slips(g.index))]
 

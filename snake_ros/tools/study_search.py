@@ -3,10 +3,14 @@
 
 For ``steady`` and ``rest`` (independent cells) each group is searched on its ω grid:
 
-1. a coarse pass: the first ω (it sets the plateau) and every ``stride``-th ω up to the
-   last, about COARSE_POINTS of them, all at once;
-2. then bisection inside the first coarse bracket, the last coarse ω at or below plateau
-   + SEPARATION_THRESHOLD_PP and the first above it, down to two neighbouring grid ω.
+1. a coarse pass: the first ω (it sets the plateau), then every ``stride``-th ω up to the
+   last (about COARSE_POINTS of them), ROUND at a time in ascending order, until one is
+   above plateau + SEPARATION_THRESHOLD_PP;
+2. then bisection inside that first coarse bracket (the last coarse ω at or below the
+   threshold and the first above it), down to two neighbouring grid ω.
+
+The groups advance side by side, so the workers stay busy while each group waits for its
+previous round.
 
 ω_sep is then the lower end of that bracket: the full scan's wherever slip crosses the
 threshold once (and, in general, wherever it crosses once inside the first coarse
@@ -33,10 +37,11 @@ from ..model.separation import NO_PLATEAU_SLIP, SEPARATION_THRESHOLD_PP
 
 FINDS = ('separation',)
 COARSE_POINTS = 16               # ω of the coarse pass per group, about
+ROUND = 2                        # coarse ω submitted at a time per group
 
 
 def coarse_indices(n: int) -> list[int]:
-    """Indices of the coarse pass on a grid of ``n`` ω: 0, every stride-th, and n - 1."""
+    """Return the coarse pass on a grid of ``n`` ω: indices 0, every stride-th, n - 1."""
     stride = max(1, math.ceil((n - 1) / COARSE_POINTS))
     indices = list(range(0, n, stride))
     if indices[-1] != n - 1:
@@ -45,37 +50,49 @@ def coarse_indices(n: int) -> list[int]:
 
 
 def threshold(slips: dict) -> float | None:
-    """Plateau + SEPARATION_THRESHOLD_PP from the first ω's slip (%), or None: no plateau."""
+    """Return plateau + SEPARATION_THRESHOLD_PP (the first ω's slip, %), None if no plateau."""
     plateau = slips.get(0)
     if plateau is None or not math.isfinite(plateau) or plateau > NO_PLATEAU_SLIP:
         return None
     return plateau + SEPARATION_THRESHOLD_PP
 
 
+def coarse_rounds(n: int) -> list[list[int]]:
+    """Split the coarse pass in rounds: the first ω and ROUND coarse ω, then ROUND each."""
+    coarse = coarse_indices(n)
+    return [coarse[:1 + ROUND]] + [coarse[i:i + ROUND]
+                                   for i in range(1 + ROUND, len(coarse), ROUND)]
+
+
 def next_indices(slips: dict, n: int) -> list[int]:
     """
     Grid indices a steady/rest search of one group needs next; [] when it is finished.
 
-    ``slips`` maps the indices done so far to their slip (%).
+    ``slips`` maps the indices done so far to their slip (%).  A round is finished before
+    the next is chosen, so the cells a search runs depend on the slip curve only, not on
+    the order in which the cells finished (a resumed search runs the same cells).
     """
-    if 0 not in slips:
-        return coarse_indices(n)
-    limit = threshold(slips)
-    if limit is None:
-        return []
-    missing = [i for i in coarse_indices(n) if i not in slips]
-    if missing:
-        return missing
+    limit = None
+    for members in coarse_rounds(n):
+        missing = [i for i in members if i not in slips]
+        if missing:
+            return missing
+        if limit is None:
+            limit = threshold(slips)
+            if limit is None:
+                return []                # no plateau: no separation, as in the full scan
+        if any(slips[i] > limit for i in members):
+            break
+    else:
+        return []                        # never left the plateau on the coarse pass
     known = sorted(slips)
-    high = next((i for i in known if slips[i] > limit), None)
-    if high is None:
-        return []
+    high = next(i for i in known if slips[i] > limit)
     low = max(i for i in known if i < high)
     return [] if high - low == 1 else [(low + high) // 2]
 
 
 def ramp_finished(slips: dict, n: int) -> bool:
-    """Whether a ramp group's cells 0, 1, ... reach past the threshold (or the grid's end)."""
+    """Tell whether a ramp group's cells 0, 1, ... reach past the threshold or the end."""
     if 0 not in slips:
         return False
     limit = threshold(slips)
@@ -88,13 +105,13 @@ def ramp_finished(slips: dict, n: int) -> bool:
 
 
 def ramp_should_stop(slips: list) -> bool:
-    """For a ramp being run: stop after this cell (its slips so far, in grid order)."""
+    """Tell a running ramp to stop after this cell (its slips so far, in grid order)."""
     limit = threshold({0: slips[0]})
     return limit is None or slips[-1] > limit
 
 
 def non_monotone(slips: dict) -> bool:
-    """Whether searched cells above the first crossing are back at or below the threshold."""
+    """Tell whether searched cells above the first crossing are back below the threshold."""
     limit = threshold(slips)
     if limit is None:
         return False
@@ -105,7 +122,7 @@ def non_monotone(slips: dict) -> bool:
 
 def search_grid(omega_deg, resolution: float | None) -> tuple:
     """
-    The ω grid the search walks: the axis itself, or its range at ``resolution`` deg/s.
+    Return the ω grid the search walks: the axis, or its range at ``resolution`` deg/s.
 
     With a resolution the grid runs from the first ω of the axis in steps of
     ``resolution`` up to its last (inclusive when it falls on a step).
@@ -127,8 +144,10 @@ def search_grid(omega_deg, resolution: float | None) -> tuple:
 
 
 def estimated_cells(n: int, protocol: str) -> float:
-    """Cells a search of one group runs, about: the coarse pass and the bisection."""
+    """Estimate the cells a search of one group runs: the coarse pass and the bisection."""
     if protocol == 'ramp':
         return n / 2.0
     stride = max(1, math.ceil((n - 1) / COARSE_POINTS))
-    return len(coarse_indices(n)) + math.ceil(math.log2(stride)) if stride > 1 else n
+    # a crossing half-way up: half the coarse pass and a round beyond, then the bisection
+    coarse = len(coarse_indices(n))
+    return min(n, coarse / 2.0 + ROUND + math.ceil(math.log2(stride)))

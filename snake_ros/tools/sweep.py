@@ -34,7 +34,7 @@ import math  # noqa: E402
 import os  # noqa: E402
 import sys  # noqa: E402
 
-from . import study_results  # noqa: E402
+from . import study_results, study_search  # noqa: E402
 from .output import check_output_dir, OutputError, write_csv_atomic  # noqa: E402
 from .study_exec import Runner  # noqa: E402
 from .study_grid import Axis, OMEGA_AXIS, StudyGrid  # noqa: E402
@@ -115,14 +115,17 @@ def check_friction(robot: RobotParams, mu_s_values, mu_k_ratio: float) -> None:
 
 def sweep_study(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: float,
                 omega_deg, settle_cycles: int | None = None, protocol: str = DEFAULT_PROTOCOL,
-                max_cycles: int | None = None, out_dir: str | None = None) -> Study:
+                max_cycles: int | None = None, out_dir: str | None = None,
+                find: str | None = None, resolution: float | None = None) -> Study:
     """
-    The sweep as a study: the grid (μ_s as given, then ω) of the study engine.
+    Make the sweep a study: the grid (μ_s as given, then ω) of the study engine.
 
     μ_k = μ_s·``mu_k_ratio`` as computed, and the ω values as given (ascending for
     ``ramp``; sorted for ``steady`` and ``rest``), so the cells are the sweep's to the
-    bit.  ``settle_cycles`` / ``max_cycles`` None take the protocol's defaults.  Raises
-    ValueError for bad options (one line).
+    bit.  ``settle_cycles`` / ``max_cycles`` None take the protocol's defaults.  ``find``
+    'separation' searches ω_sep per μ_s instead (``study_search``), on the ω values or, with
+    ``resolution`` (deg/s), over their range in steps of it.  Raises ValueError for bad
+    options (one line).
     """
     mu_s_values = [float(m) for m in mu_s_values]
     omega_deg = [float(w) for w in omega_deg]
@@ -131,13 +134,19 @@ def sweep_study(robot: RobotParams, gait: GaitParams, mu_s_values, mu_k_ratio: f
     if protocol != 'ramp':
         omega_deg = sorted(omega_deg)
     settle = protocols.DEFAULT_SETTLE[protocol] if settle_cycles is None else settle_cycles
+    if resolution is not None:
+        if find is None:
+            raise ValueError(f'--resolution = {resolution:g} is not allowed without --find '
+                             'separation')
+        omega_deg = list(study_search.search_grid(omega_deg, resolution))
     grid = StudyGrid([Axis('mu_s', tuple(mu_s_values)), Axis(OMEGA_AXIS, tuple(omega_deg))],
                      robot, gait, mu_k_ratio=float(mu_k_ratio))
-    return Study(grid, protocol, settle, max_cycles, out_dir, label=f'sweep ({protocol})')
+    return Study(grid, protocol, settle, max_cycles, out_dir, label=f'sweep ({protocol})',
+                 find=find)
 
 
 def points(study: Study, groups=None) -> list[SweepPoint]:
-    """The cells of ``groups`` (default all) as SweepPoints, in grid order."""
+    """Return the done cells of ``groups`` (default all) as SweepPoints, in grid order."""
     result = []
     for group in (study.grid.groups if groups is None else groups):
         for cell in study.grid.group_cells(group.index):
@@ -160,7 +169,7 @@ def separations(study: Study, groups=None) -> list[Separation]:
 
 
 def complete_groups(study: Study) -> list:
-    """The groups (μ_s values) whose every cell is done."""
+    """Return the groups (μ_s values) whose every cell is done."""
     return [g for g in study.grid.groups
             if study.done[study.grid.group_cells(g.index).start:
                           study.grid.group_cells(g.index).stop].all()]
@@ -254,6 +263,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "package's config/snake.yaml)")
     parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
                         help='worker processes (default: all cores)')
+    parser.add_argument('--find', default=None, choices=study_search.FINDS,
+                        help='search omega_sep per mu_s (bracket and bisect omega) instead of '
+                        'running every cell; the output files keep their columns')
+    parser.add_argument('--resolution', type=float, default=None, metavar='DEG',
+                        help='with --find: search omega in steps of DEG deg/s over the range '
+                        'of --omega-deg instead of on its values')
     parser.add_argument('--resume', action='store_true',
                         help='finish the stopped sweep in --out: run only the cells its '
                         'journal lacks')
@@ -305,7 +320,8 @@ def _run_protocol(args, study: Study, journal, quiet=False):
                       'complete, some figures were not written', file=sys.stderr)
                 stop.reported = True
                 raise
-    for line in unconverged_summary(sweep_points):
+    for line in unconverged_summary(sweep_points) + \
+            study_results.search_warnings(study, 'sweep'):
         print(line, file=sys.stderr)
     if not quiet:
         for line in separation_lines(protocol, seps):
@@ -367,7 +383,8 @@ def _main(argv) -> int:
         out_dirs = {name: check_output_dir(os.path.join(args.out, name))
                     for name in protocols.PROTOCOLS} if args.compare else {protocol: out_dir}
         studies = {name: sweep_study(robot, gait, mu_s_values, args.mu_k_ratio, omega_deg,
-                                     args.settle_cycles, name, args.max_cycles, where)
+                                     args.settle_cycles, name, args.max_cycles, where,
+                                     args.find, args.resolution)
                    for name, where in out_dirs.items()}
         journals = {name: study.open_journal(args.resume) for name, study in studies.items()}
     except (ValueError, OutputError) as error:

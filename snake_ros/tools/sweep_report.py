@@ -1,10 +1,10 @@
 """
 The sweep's analysis and reports: ω_sep per μ, Figs. 3-5, the protocol comparison.
 
-The ω_sep per μ_s comes from the study engine (``study_results.separations``, the rule of
-``measures.find_separation``); ``plot_figures`` draws the paper's Figs. 3-5 and ``plot_protocols`` the slip of
-each protocol at one μ_s, through ``reporting.saved_figure``; ``separation_table`` and
-``separation_lines`` are the printed summaries.  No rclpy.
+The ω_sep per μ_s comes from the study engine (``study_results.separations``, the rule
+of ``measures.find_separation``); ``plot_figures`` draws the paper's Figs. 3-5 and
+``plot_protocols`` the slip of each protocol at one μ_s, through ``reporting.saved_figure``;
+``separation_table`` and ``separation_lines`` are the printed summaries.  No rclpy.
 """
 
 from __future__ import annotations
