@@ -81,23 +81,36 @@ class StopFlag:
             return
         self.signal = signum
 
-    def __enter__(self):
+    def install(self) -> 'StopFlag':
+        """Put the handlers in (main thread only); ``restore`` puts the old ones back."""
         if threading.current_thread() is threading.main_thread():
             self._previous = {s: signal.signal(s, self._handle) for s in STOP_SIGNALS}
         _ACTIVE.append(self)
         return self
 
-    def __exit__(self, *exc):
-        _ACTIVE.remove(self)
+    def restore(self) -> None:
+        """Put back the handlers that were there before ``install``."""
+        if self in _ACTIVE:
+            _ACTIVE.remove(self)
         for signum, handler in self._previous.items():
             signal.signal(signum, handler)
         self._previous = {}
 
+    def __enter__(self):
+        return self.install()
+
+    def __exit__(self, *exc):
+        self.restore()
+
+
+def active_flag() -> StopFlag:
+    """Return the StopFlag in force (a fresh one, never set, when none is)."""
+    return _ACTIVE[-1] if _ACTIVE else StopFlag()
+
 
 def check_stop() -> None:
     """Raise :class:`Stopped` if a stop signal came while a StopFlag is in force."""
-    if _ACTIVE:
-        _ACTIVE[-1].check()
+    active_flag().check()
 
 
 def worker_ignores_stop_signals() -> None:
@@ -134,5 +147,5 @@ def child_environment(environ=None) -> dict:
     return env
 
 
-__all__ = ['STOP_SIGNALS', 'PARENT_PID_ENV', 'Stopped', 'StopFlag', 'check_stop',
+__all__ = ['STOP_SIGNALS', 'PARENT_PID_ENV', 'Stopped', 'StopFlag', 'active_flag', 'check_stop',
            'worker_ignores_stop_signals', 'stop_with_parent', 'child_environment']
