@@ -203,9 +203,11 @@ def test_signal_as_soon_as_the_handler_is_in_is_one_line(tmp_path, signum):
     assert code == 128 + signum, stderr
     lines = _lines(stderr)
     assert len(lines) == 1 and lines[0].startswith(
-        f'sweep: stopped by {signal.Signals(signum).name}') and lines[0].endswith(
-        'nothing written'), lines
-    assert stdout == '' and not list((tmp_path / 'o').glob('*.csv'))
+        f'sweep: stopped by {signal.Signals(signum).name}') and \
+        'before any mu_s value was complete' in lines[0], lines
+    assert stdout == ''
+    assert not (tmp_path / 'o' / 'sweep.csv').exists()
+    assert not (tmp_path / 'o' / 'separation.csv').exists()
 
 
 def _ramp_argv(out, mus):
