@@ -184,8 +184,6 @@ def test_every_odom_and_every_cycle_at_real_time_factor_0():
     (STATE_HISTORY_DEPTH samples, 100 s of sim time); and the adaptation publishes one
     slip_factor per cycle of sim time.
     """
-    import threading
-
     import rclpy
     from rclpy.experimental.events_executor import EventsExecutor
     with ros_session() as ros:
@@ -200,11 +198,13 @@ def test_every_odom_and_every_cycle_at_real_time_factor_0():
                 odometry_stamp_and_forward_speed(data)[0]), STATE_RECORDER_QOS, raw=True)
         executor = EventsExecutor(context=reader.context)
         executor.add_node(reader)
-        spinner = threading.Thread(target=executor.spin, daemon=True)
-        spinner.start()
         newest = [None]
 
         def take():
+            """Hand the reader what came for 2 ms of wall time."""
+            end = time.monotonic() + 0.002
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.001)
             if newest[0] is not None and stamps and stamps[-1] > newest[0]:
                 lags.append(stamps[-1] - newest[0])
             newest[0] = stamps[-1] if stamps else None
@@ -237,7 +237,6 @@ def test_every_odom_and_every_cycle_at_real_time_factor_0():
                    f'{wanted} slip_factor messages')
         slip_count = slips.count - count_at
         executor.shutdown()
-        spinner.join(timeout=10.0)
         reader.destroy_node()
         gaps = np.diff(np.array(stamps))
         lost = int(np.sum(np.round(gaps[gaps > 0.0105] / 0.01) - 1))
