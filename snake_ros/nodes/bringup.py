@@ -16,10 +16,8 @@ which must not exist. The bag writer is in this process: the simulator hands it 
 bytes of each message it publishes (from the first period on), and a recorder node,
 snake_recorder, subscribes to the other nodes' topics.
 
-One executor serves the nodes: rclpy's EventsExecutor, which hands each message to its
-callback as it comes (at real_time_factor 0 the simulator publishes thousands of
-messages per second of wall time; rclpy's SingleThreadedExecutor takes one message per
-subscription per wait, and the odom of the adaptation node would queue up).
+One SingleThreadedExecutor serves the nodes (ros_process.spin: the simulator's stepping
+services are coroutines, which rclpy's EventsExecutor cannot run).
 
 SIGINT and SIGTERM end the process with exit code 0, the bag closed; a node that refuses
 its start-up parameters ends it with one line naming the parameter, the value and the

@@ -18,6 +18,7 @@ import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.signals import SignalHandlerOptions
 from rclpy.executors import ExternalShutdownException
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.utilities import remove_ros_args
 
@@ -104,8 +105,17 @@ def report_start_up(nodes) -> None:
 
 
 def spin(nodes, stop: StopFlag) -> None:
-    """Spin ``nodes`` on one executor until ``stop`` is set (SIGINT, SIGTERM)."""
-    executor = EventsExecutor()
+    """
+    Spin ``nodes`` on one executor until ``stop`` is set (SIGINT, SIGTERM).
+
+    rclpy's EventsExecutor hands each message to its callback as it comes (the
+    SingleThreadedExecutor takes one per subscription per wait: at real_time_factor 0 a
+    separate adaptation node's odom would queue up), but it cannot run coroutine
+    callbacks; with a node that ``uses_coroutines`` (the simulator's stepping services,
+    which let the other nodes run between blocks of steps) it is a SingleThreadedExecutor.
+    """
+    coroutines = any(getattr(node, 'uses_coroutines', False) for node in nodes)
+    executor = SingleThreadedExecutor() if coroutines else EventsExecutor()
     for node in nodes:
         executor.add_node(node)
     try:

@@ -129,8 +129,10 @@ class SimulatorNode(ros_common.SnakeNode):
         self._timer = self.create_timer(self.pacer.timer_period(), self.pacer.tick,
                                         clock=self._steady)
         self.pacer.restart()
-        # The standard simulation services (simulation_interfaces).
+        # The standard simulation services (simulation_interfaces): stepping services that
+        # are coroutines (they let the executor run between blocks of steps).
         self.sim_interface = sim_interface.attach(self, ODOM_FRAME, HEAD_FRAME)
+        self.uses_coroutines = self.sim_interface.available
         if get('use_sim_time'):
             self.get_logger().info(
                 'use_sim_time is true: this node is the clock source; stamps and /clock come '
