@@ -31,10 +31,10 @@ from rclpy.parameter import Parameter
 from rclpy.parameter import parameter_dict_from_yaml_file
 
 from .ros_process import build, init, parse_args, report_start_up, spin
-from ..runtime.stop import StopFlag
 from ..model.params import default_config_path
 from ..runtime.bag import BagError, check_new_bag_dir
 from ..runtime.cli import fail
+from ..runtime.stop import StopFlag
 
 NODE_NAMES = ('snake_simulator', 'snake_gait', 'snake_adaptation')
 # Topics of the simulator, which it hands to the bag itself when recording.
