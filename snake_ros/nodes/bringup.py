@@ -50,6 +50,7 @@ from rclpy.parameter import Parameter
 
 from snake_ros.nodes import ros_common
 
+from . import sharing
 from . import startup
 from .rclpy_compat import MultiThreadedExecutor
 from .ros_process import declared_parameters
@@ -59,10 +60,15 @@ EXECUTORS = ('single', 'threads', 'multi')
 DEFAULT_EXECUTOR = 'single'
 
 
-def bringup_args(argv, config_path):
-    """Return the rclpy arguments: the config file first, so that the user's own --ros-args win."""
+def bringup_args(argv, config_path, namespace='/'):
+    """
+    Return the rclpy arguments: the config file first, so that the user's own --ros-args win.
+
+    In a namespace other than /, /clock goes into it last (sharing.clock_args), so that
+    two robots on one domain keep their clocks apart and a user's /clock rule wins.
+    """
     return [argv[0] if argv else 'bringup', '--ros-args', '--params-file', config_path, '--',
-            *argv[1:]]
+            *argv[1:], *sharing.clock_args(argv, namespace)]
 
 
 def node_factories(overrides=None, record=None):
@@ -248,7 +254,8 @@ def main(args=None):
             record = check_new_bag_dir(options.record, '--record')
         except BagError as error:
             parser.error(str(error))
-    run(options.executor, bringup_args(argv, default_config_path()), line, prog, record)
+    run(options.executor, bringup_args(argv, default_config_path(), line.namespace), line, prog,
+        record)
 
 
 if __name__ == '__main__':

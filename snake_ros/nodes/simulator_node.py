@@ -40,6 +40,7 @@ from snake_ros.model.trajectory import Trajectory
 from snake_ros.model.trajectory import validate_trajectory
 from snake_ros.nodes import ros_common
 from snake_ros.nodes import sim_interface
+from snake_ros.nodes import sharing
 from snake_ros.nodes import sim_parameters
 from snake_ros.nodes.pacing import Pacer
 from snake_ros.nodes.pacing import PacingHooks
@@ -136,6 +137,9 @@ class SimulatorNode(ros_common.SnakeNode):
         self.sim_interface = sim_interface.attach(self, ODOM_FRAME, HEAD_FRAME)
         self.outputs.tf = self.sim_interface.tf
         self.outputs.refresh()
+        # Another simulator (or clock source) on this graph: one warning each.
+        self.conflicts = sharing.ConflictWatch(
+            self, ('joint_states', 'odom'), lambda: self.outputs.publish_clock_enabled)
         if get('use_sim_time'):
             self.get_logger().info(
                 'use_sim_time is true: this node is the clock source; stamps and /clock come '
