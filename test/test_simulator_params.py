@@ -37,8 +37,8 @@ def value(node, name):
 
 
 def timer_period_ns(node):
-    """Wall period (ns) of the node's one timer, the physics timer."""
-    (timer,) = node.timers
+    """Wall period (ns) of the node's physics timer (the one that calls the pacer's tick)."""
+    (timer,) = [t for t in node.timers if t.callback == node.pacer.tick]
     return timer.timer_period_ns
 
 

@@ -46,8 +46,14 @@ def _num(value: float) -> str:
 
 
 def robot_urdf(robot: RobotParams | None = None, joint_limit: float = math.pi / 2,
-               name: str = 'snake') -> str:
-    """URDF text (XML) of ``robot``; joint limits ±``joint_limit`` rad."""
+               name: str = 'snake', frame_prefix: str = '') -> str:
+    """
+    URDF text (XML) of ``robot``; joint limits ±``joint_limit`` rad.
+
+    ``frame_prefix`` is prepended to every link name (``a/head_link``), as the
+    simulator's frame_prefix parameter prepends it to the frames it publishes; the
+    joint names stay as joint_states gives them.
+    """
     robot = robot or RobotParams()
     if not (math.isfinite(joint_limit) and 0.0 < joint_limit <= math.pi):
         raise ValueError(f'joint_limit = {joint_limit!r} is not allowed: must be in (0, pi] rad')
@@ -63,7 +69,8 @@ def robot_urdf(robot: RobotParams | None = None, joint_limit: float = math.pi / 
              '  <material name="body"><color rgba="0.1 0.6 0.2 1"/></material>',
              '  <material name="wheel"><color rgba="0.2 0.2 0.2 1"/></material>']
     for j in range(1, robot.num_modules + 1):
-        link = module_link(j)
+        link = frame_prefix + module_link(j)
+        wheel = frame_prefix + wheel_link(j)
         lines += [
             f'  <link name="{link}">',
             '    <visual>',
@@ -79,7 +86,7 @@ def robot_urdf(robot: RobotParams | None = None, joint_limit: float = math.pi / 
             f'izz="{_num(izz)}"/>',
             '    </inertial>',
             '  </link>',
-            f'  <link name="{wheel_link(j)}">',
+            f'  <link name="{wheel}">',
             '    <visual>',
             f'      <origin xyz="0 0 0" rpy="{_num(math.pi / 2)} 0 0"/>',
             f'      <geometry><cylinder radius="{_num(wheel_radius)}" '
@@ -89,14 +96,14 @@ def robot_urdf(robot: RobotParams | None = None, joint_limit: float = math.pi / 
             '  </link>',
             f'  <joint name="wheel_{j}_joint" type="fixed">',
             f'    <parent link="{link}"/>',
-            f'    <child link="{wheel_link(j)}"/>',
+            f'    <child link="{wheel}"/>',
             f'    <origin xyz="{_num(-offset)} 0 0" rpy="0 0 0"/>',
             '  </joint>',
         ]
         if j >= 2:
             lines += [
                 f'  <joint name="joint_{j}" type="revolute">',
-                f'    <parent link="{module_link(j - 1)}"/>',
+                f'    <parent link="{frame_prefix + module_link(j - 1)}"/>',
                 f'    <child link="{link}"/>',
                 f'    <origin xyz="{_num(-length)} 0 0" rpy="0 0 0"/>',
                 '    <axis xyz="0 0 1"/>',

@@ -9,7 +9,7 @@ checks of a state to set; no rclpy. head_link is F_1 turned by pi about z.
 import math
 
 ENTITY = 'snake'
-WORLD_FRAMES = ('', 'odom')        # '' is the world frame in the standard, here odom
+WORLD_FRAME = ''                   # the world frame in the standard, here odom
 # Largest |x|, |y| accepted in odom (as the initial_x/initial_y parameters), m.
 POSITION_LIMIT = 1.0e6
 # A quaternion whose norm is this close to 1 is normalised; one farther off is refused.
@@ -68,7 +68,7 @@ def head_state_of(state) -> tuple:
 def entity_state_error(state, odom_frame='odom'):
     """(INVALID_POSE or FAILED, one-line reason) for a state that cannot be set, or None."""
     frame = state.header.frame_id
-    if frame not in WORLD_FRAMES:
+    if frame not in (WORLD_FRAME, odom_frame):
         return FAILED, (f"state.header.frame_id = '{frame}' is not allowed: use "
                         f"'{odom_frame}' or '' (the world frame)")
     p, o = state.pose.position, state.pose.orientation

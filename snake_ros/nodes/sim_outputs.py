@@ -116,8 +116,9 @@ class SimOutputs:
     """
 
     def __init__(self, node, sim, odom_frame, head_frame, *, visualization_every,
-                 publish_clock):
+                 publish_clock, frame_prefix=''):
         self._node = node
+        self._frame_prefix = frame_prefix
         self._sim = sim
         self._odom_frame = odom_frame
         self._head_frame = head_frame
@@ -139,7 +140,8 @@ class SimOutputs:
 
     def publish_description(self, joint_limit: float) -> None:
         """robot_description: the URDF of the robot in force, joint limits ±joint_limit rad."""
-        self._description_pub.publish(String(data=robot_urdf(self._sim.robot, joint_limit)))
+        self._description_pub.publish(String(data=robot_urdf(
+            self._sim.robot, joint_limit, frame_prefix=self._frame_prefix)))
 
     def build(self, joint_names) -> None:
         """Make the serialized templates of every output."""

@@ -8,6 +8,7 @@ with the model's own reason, and put in force in the post-set callback.
 """
 
 import math
+import re
 from typing import NamedTuple
 
 from rclpy.parameter import Parameter
@@ -41,6 +42,9 @@ ZONE_TEXT = {
                             'one more entry than x_bounds', '-'),
 }
 INITIAL_POSE = ('initial_x', 'initial_y', 'initial_yaw')
+FRAME_PREFIX_PATTERN = re.compile(r'[A-Za-z0-9_./-]*')
+FRAME_PREFIX_ALLOWED = ("letters, digits and _ . / - only, not starting with '/' "
+                        "(e.g. 'a/'), or '' for none")
 
 
 class JointLimits(NamedTuple):
@@ -153,6 +157,11 @@ def declare_parameters(node) -> None:
         from_value=0.0, to_value=1000.0))
     declare('publish_clock', s.publish_clock, ros_common.bool_descriptor(
         'publish the sim time on /clock (rosgraph_msgs/Clock), live'))
+    declare('frame_prefix', '', ros_common.string_descriptor(
+        'prepended to the frame ids odom and head_link (odom, com, module_poses, markers, '
+        '/tf, entity states) and to the link names of robot_description, as '
+        "robot_state_publisher's frame_prefix; e.g. a/ for two robots in one RViz",
+        read_only=True, constraints=FRAME_PREFIX_ALLOWED))
     declare('trajectory_wait', s.trajectory_wait, fd(
         'when the joint_trajectory in force is about to run out, wait this long (wall '
         'time) for a new one before the joints hold; 0 = never wait, live', 's',
@@ -178,6 +187,18 @@ def declare_parameters(node) -> None:
         'head_link yaw in odom after start and reset_simulation (pi = frame F_1 at '
         'theta 0, as the model tools start), live', 'rad',
         from_value=-2.0 * math.pi, to_value=2.0 * math.pi))
+
+
+def frame_prefix_of(node) -> str:
+    """
+    Return the frame_prefix parameter, checked: it must make valid tf frame ids.
+
+    Raises ValueError (one line naming the value and what is allowed).
+    """
+    prefix = node.get_parameter('frame_prefix').value
+    if prefix and (prefix.startswith('/') or not FRAME_PREFIX_PATTERN.fullmatch(prefix)):
+        raise ValueError(f'frame_prefix={prefix!r} is not allowed: {FRAME_PREFIX_ALLOWED}')
+    return prefix
 
 
 def declare_start_paused(node) -> None:

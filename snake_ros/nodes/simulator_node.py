@@ -115,10 +115,12 @@ class SimulatorNode(ros_common.SnakeNode):
             real_time_factor=get('real_time_factor'), trajectory_wait=get('trajectory_wait'),
             initial_pose=sim_parameters.initial_pose_of(self),
             max_tick_periods=MAX_TICK_PERIODS)
+        prefix = sim_parameters.frame_prefix_of(self)
+        self.odom_frame, self.head_frame = prefix + ODOM_FRAME, prefix + HEAD_FRAME
         self.outputs = SimOutputs(
-            self, sim, ODOM_FRAME, HEAD_FRAME, publish_clock=get('publish_clock'),
+            self, sim, self.odom_frame, self.head_frame, publish_clock=get('publish_clock'),
             visualization_every=sim_parameters.visualization_every(
-                get('visualization_rate'), self.pacer.period))
+                get('visualization_rate'), self.pacer.period), frame_prefix=prefix)
         self.outputs.publish_description(get('joint_limit'))
         self._trajectory_sub = self.create_subscription(
             JointTrajectory, 'joint_trajectory', self.receive_trajectory, TRAJECTORY_QOS)
@@ -134,7 +136,7 @@ class SimulatorNode(ros_common.SnakeNode):
                                         clock=self._steady)
         self.pacer.restart()
         # The standard simulation services (simulation_interfaces) and /tf.
-        self.sim_interface = sim_interface.attach(self, ODOM_FRAME, HEAD_FRAME)
+        self.sim_interface = sim_interface.attach(self, self.odom_frame, self.head_frame)
         self.outputs.tf = self.sim_interface.tf
         self.outputs.refresh()
         # Another simulator (or clock source) on this graph: one warning each.
