@@ -122,3 +122,14 @@ def test_omega_schedule_command_mid_ramp_and_rebase_keep_phase_continuous():
     assert phase_new == pytest.approx(phase_last) and omega_new == pytest.approx(omega_last)
     with pytest.raises(ValueError, match='omega'):
         schedule.command(1.0, -2.0, 0.1)
+
+
+def test_pending_ramps_count_the_ramps_running_or_to_come():
+    from snake_ros.model.gait import OmegaSchedule
+    schedule = OmegaSchedule(1.0)
+    assert schedule.pending_ramps(0.0) == 0
+    schedule.command(0.0, 2.0, ramp_time=1.0, lead=0.5)       # ramp over [0.5, 1.5]
+    schedule.command(0.2, 3.0, ramp_time=1.0, lead=2.0)       # and over [2.2, 3.2]
+    assert [schedule.pending_ramps(t) for t in (0.3, 1.0, 1.6, 3.0, 3.3)] == [2, 2, 1, 1, 0]
+    schedule.command(4.0, 3.0, ramp_time=1.0)                 # already there: no ramp
+    assert schedule.pending_ramps(4.0) == 0

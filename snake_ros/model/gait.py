@@ -168,6 +168,12 @@ class OmegaSchedule:
         times = np.asarray(times)
         return times[(times > t0) & (times < t1)]
 
+    def pending_ramps(self, t: float) -> int:
+        """Return how many ramps are still running or to come at time ``t`` (s)."""
+        return sum(1 for start, ramp, begin, end in zip(
+            self._starts, self._ramp_times, self._froms, self._tos)
+            if begin != end and start + ramp > t)
+
     @property
     def segments(self) -> int:
         """Segments kept (one per command not yet forgotten)."""

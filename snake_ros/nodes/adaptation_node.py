@@ -27,6 +27,7 @@ from rclpy.serialization import deserialize_message
 from snake_ros.nodes import ros_common
 from std_msgs.msg import Float64
 
+from . import diagnostics
 from .qos import COMMAND_QOS
 from .qos import STATE_QOS
 from .rclpy_compat import odometry_reader_works
@@ -85,6 +86,8 @@ class AdaptationNode(ros_common.SnakeNode):
         self._gait_seen = None      # node clock (s) of the last gait/omega
         self._commanded = None      # ω this node wants, while enabled
         self.cycles = 0
+        self.last_slip = None       # slip factor (%) of the last complete cycle
+        self.last_speed = None      # its mean forward speed (m/s)
         self.rejected_samples = 0
         self._last_odom = None      # stamp of the last odom sample (s)
         self._largest_gap = 0.0     # largest odom gap in the cycle (s), for the debug log
@@ -107,6 +110,7 @@ class AdaptationNode(ros_common.SnakeNode):
         self.add_post_set_parameters_callback(self._apply_parameters)
         if self._enabled:
             self._start_adapting()
+        self.diagnostics = diagnostics.Updater(self, diagnostics.AdaptationStatus(self))
         self.get_logger().info(
             f'slip factor per cycle; adaptation {"enabled" if self._enabled else "disabled"} '
             f'(strategy {values["strategy"]!r}, omega_start={values["omega_start"]:.4g} rad/s)')
@@ -205,6 +209,25 @@ class AdaptationNode(ros_common.SnakeNode):
         """Return the ω in use (rad/s), from the last valid gait/omega; None before the first."""
         return self._omega
 
+    @property
+    def enabled(self) -> bool:
+        return self._enabled
+
+    @property
+    def state(self) -> str:
+        """Return the strategy's state while enabled; 'measuring' while it only measures."""
+        return self._strategy.state if self._enabled else 'measuring'
+
+    @property
+    def plateau(self):
+        """Return the strategy's slip plateau (%), None if it has none (yet)."""
+        return getattr(self._strategy, 'plateau', None)
+
+    @property
+    def gait_alive(self) -> bool:
+        """Tell whether gait/omega and gait/celerity came within gait_timeout."""
+        return self._gait_alive()
+
     def _on_omega(self, msg: Float64) -> None:
         omega = msg.data
         if not (math.isfinite(omega) and omega > 0.0):
@@ -300,6 +323,7 @@ class AdaptationNode(ros_common.SnakeNode):
         celerity = self._celerity * omega / self._omega
         slip = slip_factor(celerity, cycle.mean_forward_speed)                 # Eq. 21
         self.cycles += 1
+        self.last_slip, self.last_speed = slip, cycle.mean_forward_speed
         self._slip_pub.publish(Float64(data=slip))
         gap, self._largest_gap = self._largest_gap, 0.0
         if not self._enabled:

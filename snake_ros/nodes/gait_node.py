@@ -40,6 +40,7 @@ from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
 
+from . import diagnostics
 from .qos import COMMAND_QOS
 from .qos import TRAJECTORY_QOS
 from .ros_common import accept
@@ -173,6 +174,8 @@ class GaitNode(SnakeNode):
                           on_clock_change=False),
             post_callback=self._on_time_jump)
         self.rejected_commands = 0
+        self.omega_published = None         # ω of the last gait/omega (rad/s)
+        self.diagnostics = diagnostics.Updater(self, diagnostics.GaitStatus(self))
         self.get_logger().info(
             f'serpenoid gait: omega={gait.omega:.4g} rad/s, A={self._serpenoid.amplitude:.4g} '
             f'rad, k={self._serpenoid.spatial_wavenumber:.4g} 1/m, '
@@ -295,6 +298,14 @@ class GaitNode(SnakeNode):
             return None
         return now * 1e-9
 
+    @property
+    def pending_ramps(self) -> int:
+        """Return the ω ramps still running or to come (0 before the first clock reading)."""
+        now = self._now()
+        if self._schedule is None or now is None:
+            return 0
+        return self._schedule.pending_ramps(now)
+
     def _sync_clock(self, now: float) -> None:
         """Create the schedule at the first reading; follow the clock back on a restart."""
         if self._schedule is None:
@@ -364,7 +375,7 @@ class GaitNode(SnakeNode):
         msg.points = points
         self._trajectory_pub.publish(msg)
 
-        omega = float(omegas[0])
+        omega = self.omega_published = float(omegas[0])
         self._omega_pub.publish(Float64(data=omega))
         self._celerity_pub.publish(Float64(data=self._serpenoid.celerity(omega)))   # Eq. 13
 

@@ -74,8 +74,12 @@ TF_QOS = _keep_last(100)
 # a queue deep enough for a client to get every one.
 FEEDBACK_QOS = _keep_last(1000)
 
+# /diagnostics (diagnostic_msgs/DiagnosticArray, 1 Hz of wall time from each node):
+# reliable, depth 10, as diagnostic_updater publishes it.
+DIAGNOSTICS_QOS = _keep_last(10)
+
 __all__ = [
     'STATE_HISTORY_DEPTH', 'STATE_QOS', 'STATE_RECORDER_QOS', 'STATE_SUBSCRIBER_QOS',
     'TRAJECTORY_QOS', 'COMMAND_QOS', 'CLOCK_QOS', 'CLOCK_SUBSCRIBER_QOS', 'DESCRIPTION_QOS',
-    'TF_QOS', 'FEEDBACK_QOS',
+    'TF_QOS', 'FEEDBACK_QOS', 'DIAGNOSTICS_QOS',
 ]

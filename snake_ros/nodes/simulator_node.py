@@ -38,6 +38,7 @@ from snake_ros.model.trajectory import check_not_stale
 from snake_ros.model.trajectory import resolve_start_time
 from snake_ros.model.trajectory import Trajectory
 from snake_ros.model.trajectory import validate_trajectory
+from snake_ros.nodes import diagnostics
 from snake_ros.nodes import ros_common
 from snake_ros.nodes import sim_interface
 from snake_ros.nodes import sharing
@@ -142,6 +143,7 @@ class SimulatorNode(ros_common.SnakeNode):
         # Another simulator (or clock source) on this graph: one warning each.
         self.conflicts = sharing.ConflictWatch(
             self, ('joint_states', 'odom'), lambda: self.outputs.publish_clock_enabled)
+        self.diagnostics = diagnostics.Updater(self, diagnostics.SimulatorStatus(self))
         if get('use_sim_time'):
             self.get_logger().info(
                 'use_sim_time is true: this node is the clock source; stamps and /clock come '

@@ -1,0 +1,98 @@
+"""/diagnostics from the three nodes of bringup, read over DDS."""
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from ros_harness import assert_clean_exit, ros_session
+from snake_ros.nodes import diagnostics
+from std_msgs.msg import Float64
+from std_srvs.srv import Empty
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+TIMEOUT = 120.0
+KEYS = {
+    'snake_simulator': {'sim time', 'achieved real-time factor', 'requested real-time factor',
+                        'paused', 'refused steps', 'rejected trajectories',
+                        'waiting for a trajectory', 'other publishers'},
+    'snake_gait': {'omega', 'omega target', 'pending ramps', 'refused commands'},
+    'snake_adaptation': {'slip of the last cycle', 'plateau', 'state', 'cycles measured',
+                         'enabled'},
+}
+
+
+class Statuses:
+    """Every status received, by name, with the wall time of its message."""
+
+    def __init__(self):
+        self.by_name = {}
+
+    def __call__(self, msg):
+        for status in msg.status:
+            self.by_name.setdefault(status.name, []).append(status)
+
+    def last(self, name):
+        return self.by_name.get(name, [None])[-1]
+
+    def values(self, name):
+        status = self.last(name)
+        return {} if status is None else {kv.key: kv.value for kv in status.values}
+
+    def count(self, name):
+        return len(self.by_name.get(name, []))
+
+
+def test_text_of_values():
+    assert [diagnostics.text(v) for v in (None, True, 0.1234567891, 3, 'x')] == [
+        '-', 'true', '0.123457', '3', 'x']
+
+
+def test_each_node_reports_once_a_second_of_wall_time_with_its_figures():
+    with ros_session() as ros:
+        bringup = ros.start('bringup', real_time_factor=0.0)
+        statuses = Statuses()
+        ros.node.node.create_subscription(DiagnosticArray, '/diagnostics', statuses, 100)
+        # The adaptation's first complete cycle, and every node's keys.
+        ros.spin_until(lambda: statuses.values('snake_adaptation').get(
+            'cycles measured', '0') not in ('0', '-'), TIMEOUT, 'a measured cycle')
+        for name, keys in KEYS.items():
+            assert set(statuses.values(name)) == keys, (name, statuses.values(name))
+        sim = statuses.values('snake_simulator')
+        assert float(sim['achieved real-time factor']) > 0.0
+        assert sim['requested real-time factor'] == '0'
+        assert sim['other publishers'] == 'none'
+        gait = statuses.values('snake_gait')
+        assert float(gait['omega']) == float(gait['omega target'])
+        assert math.isclose(float(gait['omega']), math.radians(100.0), rel_tol=1e-5)
+        adaptation = statuses.values('snake_adaptation')
+        assert 0.0 < float(adaptation['slip of the last cycle']) < 100.0
+        assert adaptation['state'] == 'measuring' and adaptation['enabled'] == 'false'
+        assert statuses.last('snake_adaptation').level == DiagnosticStatus.OK
+
+        # A rejected trajectory and a refused omega command turn their node's status to WARN.
+        bad = JointTrajectory(joint_names=['no_such_joint'],
+                              points=[JointTrajectoryPoint(positions=[0.0])])
+        trajectories = ros.publisher('joint_trajectory', JointTrajectory)
+        commands = ros.publisher('gait/omega_cmd', Float64)
+        trajectories.publish(bad)
+        commands.publish(Float64(data=-1.0))
+        ros.spin_until(lambda: statuses.values('snake_simulator').get(
+            'rejected trajectories') == '1', TIMEOUT, 'the rejected trajectory counted')
+        warned = statuses.last('snake_simulator')
+        assert warned.level == DiagnosticStatus.WARN
+        assert 'joint_trajectory rejected' in warned.message
+        ros.spin_until(lambda: statuses.values('snake_gait').get('refused commands') == '1',
+                       TIMEOUT, 'the refused command counted')
+        assert statuses.last('snake_gait').level == DiagnosticStatus.WARN
+
+        # Wall time paces it: with the physics paused, sim time stands still and each
+        # node goes on reporting.
+        ros.call(ros.service('pause_physics', Empty), Empty.Request())
+        ros.spin_until(lambda: statuses.values('snake_simulator').get('paused') == 'true',
+                       TIMEOUT, 'the simulator to report paused')
+        mark = {name: statuses.count(name) for name in KEYS}
+        paused_at = statuses.values('snake_simulator')['sim time']
+        ros.spin_until(lambda: all(statuses.count(n) >= mark[n] + 3 for n in KEYS),
+                       TIMEOUT, 'three more reports of each node')
+        assert statuses.values('snake_simulator')['sim time'] == paused_at
+        assert statuses.values('snake_simulator')['achieved real-time factor'] == '0'
+        assert_clean_exit(bringup)
