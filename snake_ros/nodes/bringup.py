@@ -1,8 +1,13 @@
 """
 Executable ``bringup``: snake_simulator, snake_gait and snake_adaptation in one process.
 
-    bringup [--executor {single,threads,multi}] [--record DIR]
+    bringup [--executor {single,threads,multi}] [--record DIR] [--status-period S]
             [--ros-args --params-file other.yaml -p snake_gait:omega:=3.0 ...]
+
+``--status-period S`` prints a status line every S s of wall time (default 10, 0 = off)
+and a summary on stop (snake_ros.nodes.status_line). In a namespace (``-r __ns:=/a``)
+/clock goes into the namespace too (snake_ros.nodes.sharing), so that robots in two
+namespaces run side by side on one domain.
 
 ``--record DIR`` adds the recorder node (snake_recorder, all of the package's topics) to
 the process and writes a rosbag2 bag (MCAP) into DIR, which must not exist; the physics
@@ -41,6 +46,7 @@ start-up parameters ends it with one line naming the parameter, the value and th
 allowed range, and exit code 1.
 """
 
+import math
 import sys
 import threading
 
@@ -52,6 +58,7 @@ from snake_ros.nodes import ros_common
 
 from . import sharing
 from . import startup
+from . import status_line
 from .rclpy_compat import MultiThreadedExecutor
 from .ros_process import declared_parameters
 from ..model.params import default_config_path
@@ -144,7 +151,8 @@ def _spin_thread(executor, context, errors):
         ros_common.try_shutdown(context)
 
 
-def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None):
+def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None,
+        status_period=0.0):
     """
     Start the three nodes (and the recorder into ``record``); spin until SIGINT/SIGTERM/SIGHUP.
 
@@ -152,6 +160,8 @@ def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None)
     global ``-p`` values, which every node that declares them takes, and the
     parameters to check against what the nodes declare. A node that refuses its
     start-up parameters ends the process with one line and exit code 1.
+    Every ``status_period`` s of wall time (0 = never) a status line goes to standard
+    output, and a summary on stop (status_line).
     """
     if executor_kind not in EXECUTORS:
         raise ValueError(f'executor={executor_kind!r} is not allowed: must be one of '
@@ -164,6 +174,7 @@ def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None)
     # ends every executor's spin.
     context = ros_common.start_ros_or_exit(ros_args, prog)
     nodes, executors, threads, errors = [], [], [], []
+    status = None
     try:
         for factory in node_factories(overrides, record):
             node = ros_common.build_or_exit(factory, prog, context)
@@ -171,6 +182,7 @@ def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None)
                 return
             nodes.append(node)
         _report_start_up(nodes, assignments, namespace)
+        status = status_line.StatusLine(nodes, status_period, prog)
         _wait_for_recorder(nodes, context)
         if executor_kind == 'threads':
             executors = [SingleThreadedExecutor(context=context) for _ in nodes]
@@ -198,6 +210,8 @@ def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None)
         ros_common.try_shutdown(context)     # wakes the other threads' executors
         for thread in threads:
             thread.join(timeout=10.0)
+        if status is not None:
+            status.finish()
         for executor in executors:
             ros_common.tear_down(executor.shutdown, context)
         for node in reversed(nodes):
@@ -241,10 +255,17 @@ def main(args=None):
                         help='single: one SingleThreadedExecutor for all three (default); '
                         'threads: one executor thread per node; multi: a '
                         'MultiThreadedExecutor (2 worker threads)')
+    parser.add_argument('--status-period', metavar='S', type=float,
+                        default=status_line.DEFAULT_PERIOD_S,
+                        help='print a status line every S s of wall time and a summary on '
+                        f'stop (default {status_line.DEFAULT_PERIOD_S:g}; 0 = off)')
     parser.add_argument('--record', metavar='DIR', default=None,
                         help='also record all topics into a rosbag2 bag (MCAP) in DIR, '
                         'which must not exist')
     options = parser.parse_args(line.user_args)
+    if not (math.isfinite(options.status_period) and options.status_period >= 0.0):
+        parser.error(f'--status-period {options.status_period:g} is not allowed: must be a '
+                     'number of seconds >= 0 (0 = off)')
     for text in line.warnings:
         sys.stderr.write(f'{prog}: warning: {text}\n')
     record = None
@@ -255,7 +276,7 @@ def main(args=None):
         except BagError as error:
             parser.error(str(error))
     run(options.executor, bringup_args(argv, default_config_path(), line.namespace), line, prog,
-        record)
+        record, options.status_period)
 
 
 if __name__ == '__main__':
