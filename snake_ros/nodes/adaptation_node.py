@@ -220,7 +220,7 @@ class AdaptationNode(ros_common.SnakeNode):
 
     @property
     def plateau(self):
-        """Return the strategy's slip plateau (%), None if it has none (yet)."""
+        """Return the slip plateau of the strategy in %, or None without one."""
         return getattr(self._strategy, 'plateau', None)
 
     @property

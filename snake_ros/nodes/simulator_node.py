@@ -40,8 +40,8 @@ from snake_ros.model.trajectory import Trajectory
 from snake_ros.model.trajectory import validate_trajectory
 from snake_ros.nodes import diagnostics
 from snake_ros.nodes import ros_common
-from snake_ros.nodes import sim_interface
 from snake_ros.nodes import sharing
+from snake_ros.nodes import sim_interface
 from snake_ros.nodes import sim_parameters
 from snake_ros.nodes.pacing import Pacer
 from snake_ros.nodes.pacing import PacingHooks
