@@ -11,6 +11,7 @@ from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
 from ros_harness import assert_clean_exit, ros_session, stamp_seconds
 from snake_ros.nodes import sharing
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 TIMEOUT = 180.0
 # Fast enough to cover the spans soon, slow enough for one Python test node to read
@@ -25,6 +26,7 @@ SIM_SPAN = 20.0
 # trajectories.
 MIN_SPEED = 0.2
 CONFLICT = 'also publishes on'
+HINT = 'Probable cause: another /snake_simulator publishes on this graph too'
 
 
 class Track:
@@ -108,6 +110,14 @@ def test_a_second_simulator_on_the_graph_is_named_in_one_warning():
         second = ros.start('simulator', label='simulator_2', publish_clock=True)
         ros.spin_until(lambda: all(CONFLICT in p.output(tail=10 ** 6) for p in (first, second)),
                        TIMEOUT, 'the warning of both simulators')
+        # A trajectory either one rejects names the other as the probable cause.
+        trajectories = ros.publisher('joint_trajectory', JointTrajectory)
+        ros.spin_until(lambda: trajectories.get_subscription_count() == 2, TIMEOUT,
+                       'both simulators matched')
+        trajectories.publish(JointTrajectory(joint_names=['no_such_joint'], points=[
+            JointTrajectoryPoint(positions=[0.0])]))
+        ros.spin_until(lambda: all(HINT in p.output(tail=10 ** 6) for p in (first, second)),
+                       TIMEOUT, 'the rejections with the probable cause')
         # It stays one warning, however long they both run.
         ros.spin_for(3.0 * sharing.CHECK_PERIOD_S)
         for proc in (first, second):

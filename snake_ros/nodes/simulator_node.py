@@ -181,20 +181,30 @@ class SimulatorNode(ros_common.SnakeNode):
                 self.rejected_trajectories += 1
                 self.get_logger().warning(
                     f'joint_trajectory rejected ({self.rejected_trajectories} so far): {error}; '
-                    'the last valid trajectory stays in force',
+                    f'the last valid trajectory stays in force{self._conflict_hint()}',
                     throttle_duration_sec=WARN_THROTTLE_S)
                 return
             pacer.command(trajectory)
             self.accepted_trajectories += 1
 
+    def _conflict_hint(self):
+        """Name the other clock sources on the graph (sharing.ConflictWatch), if any."""
+        others = sorted(self.conflicts.others)
+        if not others:
+            return ''
+        return (f'. Probable cause: {", ".join(others)} publishes on this graph too '
+                '(see its warning)')
+
     def _warn_if_far_ahead(self, start, duration, now):
         ahead = start - now
         if ahead > max(duration, FUTURE_WARN_MIN_S):
+            cause = self._conflict_hint() or (
+                '. Probable cause: its publisher does not use sim time (set use_sim_time true '
+                'on it; the simulator publishes /clock)')
             self.get_logger().warning(
                 f'joint_trajectory starts {ahead:.6g} s after the simulator clock ({now:.3f} s '
-                f'of sim time), more than its own {duration:g} s: the joints wait until then. '
-                'Probable cause: its publisher does not use sim time (set use_sim_time true '
-                'on it; the simulator publishes /clock)', throttle_duration_sec=WARN_THROTTLE_S)
+                f'of sim time), more than its own {duration:g} s: the joints wait until '
+                f'then{cause}', throttle_duration_sec=WARN_THROTTLE_S)
 
     def _take_trajectories(self):
         """

@@ -56,8 +56,11 @@ class StatusLine:
                 f'adaptation {adaptation.state}')
 
     def _write(self, text):
-        self._out.write(f'{self._prog}: {text}\n')
-        self._out.flush()
+        try:
+            self._out.write(f'{self._prog}: {text}\n')
+            self._out.flush()
+        except (OSError, ValueError):     # standard output closed (a pipe's reader left)
+            pass
 
     @staticmethod
     def _factor(before, now):
