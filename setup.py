@@ -22,6 +22,7 @@ setup(
     name=package_name,
     version=_version(),
     packages=find_packages(exclude=['test', 'test.*']),
+    package_data={package_name: ['nodes/console.html']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -53,6 +54,8 @@ setup(
             'snake-urdf = snake_ros.model.urdf:main',
             'study = snake_ros.tools.study:main',
             'snake-study = snake_ros.tools.study:main',
+            'console = snake_ros.nodes.console_node:main',
+            'snake-console = snake_ros.nodes.console_node:main',
         ],
     },
 )

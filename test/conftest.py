@@ -25,7 +25,7 @@ REPO_INSTALL = REPO_ROOT / 'install'
 # Every executable that setup.py routes to lib/snake_ros (setup.cfg).
 EXECUTABLES = ('simulator', 'gait', 'adaptation', 'bringup',
                'sweep', 'snake-sweep', 'adapt', 'snake-adapt', 'recorder', 'snake-urdf',
-               'study', 'snake-study')
+               'study', 'snake-study', 'console', 'snake-console')
 
 # Whatever a test forgets, DDS stays on loopback (read by rcl at rclpy.init).
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

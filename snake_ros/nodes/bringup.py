@@ -1,13 +1,14 @@
 """
 Executable ``bringup``: snake_simulator, snake_gait and snake_adaptation in one process.
 
-    bringup [--executor {single,threads,multi}] [--record DIR]
+    bringup [--executor {single,threads,multi}] [--record DIR] [--console [--port N]]
             [--ros-args --params-file other.yaml -p snake_gait:omega:=3.0 ...]
 
 ``--record DIR`` adds the recorder node (snake_recorder, all of the package's topics) to
 the process and writes a rosbag2 bag (MCAP) into DIR, which must not exist; the physics
 starts once the recorder is subscribed to the simulator's outputs, so the bag begins
-at the first publish period.
+at the first publish period. ``--console`` serves the live page of snake-console
+(snake_ros.nodes.console_node) from this process, on 127.0.0.1 and ``--port``.
 
 Parameters come from config/snake.yaml of the installed share directory (the source
 tree's when the package is not installed), then from the command line, which wins.
@@ -138,14 +139,16 @@ def _spin_thread(executor, context, errors):
         ros_common.try_shutdown(context)
 
 
-def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None):
+def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None,
+        console=None):
     """
     Start the three nodes (and the recorder into ``record``); spin until SIGINT/SIGTERM/SIGHUP.
 
     ``command_line`` (startup.CommandLine of the user's arguments) gives the user's
     global ``-p`` values, which every node that declares them takes, and the
     parameters to check against what the nodes declare. A node that refuses its
-    start-up parameters ends the process with one line and exit code 1.
+    start-up parameters ends the process with one line and exit code 1. ``console``
+    (a bound console_server.ConsoleServer) serves the live page from this process.
     """
     if executor_kind not in EXECUTORS:
         raise ValueError(f'executor={executor_kind!r} is not allowed: must be one of '
@@ -166,6 +169,9 @@ def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None)
             nodes.append(node)
         _report_start_up(nodes, assignments, namespace)
         _wait_for_recorder(nodes, context)
+        if console is not None:
+            from .console_node import Console
+            console = Console(console).start(context, namespace)
         if executor_kind == 'threads':
             executors = [SingleThreadedExecutor(context=context) for _ in nodes]
             for executor, node in zip(executors, nodes):
@@ -189,6 +195,8 @@ def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None)
         if not ros_common.stopping(context):
             raise
     finally:
+        if console is not None:
+            console.stop()      # the page's server (and its node once started)
         ros_common.try_shutdown(context)     # wakes the other threads' executors
         for thread in threads:
             thread.join(timeout=10.0)
@@ -238,7 +246,13 @@ def main(args=None):
     parser.add_argument('--record', metavar='DIR', default=None,
                         help='also record all topics into a rosbag2 bag (MCAP) in DIR, '
                         'which must not exist')
+    parser.add_argument('--console', action='store_true',
+                        help='also serve the live console page on 127.0.0.1 (see snake-console)')
+    parser.add_argument('--port', type=int, default=None,
+                        help='port of the --console page (default 8080)')
     options = parser.parse_args(line.user_args)
+    if options.port is not None and not options.console:
+        parser.error('--port needs --console')
     for text in line.warnings:
         sys.stderr.write(f'{prog}: warning: {text}\n')
     record = None
@@ -248,7 +262,14 @@ def main(args=None):
             record = check_new_bag_dir(options.record, '--record')
         except BagError as error:
             parser.error(str(error))
-    run(options.executor, bringup_args(argv, default_config_path()), line, prog, record)
+    console = None
+    if options.console:
+        from . import console_server
+        console = console_server.open_or_exit(
+            console_server.DEFAULT_HOST, console_server.DEFAULT_PORT
+            if options.port is None else options.port, False, prog)
+    run(options.executor, bringup_args(argv, default_config_path()), line, prog, record,
+        console)
 
 
 if __name__ == '__main__':
