@@ -24,6 +24,8 @@ ENTRY_POINTS = {
     'snake-urdf': 'snake_ros.model.urdf:main',
     'study': 'snake_ros.tools.study:main',
     'snake-study': 'snake_ros.tools.study:main',
+    'console': 'snake_ros.nodes.console_node:main',
+    'snake-console': 'snake_ros.nodes.console_node:main',
 }
 
 # the sweep's CLI (README) options of the sweep, and the adaptive gait's of the adaptation run.
