@@ -10,6 +10,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # bench_mujoco.py needs a venv of its own (mujoco); state_loss.py takes positional figures.
 SCRIPTS = ('bench_bringup.py', 'bench_compat.py', 'bench_model.py', 'bench_stepping.py',
            'bench_study.py')
+SCRIPTS += ('bench_console.py',)
 
 
 @pytest.mark.parametrize('script', SCRIPTS)
