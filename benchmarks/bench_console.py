@@ -11,7 +11,9 @@ round in turn (``--rounds``) so that the machine's load falls on both alike.
   best-effort subscription (the probe costs little);
 - CPU: utime + stime of the bringup process from /proc/<pid>/stat over the same window,
   in % of one core;
-- the console's ratio: real-time factor with the console over without it, in one run.
+- sim time per CPU second of the bringup process (less sensitive to the machine's load
+  than the real-time factor, which also depends on how much of a core bringup gets);
+- the console's ratios: with the console over without it, in one run.
 
 Usage:  .venv/bin/python benchmarks/bench_console.py [--duration 15] [--warmup 5] [--rounds 2]
 """
@@ -55,9 +57,13 @@ def fresh_clock(probe, clock):
 def page_client(url, stop, fetched):
     """Fetch the page's state as the page does, until ``stop`` is set."""
     while not stop.is_set():
-        with urllib.request.urlopen(url.rstrip('/') + '/api/state', timeout=10.0) as reply:
-            json.loads(reply.read())
-        fetched.append(time.monotonic())
+        try:
+            with urllib.request.urlopen(url.rstrip('/') + '/api/state', timeout=30.0) as reply:
+                json.loads(reply.read())
+        except OSError:          # still starting, or stopping
+            pass
+        else:
+            fetched.append(time.monotonic())
         stop.wait(PAGE_PERIOD_S)
 
 
@@ -119,13 +125,16 @@ def main():
                           f' achieved {figures[0]:8.2f}x  CPU {figures[1]:5.1f} %'
                           + (f'  page fetches {figures[2]}' if console else ''), flush=True)
     for rtf in (0.0, 1.0):
-        alone = statistics.median(f[0] for f in results[(rtf, False)])
-        joined = statistics.median(f[0] for f in results[(rtf, True)])
-        cpu_alone = statistics.median(f[1] for f in results[(rtf, False)])
-        cpu_joined = statistics.median(f[1] for f in results[(rtf, True)])
+        def median(console, pick):
+            return statistics.median(pick(f) for f in results[(rtf, console)])
+        alone, joined = (median(c, lambda f: f[0]) for c in (False, True))
+        cpu_alone, cpu_joined = (median(c, lambda f: f[1]) for c in (False, True))
+        per_alone, per_joined = (median(c, lambda f: 100.0 * f[0] / max(f[1], 1e-9))
+                                 for c in (False, True))
         print(f'real_time_factor {rtf:g}: alone {alone:.2f}x, with console {joined:.2f}x '
               f'(ratio {joined / alone:.3f}); CPU {cpu_alone:.1f} % -> {cpu_joined:.1f} % '
-              'of one core (medians)')
+              f'of one core; sim s per CPU s {per_alone:.1f} -> {per_joined:.1f} (ratio '
+              f'{per_joined / per_alone:.3f}) (medians)')
     print(f'load average after: {os.getloadavg()[0]:.2f}')
 
 

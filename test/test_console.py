@@ -1,5 +1,5 @@
 """
-The live console (snake-console, bringup --console): its HTTP API, its security, and the page in a browser.
+The live console (snake-console, bringup --console): HTTP API, security, page in a browser.
 
 The browser tests use Debian's chromium and chromium-driver through selenium. Under
 CI=true they must run; elsewhere a missing browser skips them with one line that says
@@ -253,7 +253,7 @@ def _requested_urls(driver):
 
 
 def _by_name(driver, name):
-    """The one control whose accessible name (as the browser computes it) is ``name``."""
+    """Return the one control whose accessible name (as the browser computes it) is ``name``."""
     from selenium.webdriver.common.by import By
     found = [el for el in driver.find_elements(By.CSS_SELECTOR, 'input, button, select')
              if el.accessible_name == name]
@@ -289,9 +289,16 @@ def test_console_page_in_a_browser(domain, tmp_path):
         norobot = driver.find_element('id', 'norobot')
         _until(norobot.is_displayed, 'the page saying there is no robot')
 
-        bringup = Child('bringup', domain)
+        bringup = Child('bringup', domain, ros_args=[
+            '-p', 'friction_zones.x_bounds:=[-0.4]', '-p', 'friction_zones.mu_s:=[0.3, 0.9]',
+            '-p', 'friction_zones.mu_k:=[0.24, 0.72]'])
         _until(lambda: not norobot.is_displayed(), 'the page joining the robot',
                timeout=START_TIMEOUT)
+        zones = _until(lambda: driver.execute_script(
+            "return [...document.querySelectorAll('#zones rect')].map("
+            "(r) => [Number(r.getAttribute('x')) + Number(r.getAttribute('width')), "
+            "r.getAttribute('fill')])"), 'the friction zones drawn')
+        assert len(zones) == 2 and abs(zones[0][0] + 0.4) < 1e-9 and zones[0][1] != zones[1][1]
         for name in ('mu_s', 'mu_k', 'omega', 'real_time_factor', 'enabled', 'strategy',
                      'pause', 'play', 'step', 'reset'):
             _by_name(driver, name)

@@ -23,8 +23,9 @@ changes goes through the interfaces any ROS client uses:
 
 It is cheap by construction: the node has an executor of its own on a thread that
 wakes WAKE_PERIOD_S of wall time apart (sooner while a request of the page waits),
-and its state subscriptions keep one sample, so the robot's rate of publishing does
-not set the console's work. In ``bringup --console`` that thread runs beside
+its state subscriptions keep one sample, so the robot's rate of publishing does not
+set the console's work, and it subscribes to ``markers`` (which the simulator computes
+only for a subscriber) only while a page is open. In ``bringup --console`` that thread runs beside
 bringup's executor in the same process and context.
 """
 
@@ -60,6 +61,7 @@ GRAPH_PERIOD_S = 1.0         # wall time between two looks for the robot on the 
 RTF_WINDOW_S = 3.0           # wall time over which the achieved real-time factor is taken
 TRAIL_POINTS = 600           # head positions kept for the trail
 CYCLES_KEPT = 200            # completed cycles kept for the plots
+WATCH_TIMEOUT_S = 3.0        # wall time after the page's last look that markers are kept
 REQUEST_TIMEOUT_S = 5.0      # wall time a request of the page waits for the node's answer
 
 # Each control of the page: parameter name -> node that holds it.
@@ -108,7 +110,8 @@ class ConsoleNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         self.lock = threading.Lock()
-        self.progress = 0                # callbacks run (the wake loop stops when idle)
+        self.progress = 0                # new work done (the wake loop stops when idle)
+        self.taken = set()               # LATEST topics taken in this wake
         self.pending = 0                 # requests of the page waiting for an answer
         self.wake = threading.Event()
         self._joined = False
@@ -144,7 +147,8 @@ class ConsoleNode(Node):
                 ('pause', 'pause_physics'), ('play', 'unpause_physics'),
                 ('reset', 'reset_simulation'))}
         self.create_subscription(Clock, '/clock', self._on_clock, LATEST)
-        self.create_subscription(MarkerArray, 'markers', self._on_markers, LATEST)
+        self._markers = None             # subscribed only while a page is open
+        self.last_view = -math.inf       # wall time the page last asked for the state
         self.create_subscription(Float64, 'gait/omega', self._on_omega, LATEST)
         self.create_subscription(Float64, 'gait/celerity', self._on_celerity, LATEST)
         self.create_subscription(Float64, 'slip_factor', self._on_slip, CYCLE_QOS)
@@ -158,8 +162,21 @@ class ConsoleNode(Node):
 
     # ---------------------------------------------------------------- subscriptions
 
-    def _on_clock(self, msg):
+    def _fresh(self, topic) -> bool:
+        """
+        Count a sample of a LATEST topic as new work once per wake; True if it is the first.
+
+        At real_time_factor 0 there is a new /clock and markers sample at every turn of
+        the executor; counting each would keep the wake loop from ever going idle.
+        """
+        if topic in self.taken:
+            return False
+        self.taken.add(topic)
         self.progress += 1
+        return True
+
+    def _on_clock(self, msg):
+        self._fresh('clock')
         now = time.monotonic()
         sim = msg.clock.sec + msg.clock.nanosec * 1e-9
         with self.lock:
@@ -170,7 +187,8 @@ class ConsoleNode(Node):
                 self._clock.pop(0)
 
     def _on_markers(self, msg):
-        self.progress += 1
+        if not self._fresh('markers'):
+            return
         body = wheels = None
         for marker in msg.markers:
             if marker.ns == 'snake' and marker.id == 0:
@@ -188,11 +206,11 @@ class ConsoleNode(Node):
                     del self._trail[:-TRAIL_POINTS]
 
     def _on_omega(self, msg):
-        self.progress += 1
+        self._fresh('omega')
         self._omega = float(msg.data)
 
     def _on_celerity(self, msg):
-        self.progress += 1
+        self._fresh('celerity')
         self._celerity = float(msg.data)
 
     def _on_slip(self, msg):
@@ -224,6 +242,14 @@ class ConsoleNode(Node):
     def tick(self):
         """Look for the robot and read its parameters and state (at most every period)."""
         now = time.monotonic()
+        # The simulator computes markers only for a subscriber: take them while watched.
+        watched = now - self.last_view < WATCH_TIMEOUT_S
+        if watched and self._markers is None:
+            self._markers = self.create_subscription(MarkerArray, 'markers',
+                                                     self._on_markers, LATEST)
+        elif not watched and self._markers is not None:
+            self.destroy_subscription(self._markers)
+            self._markers = None
         if now - self._last_graph >= GRAPH_PERIOD_S:
             self._last_graph = now
             ns = self.get_namespace()
@@ -288,6 +314,7 @@ class ConsoleNode(Node):
 
     def snapshot(self) -> dict:
         """Everything the page draws, as plain data (JSON)."""
+        self.last_view = time.monotonic()
         with self.lock:
             rtf = None
             if len(self._clock) >= 2:
@@ -445,6 +472,7 @@ class Console:
         try:
             while not self._stop.is_set() and node.context.ok():
                 node.tick()
+                node.taken.clear()
                 for _ in range(400):      # what is queued now, then sleep
                     before = node.progress
                     executor.spin_once(timeout_sec=0.0)
