@@ -164,6 +164,10 @@ def test_bringup_console_joins_and_sets_through_the_parameter_service(domain):
         assert status == 200 and answer['ok'] is False and answer['value'] == mu_k
         assert sim.get_one('mu_k') == mu_k
         assert 'mu_k' in answer['reason'] and 'mu_s' in answer['reason']
+        status, answer = _request(_base(url) + '/api/param', {'name': 'omega', 'value': 2})
+        assert answer == {'ok': True, 'reason': '', 'value': 2.0}
+        status, answer = _request(_base(url) + '/api/param', {'name': 'omega', 'value': 'x'})
+        assert answer['ok'] is False and 'DOUBLE' in answer['reason']   # rclpy's own reason
         status, answer = _request(_base(url) + '/api/action', {'action': 'step', 'steps': 0})
         assert answer['ok'] is False and 'steps' in answer['reason']
     finally:

@@ -59,8 +59,8 @@ WAKE_PERIOD_S = 0.1          # wall time between two turns of the console's exec
 POLL_PERIOD_S = 0.5          # wall time between two reads of the parameters and state
 GRAPH_PERIOD_S = 1.0         # wall time between two looks for the robot on the graph
 RTF_WINDOW_S = 3.0           # wall time over which the achieved real-time factor is taken
-TRAIL_POINTS = 600           # head positions kept for the trail
-CYCLES_KEPT = 200            # completed cycles kept for the plots
+TRAIL_POINTS = 300           # head positions kept for the trail
+CYCLES_KEPT = 60             # completed cycles kept for the plots
 WATCH_TIMEOUT_S = 3.0        # wall time after the page's last look that markers are kept
 REQUEST_TIMEOUT_S = 5.0      # wall time a request of the page waits for the node's answer
 
@@ -192,9 +192,9 @@ class ConsoleNode(Node):
         body = wheels = None
         for marker in msg.markers:
             if marker.ns == 'snake' and marker.id == 0:
-                body = [[p.x, p.y] for p in marker.points]
+                body = [[round(p.x, 4), round(p.y, 4)] for p in marker.points]
             elif marker.ns == 'snake' and marker.id == 1:
-                wheels = [[p.x, p.y] for p in marker.points]
+                wheels = [[round(p.x, 4), round(p.y, 4)] for p in marker.points]
         with self.lock:
             if wheels:
                 self._wheels = wheels
@@ -372,6 +372,11 @@ class ConsoleNode(Node):
         client = self._param_clients[node]
         if not client.services_are_ready():
             return {'ok': False, 'reason': f'{self.robot[node]} is not on the graph'}
+        with self.lock:
+            current = self._params.get(name)
+        if isinstance(current, float) and isinstance(value, int) and \
+                not isinstance(value, bool):
+            value = float(value)        # JSON writes 1.0 as 1
         try:
             parameter = Parameter(name, value=value)
         except (TypeError, ValueError) as error:
