@@ -7,6 +7,9 @@ the default grid (6 mu x 150 omega), the real-time factor of one simulation, and
 per step against the number of modules.
 
     python benchmarks/bench_model.py            # prints the figures
+    python benchmarks/bench_model.py --baseline /tmp/k358 --only kernel
+        # steps/s of one run, this checkout against another one (e.g. a `git worktree`
+        # of the previous commit), each imported by path in a subprocess, interleaved
 
 Timings are wall clock on this machine, best of several repeats; compare the ratios
 printed in one run rather than absolute numbers across machines.
@@ -18,6 +21,7 @@ import argparse
 import math
 import os
 import statistics
+import subprocess
 import sys
 import time
 
@@ -92,12 +96,77 @@ def bench_per_step(num_modules: int, steps: int, repeats: int) -> float:
     return best_of(run, repeats) / steps
 
 
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+# One run of the default robot at dt = 1 ms (4000 steps per advance call, the joint motion
+# computed beforehand), timed in a process that imports snake_ros from the checkout given
+# as argv[1]; prints the best time per step of argv[2] repeats, in s.  Only public API
+# that every version of the model has.
+ONE_RUN = """
+import math, sys, time
+sys.path.insert(0, sys.argv[1])
+import numpy as np
+from snake_ros.model.dynamics import SnakeSimulation
+from snake_ros.model.gait import SerpenoidGait
+from snake_ros.model.params import GaitParams, RobotParams
+robot = RobotParams()
+gait = SerpenoidGait(robot, GaitParams())
+omega, dt, steps = math.radians(100.0), 1e-3, 4000
+q, qd, qdd = gait.joint_motion(omega * dt * np.arange(1, steps + 1), omega)
+def run():
+    sim = SnakeSimulation(robot, dt=dt)
+    sim.reset(*gait.joint_motion(0.0, omega)[:2])
+    sim.advance(q, qd, qdd)
+run()
+best = math.inf
+for _ in range(int(sys.argv[2])):
+    start = time.perf_counter()
+    run()
+    best = min(best, time.perf_counter() - start)
+print(best / steps)
+"""
+
+
+def one_run_per_step(root: str, repeats: int) -> float:
+    """Best time per step (s) of one default run with the model of checkout ``root``."""
+    output = subprocess.run([sys.executable, '-c', ONE_RUN, root, str(repeats)], check=True,
+                            capture_output=True, text=True).stdout
+    return float(output.split()[-1])
+
+
+def bench_kernel_against(baseline: str, rounds: int, repeats: int) -> None:
+    """Steps/s of one run here and in ``baseline``, alternating processes, best of all."""
+    here = {ROOT: [], os.path.abspath(baseline): []}
+    for _ in range(rounds):
+        for root in here:
+            here[root].append(one_run_per_step(root, repeats))
+    (new, new_times), (old, old_times) = here.items()
+    print(f'one run, default robot, dt 1e-3, 4000 steps per call (best of {rounds} x '
+          f'{repeats}, processes alternating):')
+    for label, root, times in (('before', old, old_times), ('after', new, new_times)):
+        print(f'  {label:6s} {root}: {1.0 / min(times) / 1e6:.2f} M steps/s '
+              f'({min(times) * 1e6:.3f} us/step, median {statistics.median(times) * 1e6:.3f})')
+    print(f'  speed-up {min(old_times) / min(new_times):.2f}x (medians '
+          f'{statistics.median(old_times) / statistics.median(new_times):.2f}x)')
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--repeats', type=int, default=5)
+    parser.add_argument('--baseline', metavar='CHECKOUT',
+                        help='root of another checkout (e.g. a git worktree of the previous '
+                             'commit) to time one run against, in the same run')
+    parser.add_argument('--only', choices=('kernel',),
+                        help='print only the one-run figures (needs --baseline)')
     args = parser.parse_args()
+    if args.only and not args.baseline:
+        parser.error('--only kernel needs --baseline CHECKOUT')
     print(f'machine: {os.cpu_count()} cores, python {sys.version.split()[0]}, '
           f'numpy {np.__version__}')
+    if args.baseline:
+        bench_kernel_against(args.baseline, rounds=max(args.repeats, 3), repeats=10)
+    if args.only:
+        return 0
 
     factor, dt, change = bench_real_time_factor(args.repeats)
     print(f'one simulation (mu_s 0.6, omega 100 deg/s, p 10, dt {dt:g} s): '

@@ -17,8 +17,8 @@ import math
 
 import numpy as np
 
-from .kernels import (com_offset, contact_rows, frames, momentum_chain, njit, solve3,
-                      wheel_mu)
+from .kernels import (adjugate3, adjugate_solve, chain_sums, com_offset, frames,
+                      momentum_chain, njit, wheel_mu)
 
 STICK = 0          # wheel regime codes of the active set; ±1 = slipping with sign(V)
 MAX_ACTIVE_SET_ITERATIONS = 25
@@ -38,12 +38,9 @@ def sync_momentum(q, qd, consts, state):
     w = np.empty((p, 3))
     Mplus = np.empty((3, 3))
     Mq = np.empty(3)
-    origins = np.empty((p, 2))
-    headings = np.empty(p)
-    centres = np.empty((p, 2))
     s = np.empty(2)
     momentum_chain(q, qd, m, L, Lc, Iz, A, w, Mplus, Mq)
-    com_offset(q, L, Lc, origins, headings, centres, s)
+    com_offset(q, L, Lc, s)
     h = np.empty(3)
     for i in range(3):
         h[i] = Mq[i]
@@ -82,10 +79,6 @@ def advance(Q, QD, q0, dt, state, regime, consts, zone_bounds, zone_mu_s, zone_m
     d = np.empty(p)
     Mplus = np.empty((3, 3))
     Mq = np.empty(3)
-    K = np.empty((3, 3))
-    r = np.empty(3)
-    base = np.empty(3)
-    eta_new = np.empty(3)
     pose = np.empty(3)
     origins = np.empty((p, 2))
     headings = np.empty(p)
@@ -93,17 +86,29 @@ def advance(Q, QD, q0, dt, state, regime, consts, zone_bounds, zone_mu_s, zone_m
     s = np.empty(2)
     wheel_s = np.empty(p)
     wheel_k = np.empty(p)
+    stiffness = np.empty(p)      # μ_s m g / ε of a sticking wheel
+    slip_force = np.empty(p)     # -μ_k m g of a wheel slipping with V > 0
+    zoned = zone_mu_s.shape[0] > 0
+    if not zoned:                # uniform ground: the same coefficients at every step
+        wheel_mu(centres, zone_bounds, zone_mu_s, zone_mu_k, mu_s, mu_k, wheel_s, wheel_k)
+        for j in range(p):
+            stiffness[j] = wheel_s[j] * weight / eps
+            slip_force[j] = -wheel_k[j] * weight
     q_now = q0.copy()
     for i in range(3):
         pose[i] = state[S_X + i]
     for n in range(Q.shape[0]):
         q = Q[n]
-        # Friction coefficients of the ground under each wheel at the start of the step.
-        frames(pose, q_now, L, Lc, origins, headings, centres)
-        wheel_mu(centres, zone_bounds, zone_mu_s, zone_mu_k, mu_s, mu_k, wheel_s, wheel_k)
-        momentum_chain(q, QD[n], m, L, Lc, Iz, A, w, Mplus, Mq)
-        contact_rows(A, w, Lc, a, d)
-        com_offset(q, L, Lc, origins, headings, centres, s)
+        if zoned:
+            # Friction coefficients of the ground under each wheel at the start of the step.
+            frames(pose, q_now, L, Lc, origins, headings, centres)
+            wheel_mu(centres, zone_bounds, zone_mu_s, zone_mu_k, mu_s, mu_k, wheel_s,
+                     wheel_k)
+            for j in range(p):
+                stiffness[j] = wheel_s[j] * weight / eps
+                slip_force[j] = -wheel_k[j] * weight
+        chain_sums(q, QD[n], m, L, Lc, Iz, A, w, a, d, Mplus, Mq, False, True)
+        com_offset(q, L, Lc, s)
         if state[S_HAS_PREV] > 0.0:      # BDF2: y_{n+1} = (4 y_n - y_{n-1})/3 + (2dt/3) y'
             h = 2.0 * dt / 3.0
             p_hat0 = (4.0 * state[S_P] - state[S_P_PREV]) / 3.0
@@ -119,49 +124,79 @@ def advance(Q, QD, q0, dt, state, regime, consts, zone_bounds, zone_mu_s, zone_m
             theta_hat = state[S_THETA]
             c_hat0, c_hat1 = state[S_COM], state[S_COM + 1]
             theta_new = state[S_THETA] + dt * state[S_ETA + 2]
+        mq0, mq1, mq2 = Mq[0], Mq[1], Mq[2]
+        # M+ / h, the inertia part of the step's 3x3 system
+        i00, i01, i02 = Mplus[0, 0] / h, Mplus[0, 1] / h, Mplus[0, 2] / h
+        i10, i11, i12 = Mplus[1, 0] / h, Mplus[1, 1] / h, Mplus[1, 2] / h
+        i20, i21, i22 = Mplus[2, 0] / h, Mplus[2, 1] / h, Mplus[2, 2] / h
+        e0, e1, e2 = 0.0, 0.0, 0.0
+        k00, k01, k02, k10, k11, k12, k20, k21, k22 = (i00, i01, i02, i10, i11, i12, i20,
+                                                       i21, i22)
+        # cofactors of the matrix, kept while no regime changes
+        c00, c01, c02, c10, c11, c12, c20, c21, c22, det = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                                            0.0, 0.0, 0.0, 1.0)
+        rebuild = True
         converged = False
         for _outer in range(8):
             # Predicted momentum moved to P_1 and F_1 of the new configuration.
             c, sn = math.cos(theta_new), math.sin(theta_new)
+            theta_trig = theta_new
             pb0 = c * p_hat0 + sn * p_hat1
             pb1 = -sn * p_hat0 + c * p_hat1
-            base[0] = (pb0 - Mq[0]) / h
-            base[1] = (pb1 - Mq[1]) / h
-            base[2] = (l_hat + s[0] * pb1 - s[1] * pb0 - Mq[2]) / h
+            base0 = (pb0 - mq0) / h
+            base1 = (pb1 - mq1) / h
+            base2 = (l_hat + s[0] * pb1 - s[1] * pb0 - mq2) / h
             # M+ (η - η̂)/h = F_c^+(η): active set of sticking (linear) / slipping wheels.
+            # The matrix depends on the regimes only; it is rebuilt when one changed.
             converged = False
             for _ in range(MAX_ACTIVE_SET_ITERATIONS):
-                for i in range(3):
-                    r[i] = base[i]
-                    for k in range(3):
-                        K[i, k] = Mplus[i, k] / h
+                r0, r1, r2 = base0, base1, base2
+                if rebuild:
+                    k00, k01, k02, k10, k11, k12, k20, k21, k22 = (i00, i01, i02, i10, i11,
+                                                                   i12, i20, i21, i22)
                 for j in range(p):
+                    a0, a1, a2 = a[j, 0], a[j, 1], a[j, 2]
                     if regime[j] == STICK:
-                        kj = wheel_s[j] * weight / eps
-                        for i in range(3):
-                            r[i] -= kj * d[j] * a[j, i]
-                            for k in range(3):
-                                K[i, k] += kj * a[j, i] * a[j, k]
+                        kj = stiffness[j]
+                        kd = kj * d[j]
+                        r0 -= kd * a0
+                        r1 -= kd * a1
+                        r2 -= kd * a2
+                        if rebuild:
+                            ka0, ka1, ka2 = kj * a0, kj * a1, kj * a2
+                            k00 += ka0 * a0
+                            k01 += ka0 * a1
+                            k02 += ka0 * a2
+                            k10 += ka1 * a0
+                            k11 += ka1 * a1
+                            k12 += ka1 * a2
+                            k20 += ka2 * a0
+                            k21 += ka2 * a1
+                            k22 += ka2 * a2
                     else:
-                        fj = -wheel_k[j] * weight * regime[j]
-                        for i in range(3):
-                            r[i] += fj * a[j, i]
-                solve3(K, r, eta_new)
-                changed = False
+                        fj = slip_force[j] * regime[j]
+                        r0 += fj * a0
+                        r1 += fj * a1
+                        r2 += fj * a2
+                if rebuild:
+                    c00, c01, c02, c10, c11, c12, c20, c21, c22, det = adjugate3(
+                        k00, k01, k02, k10, k11, k12, k20, k21, k22)
+                    rebuild = False
+                e0, e1, e2 = adjugate_solve(c00, c01, c02, c10, c11, c12, c20, c21, c22, det,
+                                            r0, r1, r2)
                 for j in range(p):
-                    v = a[j, 0] * eta_new[0] + a[j, 1] * eta_new[1] + a[j, 2] * eta_new[2] \
-                        + d[j]
+                    v = a[j, 0] * e0 + a[j, 1] * e1 + a[j, 2] * e2 + d[j]
                     if regime[j] == STICK:
                         if abs(v) > eps:
                             regime[j] = 1 if v > 0.0 else -1
-                            changed = True
+                            rebuild = True
                     elif regime[j] * v <= eps:
                         regime[j] = STICK
-                        changed = True
-                if not changed:
+                        rebuild = True
+                if not rebuild:
                     converged = True
                     break
-            theta_next = theta_hat + h * eta_new[2]
+            theta_next = theta_hat + h * e2
             done = abs(theta_next - theta_new) < 1e-13
             theta_new = theta_next
             if done:
@@ -169,10 +204,11 @@ def advance(Q, QD, q0, dt, state, regime, consts, zone_bounds, zone_mu_s, zone_m
         if not converged:
             state[S_UNCONVERGED] += 1.0
         # Momenta of the new state, from h = M+ η + M^T q̇ at P_1 in F_1.
-        h0 = Mq[0] + Mplus[0, 0] * eta_new[0] + Mplus[0, 1] * eta_new[1] + Mplus[0, 2] * eta_new[2]
-        h1 = Mq[1] + Mplus[1, 0] * eta_new[0] + Mplus[1, 1] * eta_new[1] + Mplus[1, 2] * eta_new[2]
-        h2 = Mq[2] + Mplus[2, 0] * eta_new[0] + Mplus[2, 1] * eta_new[1] + Mplus[2, 2] * eta_new[2]
-        c, sn = math.cos(theta_new), math.sin(theta_new)
+        h0 = mq0 + Mplus[0, 0] * e0 + Mplus[0, 1] * e1 + Mplus[0, 2] * e2
+        h1 = mq1 + Mplus[1, 0] * e0 + Mplus[1, 1] * e1 + Mplus[1, 2] * e2
+        h2 = mq2 + Mplus[2, 0] * e0 + Mplus[2, 1] * e1 + Mplus[2, 2] * e2
+        if theta_new != theta_trig:      # else c, sn are already those of theta_new
+            c, sn = math.cos(theta_new), math.sin(theta_new)
         p_new0 = c * h0 - sn * h1
         p_new1 = sn * h0 + c * h1
         l_new = h2 - (s[0] * h1 - s[1] * h0)
@@ -195,10 +231,10 @@ def advance(Q, QD, q0, dt, state, regime, consts, zone_bounds, zone_mu_s, zone_m
         pose[0] = com0 - (c * s[0] - sn * s[1])
         pose[1] = com1 - (sn * s[0] + c * s[1])
         pose[2] = theta_new
+        state[S_ETA], state[S_ETA + 1], state[S_ETA + 2] = e0, e1, e2
+        out_eta[n, 0], out_eta[n, 1], out_eta[n, 2] = e0, e1, e2
         for i in range(3):
-            state[S_ETA + i] = eta_new[i]
             state[S_X + i] = pose[i]
-            out_eta[n, i] = eta_new[i]
             out_pose[n, i] = pose[i]
         for k in range(p - 1):
             q_now[k] = q[k]

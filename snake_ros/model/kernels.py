@@ -28,21 +28,99 @@ except ImportError:  # pragma: no cover - exercised only on machines without num
 
 
 @njit(cache=True)
+def adjugate3(k00, k01, k02, k10, k11, k12, k20, k21, k22):
+    """Cofactors c_ik and determinant of a 3x3 matrix given by its entries (row by row)."""
+    c00 = k11 * k22 - k12 * k21
+    c01 = k12 * k20 - k10 * k22
+    c02 = k10 * k21 - k11 * k20
+    det = k00 * c00 + k01 * c01 + k02 * c02
+    c10 = k02 * k21 - k01 * k22
+    c11 = k00 * k22 - k02 * k20
+    c12 = k01 * k20 - k00 * k21
+    c20 = k01 * k12 - k02 * k11
+    c21 = k02 * k10 - k00 * k12
+    c22 = k00 * k11 - k01 * k10
+    return c00, c01, c02, c10, c11, c12, c20, c21, c22, det
+
+
+@njit(cache=True)
+def adjugate_solve(c00, c01, c02, c10, c11, c12, c20, c21, c22, det, r0, r1, r2):
+    """x = K^-1 r from the cofactors and the determinant of K (``adjugate3``)."""
+    return ((c00 * r0 + c10 * r1 + c20 * r2) / det,
+            (c01 * r0 + c11 * r1 + c21 * r2) / det,
+            (c02 * r0 + c12 * r1 + c22 * r2) / det)
+
+
+@njit(cache=True)
 def solve3(K, r, out):
     """Solve K out = r for a 3x3 matrix (adjugate; K is symmetric positive definite)."""
-    c00 = K[1, 1] * K[2, 2] - K[1, 2] * K[2, 1]
-    c01 = K[1, 2] * K[2, 0] - K[1, 0] * K[2, 2]
-    c02 = K[1, 0] * K[2, 1] - K[1, 1] * K[2, 0]
-    det = K[0, 0] * c00 + K[0, 1] * c01 + K[0, 2] * c02
-    c10 = K[0, 2] * K[2, 1] - K[0, 1] * K[2, 2]
-    c11 = K[0, 0] * K[2, 2] - K[0, 2] * K[2, 0]
-    c12 = K[0, 1] * K[2, 0] - K[0, 0] * K[2, 1]
-    c20 = K[0, 1] * K[1, 2] - K[0, 2] * K[1, 1]
-    c21 = K[0, 2] * K[1, 0] - K[0, 0] * K[1, 2]
-    c22 = K[0, 0] * K[1, 1] - K[0, 1] * K[1, 0]
-    out[0] = (c00 * r[0] + c10 * r[1] + c20 * r[2]) / det
-    out[1] = (c01 * r[0] + c11 * r[1] + c21 * r[2]) / det
-    out[2] = (c02 * r[0] + c12 * r[1] + c22 * r[2]) / det
+    c00, c01, c02, c10, c11, c12, c20, c21, c22, det = adjugate3(
+        K[0, 0], K[0, 1], K[0, 2], K[1, 0], K[1, 1], K[1, 2], K[2, 0], K[2, 1], K[2, 2])
+    out[0], out[1], out[2] = adjugate_solve(c00, c01, c02, c10, c11, c12, c20, c21, c22,
+                                            det, r[0], r[1], r[2])
+
+
+@njit(cache=True)
+def chain_sums(q, qd, m, L, Lc, Iz, A, w, a, d, Mplus, Mq, maps, rows):
+    """
+    Recursion of the velocity maps and the momentum sums of the chain (Eq. 23).
+
+    Fills M+ and M^T q̇ (as ``momentum_chain``), and also A, w when ``maps`` and the
+    contact rows a, d (as ``contact_rows``) when ``rows``; arrays not asked for are not
+    touched (any array of the same type will do).  The recursion and the sums run on scalars (column k of A[j] is
+    (xk, yk, zk)), so they stay in registers.  Module 1 (A = I, w = 0) starts the sums
+    with its exact terms, M_1 and 0.
+    """
+    p = q.shape[0] + 1
+    mLc = m * Lc
+    x0, y0, z0 = 1.0, 0.0, 0.0
+    x1, y1, z1 = 0.0, 1.0, 0.0
+    x2, y2, z2 = 0.0, 0.0, 1.0
+    w0, w1, w2 = 0.0, 0.0, 0.0
+    m00, m01, m02 = m, 0.0, 0.0
+    m10, m11, m12 = 0.0, m, mLc
+    m20, m21, m22 = 0.0, mLc, Iz
+    h0, h1, h2 = 0.0, 0.0, 0.0
+    for j in range(p):
+        if j > 0:
+            c = math.cos(q[j - 1])
+            s = math.sin(q[j - 1])
+            x0, y0 = c * x0 + s * (y0 + L * z0), -s * x0 + c * (y0 + L * z0)
+            x1, y1 = c * x1 + s * (y1 + L * z1), -s * x1 + c * (y1 + L * z1)
+            x2, y2 = c * x2 + s * (y2 + L * z2), -s * x2 + c * (y2 + L * z2)
+            w0, w1 = c * w0 + s * (w1 + L * w2), -s * w0 + c * (w1 + L * w2)
+            w2 = w2 + qd[j - 1]
+            u0 = m * w0
+            u1 = m * w1 + mLc * w2
+            u2 = mLc * w1 + Iz * w2
+            h0 += x0 * u0 + y0 * u1 + z0 * u2
+            h1 += x1 * u0 + y1 * u1 + z1 * u2
+            h2 += x2 * u0 + y2 * u1 + z2 * u2
+            # M_j applied to column n of A[j]
+            P0, Q0, R0 = m * x0, m * y0 + mLc * z0, mLc * y0 + Iz * z0
+            P1, Q1, R1 = m * x1, m * y1 + mLc * z1, mLc * y1 + Iz * z1
+            P2, Q2, R2 = m * x2, m * y2 + mLc * z2, mLc * y2 + Iz * z2
+            m00 += x0 * P0 + y0 * Q0 + z0 * R0
+            m01 += x0 * P1 + y0 * Q1 + z0 * R1
+            m02 += x0 * P2 + y0 * Q2 + z0 * R2
+            m10 += x1 * P0 + y1 * Q0 + z1 * R0
+            m11 += x1 * P1 + y1 * Q1 + z1 * R1
+            m12 += x1 * P2 + y1 * Q2 + z1 * R2
+            m20 += x2 * P0 + y2 * Q0 + z2 * R0
+            m21 += x2 * P1 + y2 * Q1 + z2 * R1
+            m22 += x2 * P2 + y2 * Q2 + z2 * R2
+        if maps:
+            A[j, 0, 0], A[j, 1, 0], A[j, 2, 0] = x0, y0, z0
+            A[j, 0, 1], A[j, 1, 1], A[j, 2, 1] = x1, y1, z1
+            A[j, 0, 2], A[j, 1, 2], A[j, 2, 2] = x2, y2, z2
+            w[j, 0], w[j, 1], w[j, 2] = w0, w1, w2
+        if rows:
+            a[j, 0], a[j, 1], a[j, 2] = y0 + Lc * z0, y1 + Lc * z1, y2 + Lc * z2
+            d[j] = w1 + Lc * w2
+    Mplus[0, 0], Mplus[0, 1], Mplus[0, 2] = m00, m01, m02
+    Mplus[1, 0], Mplus[1, 1], Mplus[1, 2] = m10, m11, m12
+    Mplus[2, 0], Mplus[2, 1], Mplus[2, 2] = m20, m21, m22
+    Mq[0], Mq[1], Mq[2] = h0, h1, h2
 
 
 @njit(cache=True)
@@ -54,42 +132,7 @@ def momentum_chain(q, qd, m, L, Lc, Iz, A, w, Mplus, Mq):
     M+ = T_1^T M T_1 and the joint momentum M^T q̇ = T_1^T M T Z q̇, so that the
     composite momentum of the chain at P_1 in F_1 is h = M+ η_1 + M^T q̇.
     """
-    p = A.shape[0]
-    for i in range(3):
-        for k in range(3):
-            A[0, i, k] = 1.0 if i == k else 0.0
-            Mplus[i, k] = 0.0
-        w[0, i] = 0.0
-        Mq[i] = 0.0
-    for j in range(1, p):
-        c = math.cos(q[j - 1])
-        s = math.sin(q[j - 1])
-        for k in range(3):
-            a0 = A[j - 1, 0, k]
-            a1 = A[j - 1, 1, k]
-            a2 = A[j - 1, 2, k]
-            A[j, 0, k] = c * a0 + s * (a1 + L * a2)
-            A[j, 1, k] = -s * a0 + c * (a1 + L * a2)
-            A[j, 2, k] = a2
-        w0, w1, w2 = w[j - 1, 0], w[j - 1, 1], w[j - 1, 2]
-        w[j, 0] = c * w0 + s * (w1 + L * w2)
-        w[j, 1] = -s * w0 + c * (w1 + L * w2)
-        w[j, 2] = w2 + qd[j - 1]
-    for j in range(p):
-        u0 = m * w[j, 0]
-        u1 = m * w[j, 1] + m * Lc * w[j, 2]
-        u2 = m * Lc * w[j, 1] + Iz * w[j, 2]
-        for k in range(3):
-            a0 = A[j, 0, k]
-            a1 = A[j, 1, k]
-            a2 = A[j, 2, k]
-            Mq[k] += a0 * u0 + a1 * u1 + a2 * u2
-            for n in range(3):
-                e0 = A[j, 0, n]
-                e1 = A[j, 1, n]
-                e2 = A[j, 2, n]
-                Mplus[k, n] += a0 * (m * e0) + a1 * (m * e1 + m * Lc * e2) \
-                    + a2 * (m * Lc * e1 + Iz * e2)
+    chain_sums(q, qd, m, L, Lc, Iz, A, w, w, A[0, 0], Mplus, Mq, True, False)
 
 
 @njit(cache=True)
@@ -154,16 +197,18 @@ def frames(pose, q, L, Lc, origins, headings, centres):
     """Frame origins P_j, headings θ_j and module centres G_j in the world (docs/model.md §1)."""
     p = origins.shape[0]
     x, y, theta = pose[0], pose[1], pose[2]
+    ct, st = math.cos(theta), math.sin(theta)
     for j in range(p):
         if j > 0:
-            x += L * math.cos(theta)
-            y += L * math.sin(theta)
+            x += L * ct
+            y += L * st
             theta += q[j - 1]
+            ct, st = math.cos(theta), math.sin(theta)
         origins[j, 0] = x
         origins[j, 1] = y
         headings[j] = theta
-        centres[j, 0] = x + Lc * math.cos(theta)
-        centres[j, 1] = y + Lc * math.sin(theta)
+        centres[j, 0] = x + Lc * ct
+        centres[j, 1] = y + Lc * st
 
 
 @njit(cache=True)
@@ -185,16 +230,22 @@ def wheel_mu(centres, zone_bounds, zone_mu_s, zone_mu_k, mu_s, mu_k, out_s, out_
 
 
 @njit(cache=True)
-def com_offset(q, L, Lc, origins, headings, centres, out):
+def com_offset(q, L, Lc, out):
     """Fill ``out`` with the CoM of the chain relative to P_1, in F_1 coordinates (Eq. 28)."""
-    zero = np.zeros(3)
-    frames(zero, q, L, Lc, origins, headings, centres)
-    p = centres.shape[0]
-    out[0] = 0.0
-    out[1] = 0.0
+    p = q.shape[0] + 1
+    x, y, theta = 0.0, 0.0, 0.0
+    ct, st = math.cos(theta), math.sin(theta)
+    sx, sy = 0.0, 0.0
     for j in range(p):
-        out[0] += centres[j, 0] / p
-        out[1] += centres[j, 1] / p
+        if j > 0:
+            x += L * ct
+            y += L * st
+            theta += q[j - 1]
+            ct, st = math.cos(theta), math.sin(theta)
+        sx += (x + Lc * ct) / p
+        sy += (y + Lc * st) / p
+    out[0] = sx
+    out[1] = sy
 
 
 @njit(cache=True)
