@@ -67,15 +67,18 @@ def chain_sums(q, qd, m, L, Lc, Iz, A, w, a, d, Mplus, Mq, maps, rows):
 
     Fills M+ and M^T q̇ (as ``momentum_chain``), and also A, w when ``maps`` and the
     contact rows a, d (as ``contact_rows``) when ``rows``; arrays not asked for are not
-    touched (any array of the same type will do).  The recursion and the sums run on scalars (column k of A[j] is
-    (xk, yk, zk)), so they stay in registers.  Module 1 (A = I, w = 0) starts the sums
-    with its exact terms, M_1 and 0.
+    touched (any array of the same type will do).  The recursion and the sums run on
+    scalars, so they stay in registers: column k of A[j] is (xk, yk, zk) with z0 = z1 = 0
+    and z2 = 1 for every module (the planar rotation keeps Ω), so the terms in z are
+    written out; module 1 (A = I, w = 0) starts the sums with its exact terms, M_1 and 0.
+    The values are those of the full products (only the sign of an exact zero can
+    differ).
     """
     p = q.shape[0] + 1
     mLc = m * Lc
-    x0, y0, z0 = 1.0, 0.0, 0.0
-    x1, y1, z1 = 0.0, 1.0, 0.0
-    x2, y2, z2 = 0.0, 0.0, 1.0
+    x0, y0 = 1.0, 0.0
+    x1, y1 = 0.0, 1.0
+    x2, y2 = 0.0, 0.0
     w0, w1, w2 = 0.0, 0.0, 0.0
     m00, m01, m02 = m, 0.0, 0.0
     m10, m11, m12 = 0.0, m, mLc
@@ -85,37 +88,37 @@ def chain_sums(q, qd, m, L, Lc, Iz, A, w, a, d, Mplus, Mq, maps, rows):
         if j > 0:
             c = math.cos(q[j - 1])
             s = math.sin(q[j - 1])
-            x0, y0 = c * x0 + s * (y0 + L * z0), -s * x0 + c * (y0 + L * z0)
-            x1, y1 = c * x1 + s * (y1 + L * z1), -s * x1 + c * (y1 + L * z1)
-            x2, y2 = c * x2 + s * (y2 + L * z2), -s * x2 + c * (y2 + L * z2)
+            x0, y0 = c * x0 + s * y0, -s * x0 + c * y0
+            x1, y1 = c * x1 + s * y1, -s * x1 + c * y1
+            x2, y2 = c * x2 + s * (y2 + L), -s * x2 + c * (y2 + L)
             w0, w1 = c * w0 + s * (w1 + L * w2), -s * w0 + c * (w1 + L * w2)
             w2 = w2 + qd[j - 1]
             u0 = m * w0
             u1 = m * w1 + mLc * w2
             u2 = mLc * w1 + Iz * w2
-            h0 += x0 * u0 + y0 * u1 + z0 * u2
-            h1 += x1 * u0 + y1 * u1 + z1 * u2
-            h2 += x2 * u0 + y2 * u1 + z2 * u2
+            h0 += x0 * u0 + y0 * u1
+            h1 += x1 * u0 + y1 * u1
+            h2 += x2 * u0 + y2 * u1 + u2
             # M_j applied to column n of A[j]
-            P0, Q0, R0 = m * x0, m * y0 + mLc * z0, mLc * y0 + Iz * z0
-            P1, Q1, R1 = m * x1, m * y1 + mLc * z1, mLc * y1 + Iz * z1
-            P2, Q2, R2 = m * x2, m * y2 + mLc * z2, mLc * y2 + Iz * z2
-            m00 += x0 * P0 + y0 * Q0 + z0 * R0
-            m01 += x0 * P1 + y0 * Q1 + z0 * R1
-            m02 += x0 * P2 + y0 * Q2 + z0 * R2
-            m10 += x1 * P0 + y1 * Q0 + z1 * R0
-            m11 += x1 * P1 + y1 * Q1 + z1 * R1
-            m12 += x1 * P2 + y1 * Q2 + z1 * R2
-            m20 += x2 * P0 + y2 * Q0 + z2 * R0
-            m21 += x2 * P1 + y2 * Q1 + z2 * R1
-            m22 += x2 * P2 + y2 * Q2 + z2 * R2
+            P0, Q0, R0 = m * x0, m * y0, mLc * y0
+            P1, Q1, R1 = m * x1, m * y1, mLc * y1
+            P2, Q2, R2 = m * x2, m * y2 + mLc, mLc * y2 + Iz
+            m00 += x0 * P0 + y0 * Q0
+            m01 += x0 * P1 + y0 * Q1
+            m02 += x0 * P2 + y0 * Q2
+            m10 += x1 * P0 + y1 * Q0
+            m11 += x1 * P1 + y1 * Q1
+            m12 += x1 * P2 + y1 * Q2
+            m20 += x2 * P0 + y2 * Q0 + R0
+            m21 += x2 * P1 + y2 * Q1 + R1
+            m22 += x2 * P2 + y2 * Q2 + R2
         if maps:
-            A[j, 0, 0], A[j, 1, 0], A[j, 2, 0] = x0, y0, z0
-            A[j, 0, 1], A[j, 1, 1], A[j, 2, 1] = x1, y1, z1
-            A[j, 0, 2], A[j, 1, 2], A[j, 2, 2] = x2, y2, z2
+            A[j, 0, 0], A[j, 1, 0], A[j, 2, 0] = x0, y0, 0.0
+            A[j, 0, 1], A[j, 1, 1], A[j, 2, 1] = x1, y1, 0.0
+            A[j, 0, 2], A[j, 1, 2], A[j, 2, 2] = x2, y2, 1.0
             w[j, 0], w[j, 1], w[j, 2] = w0, w1, w2
         if rows:
-            a[j, 0], a[j, 1], a[j, 2] = y0 + Lc * z0, y1 + Lc * z1, y2 + Lc * z2
+            a[j, 0], a[j, 1], a[j, 2] = y0, y1, y2 + Lc
             d[j] = w1 + Lc * w2
     Mplus[0, 0], Mplus[0, 1], Mplus[0, 2] = m00, m01, m02
     Mplus[1, 0], Mplus[1, 1], Mplus[1, 2] = m10, m11, m12
