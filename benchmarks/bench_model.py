@@ -7,9 +7,10 @@ the default grid (6 mu x 150 omega), the real-time factor of one simulation, and
 per step against the number of modules.
 
     python benchmarks/bench_model.py            # prints the figures
-    python benchmarks/bench_model.py --baseline /tmp/k358 --only kernel
-        # steps/s of one run, this checkout against another one (e.g. a `git worktree`
-        # of the previous commit), each imported by path in a subprocess, interleaved
+    python benchmarks/bench_model.py --baseline /tmp/k358 --only kernel,batch
+        # steps/s of one run, and steady cells/s (model.batch here, the sweep's per-cell
+        # path there), this checkout against another one (e.g. a `git worktree` of the
+        # previous commit), each imported by path in a subprocess, interleaved
 
 Timings are wall clock on this machine, best of several repeats; compare the ratios
 printed in one run rather than absolute numbers across machines.
@@ -18,6 +19,7 @@ printed in one run rather than absolute numbers across machines.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import statistics
@@ -150,22 +152,93 @@ def bench_kernel_against(baseline: str, rounds: int, repeats: int) -> None:
           f'{statistics.median(old_times) / statistics.median(new_times):.2f}x)')
 
 
+BATCH_MU_S = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)     # the sweep's default mu_s, mu_k = 0.8 mu_s
+BATCH_OMEGA = '100:3000:10'                     # deg/s, start:stop:count
+# Steady cells of BATCH_MU_S x BATCH_OMEGA with argv[2] workers, timed in a process that
+# imports snake_ros from the checkout argv[1]: model.batch.run_steady_cells where it
+# exists, else the sweep's per-cell path (tools.sweep.run_sweep, worker processes).
+# Prints the wall time (s) and the cells' v1x, slip and cycles.
+STEADY_CELLS = """
+import json, sys, time
+sys.path.insert(0, sys.argv[1])
+import numpy as np
+from snake_ros.model.params import GaitParams, RobotParams
+workers, mus, start, stop, count = int(sys.argv[2]), json.loads(sys.argv[3]), *map(float, sys.argv[4].split(':'))
+grid = np.linspace(start, stop, int(count))
+robot, gait = RobotParams(), GaitParams()
+try:
+    from snake_ros.model.batch import run_steady_cells
+except ImportError:
+    from snake_ros.tools import sweep
+    run = lambda: sweep.run_sweep(robot, gait, mus, 0.8, grid, jobs=workers, progress=False,
+                                  protocol='steady')
+    sweep.run_sweep(robot, gait, [0.6], 0.8, grid[-1:], jobs=1, progress=False,
+                    protocol='steady')
+else:
+    cells = [(robot.replace(mu_s=mu, mu_k=mu * 0.8), gait, w) for mu in mus for w in grid]
+    run = lambda: run_steady_cells(cells, workers=workers)
+    run_steady_cells(cells[-1:])
+start = time.perf_counter()
+results = run()
+elapsed = time.perf_counter() - start
+print(json.dumps([elapsed, [[r.v1x_m_s, r.slip_percent, r.cycles] for r in results]]))
+"""
+
+
+def steady_cells(root: str, workers: int):
+    """(wall s, [[v1x, slip, cycles], ...]) of the batch's cells with the model of ``root``."""
+    output = subprocess.run([sys.executable, '-c', STEADY_CELLS, root, str(workers),
+                             json.dumps(BATCH_MU_S), BATCH_OMEGA], check=True,
+                            capture_output=True, text=True).stdout
+    elapsed, cells = json.loads(output.splitlines()[-1])
+    return elapsed, cells
+
+
+def bench_batch_against(baseline: str, rounds: int) -> None:
+    """Steady cells/s per core, 1 and 2 workers, here (model.batch) and in ``baseline``."""
+    cells = len(BATCH_MU_S) * int(BATCH_OMEGA.split(':')[2])
+    print(f'steady cells, {len(BATCH_MU_S)} mu_s x omega {BATCH_OMEGA} deg/s = {cells} cells '
+          f'(best of {rounds}, processes alternating); cells/s per core = cells/s / workers:')
+    roots = (os.path.abspath(baseline), ROOT)
+    for workers in (1, 2):
+        times = {root: [] for root in roots}
+        values = {}
+        for _ in range(rounds):
+            for root in roots:
+                elapsed, values[root] = steady_cells(root, workers)
+                times[root].append(elapsed)
+        rates = {root: cells / min(times[root]) for root in roots}
+        for label, root in (('before', roots[0]), ('after', roots[1])):
+            print(f'  {workers} worker(s) {label:6s} {root}: {rates[root]:.1f} cells/s, '
+                  f'{rates[root] / workers:.1f} per core ({min(times[root]):.2f} s)')
+        same = values[roots[0]] == values[roots[1]]
+        print(f'  {workers} worker(s) speed-up {rates[roots[1]] / rates[roots[0]]:.2f}x; '
+              f'v1x, slip and cycles of every cell identical: {same}')
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--repeats', type=int, default=5)
     parser.add_argument('--baseline', metavar='CHECKOUT',
                         help='root of another checkout (e.g. a git worktree of the previous '
                              'commit) to time one run against, in the same run')
-    parser.add_argument('--only', choices=('kernel',),
-                        help='print only the one-run figures (needs --baseline)')
+    parser.add_argument('--only', metavar='PARTS',
+                        help='comma-separated parts to print, of kernel (one run) and batch '
+                             '(steady cells); both need --baseline')
     args = parser.parse_args()
-    if args.only and not args.baseline:
-        parser.error('--only kernel needs --baseline CHECKOUT')
+    only = set(args.only.split(',')) if args.only else set()
+    if only - {'kernel', 'batch'}:
+        parser.error(f'--only = {args.only!r} is not allowed: must be kernel, batch or '
+                     'kernel,batch')
+    if only and not args.baseline:
+        parser.error(f'--only {args.only} needs --baseline CHECKOUT')
     print(f'machine: {os.cpu_count()} cores, python {sys.version.split()[0]}, '
           f'numpy {np.__version__}')
-    if args.baseline:
+    if args.baseline and (not only or 'kernel' in only):
         bench_kernel_against(args.baseline, rounds=max(args.repeats, 3), repeats=10)
-    if args.only:
+    if args.baseline and (not only or 'batch' in only):
+        bench_batch_against(args.baseline, rounds=3)
+    if only:
         return 0
 
     factor, dt, change = bench_real_time_factor(args.repeats)

@@ -95,10 +95,14 @@ def advance(Q, QD, q0, dt, state, regime, consts, zone_bounds, zone_mu_s, zone_m
             stiffness[j] = wheel_s[j] * weight / eps
             slip_force[j] = -wheel_k[j] * weight
     q_now = q0.copy()
+    q = np.empty(p - 1)
+    qd = np.empty(p - 1)
     for i in range(3):
         pose[i] = state[S_X + i]
     for n in range(Q.shape[0]):
-        q = Q[n]
+        for k in range(p - 1):       # copies, not views: no reference counting per step
+            q[k] = Q[n, k]
+            qd[k] = QD[n, k]
         if zoned:
             # Friction coefficients of the ground under each wheel at the start of the step.
             frames(pose, q_now, L, Lc, origins, headings, centres)
@@ -107,7 +111,7 @@ def advance(Q, QD, q0, dt, state, regime, consts, zone_bounds, zone_mu_s, zone_m
             for j in range(p):
                 stiffness[j] = wheel_s[j] * weight / eps
                 slip_force[j] = -wheel_k[j] * weight
-        chain_sums(q, QD[n], m, L, Lc, Iz, A, w, a, d, Mplus, Mq, False, True)
+        chain_sums(q, qd, m, L, Lc, Iz, A, w, a, d, Mplus, Mq, False, True)
         com_offset(q, L, Lc, s)
         if state[S_HAS_PREV] > 0.0:      # BDF2: y_{n+1} = (4 y_n - y_{n-1})/3 + (2dt/3) y'
             h = 2.0 * dt / 3.0
