@@ -163,7 +163,8 @@ import json, sys, time
 sys.path.insert(0, sys.argv[1])
 import numpy as np
 from snake_ros.model.params import GaitParams, RobotParams
-workers, mus, start, stop, count = int(sys.argv[2]), json.loads(sys.argv[3]), *map(float, sys.argv[4].split(':'))
+workers, mus = int(sys.argv[2]), json.loads(sys.argv[3])
+start, stop, count = map(float, sys.argv[4].split(':'))
 grid = np.linspace(start, stop, int(count))
 robot, gait = RobotParams(), GaitParams()
 try:

@@ -9,10 +9,9 @@ at the end.  The faster kernel does the same floating-point operations in the sa
 so the comparison is exact.
 """
 
+from kernel_reference import REFERENCE, scenario_results, SCENARIOS
 import numpy as np
 import pytest
-
-from kernel_reference import REFERENCE, scenario_results, SCENARIOS
 
 
 @pytest.fixture(scope='module')

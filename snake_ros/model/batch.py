@@ -43,7 +43,7 @@ DONE, NOT_FINITE = 0, 1
 
 @njit(cache=True)
 def block_sum(values, start, count):
-    """numpy's sum of at most 128 contiguous float64 values (8 accumulators)."""
+    """Sum at most 128 contiguous float64 values as numpy does (8 accumulators)."""
     if count < 8:
         total = -0.0
         for i in range(count):

@@ -45,7 +45,7 @@ def adjugate3(k00, k01, k02, k10, k11, k12, k20, k21, k22):
 
 @njit(cache=True)
 def adjugate_solve(c00, c01, c02, c10, c11, c12, c20, c21, c22, det, r0, r1, r2):
-    """x = K^-1 r from the cofactors and the determinant of K (``adjugate3``)."""
+    """Solve K x = r from the cofactors and the determinant of K (``adjugate3``)."""
     return ((c00 * r0 + c10 * r1 + c20 * r2) / det,
             (c01 * r0 + c11 * r1 + c21 * r2) / det,
             (c02 * r0 + c12 * r1 + c22 * r2) / det)
