@@ -32,8 +32,9 @@ from .gait import SerpenoidGait
 from .integrator import S_ETA, S_X, STATE_SIZE
 from .kernels import njit
 from .params import GaitParams, RobotParams
-from .protocols import (CellResult, CycleRun, DEFAULT_MAX_CYCLES, STEADY_TOLERANCE,
+from .protocols import (CellResult, DEFAULT_MAX_CYCLES, STEADY_TOLERANCE,
                         validate_protocol_options)
+from .runner import GaitRunner
 from .separation import slip_factor
 
 BLOCK_STEPS = 4096          # steps of joint motion computed and integrated per kernel call
@@ -181,7 +182,7 @@ def steady_cell(q0, qd0, omega, dt, steps, amplitude, offsets, consts, max_cycle
 def _one_cell(robot: RobotParams, gait: GaitParams, omega_deg: float, max_cycles: int):
     serpenoid = SerpenoidGait(robot, gait)
     omega = math.radians(omega_deg)
-    steps, dt = CycleRun(robot, gait).step_for(omega)
+    steps, dt = GaitRunner(robot, gait).step_for(omega)
     q0, qd0, _ = serpenoid.joint_motion(0.0, omega)
     joints = robot.num_joints
     ends = np.empty(2 * (3 + joints))
