@@ -50,7 +50,7 @@ setup(
             'adapt = snake_ros.entry:adapt',
             'snake-adapt = snake_ros.entry:adapt',
             'recorder = snake_ros.entry:recorder',
-            'snake-urdf = snake_ros.model.urdf:main',
+            'snake-urdf = snake_ros.tools.urdf_cli:main',
             'study = snake_ros.tools.study:main',
             'snake-study = snake_ros.tools.study:main',
         ],

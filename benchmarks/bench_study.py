@@ -34,8 +34,8 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from snake_ros.model.params import (default_config_path, gait_params_from,  # noqa: E402
-                                    load_param_file, robot_params_from)
+from snake_ros.model.params import gait_params_from, robot_params_from  # noqa: E402
+from snake_ros.nodes.parameters import default_config_path, load_param_file  # noqa: E402
 from snake_ros.tools.study import Study  # noqa: E402
 from snake_ros.tools.study_exec import Runner  # noqa: E402
 from snake_ros.tools.study_grid import Axis, StudyGrid  # noqa: E402

@@ -108,7 +108,8 @@ def record_and_draw(args, out, samples, state) -> int:
     from rclpy.signals import SignalHandlerOptions
     from std_msgs.msg import Float64
 
-    from snake_ros.model.params import default_config_path, gait_params_from, load_param_file
+    from snake_ros.model.params import gait_params_from
+    from snake_ros.nodes.parameters import default_config_path, load_param_file
     from snake_ros.nodes.qos import COMMAND_QOS, STATE_SUBSCRIBER_QOS
 
     state['omega'] = gait_params_from(load_param_file(default_config_path())).omega
@@ -213,7 +214,8 @@ def stop_bringup(process) -> int:
 def draw(out, samples, state, cycles) -> None:
     import numpy as np
 
-    from snake_ros.model.params import default_config_path, load_param_file, robot_params_from
+    from snake_ros.model.params import robot_params_from
+    from snake_ros.nodes.parameters import default_config_path, load_param_file
     from snake_ros.tools.render import render_snapshots
 
     robot = robot_params_from(load_param_file(default_config_path()))

@@ -20,9 +20,10 @@ from rclpy.parameter import Parameter
 from snake_ros.model.dynamics import NonFiniteStep
 from snake_ros.model.dynamics import SnakeSimulation
 from snake_ros.model.gait import OmegaSchedule
-from snake_ros.model.params import FrictionZones, load_param_file, RobotParams, zones_from
+from snake_ros.model.params import FrictionZones, RobotParams, zones_from
 from snake_ros.model.trajectory import Trajectory, TrajectoryPoints, validate_trajectory
 from snake_ros.nodes.gait_node import GaitNode, horizon_times
+from snake_ros.nodes.parameters import load_param_file
 from snake_ros.nodes.ros_common import duration_msg
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint

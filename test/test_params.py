@@ -4,8 +4,9 @@ from dataclasses import asdict
 import math
 
 import pytest
-from snake_ros.model.params import (FrictionZones, gait_params_from, GaitParams, load_param_file,
+from snake_ros.model.params import (FrictionZones, gait_params_from, GaitParams,
                                     robot_params_from, RobotParams, zones_from)
+from snake_ros.nodes.parameters import default_config_path, load_param_file
 
 
 def test_defaults_match_spec_table():
@@ -65,7 +66,6 @@ def test_friction_zones_lookup_and_validation():
 
 
 def test_config_file_holds_the_spec_defaults(tmp_path):
-    from snake_ros.model.params import default_config_path
     values = load_param_file(default_config_path())
     assert asdict(robot_params_from(values)) == pytest.approx(asdict(RobotParams()), rel=1e-12)
     assert asdict(gait_params_from(values)) == pytest.approx(asdict(GaitParams()), rel=1e-12)

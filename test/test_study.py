@@ -14,8 +14,8 @@ import time
 
 import pytest
 from snake_ros.model import protocols
-from snake_ros.model.params import (default_config_path, gait_params_from, GaitParams,
-                                    load_param_file, robot_params_from, RobotParams)
+from snake_ros.model.params import gait_params_from, GaitParams, robot_params_from, RobotParams
+from snake_ros.nodes.parameters import default_config_path, load_param_file
 from snake_ros.tools import study
 from snake_ros.tools.study_grid import Axis, parse_spec, StudyGrid
 

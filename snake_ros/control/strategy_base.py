@@ -13,12 +13,11 @@ from dataclasses import dataclass
 import logging
 from typing import Callable, Optional
 
-from ..model.params import AdaptationParams
+from ..model.params import OMEGA_MAX, OMEGA_START
 from ..model.separation import slip_factor
 from ..model.validation import check_positive, check_range, range_reason
 
 LOGGER = logging.getLogger('snake_ros.strategy')  # the documented logger name
-_DEFAULTS = AdaptationParams()    # omega_start, omega_min, omega_max
 
 
 @dataclass(frozen=True)
@@ -65,8 +64,8 @@ class Strategy:
     # caller should hand it every cycle (adaptation node: settle_cycles 0).
     handles_settling = False
 
-    def __init__(self, *, omega_start: float = _DEFAULTS.omega_start,
-                 omega_min: float = _DEFAULTS.omega_min, omega_max: float = _DEFAULTS.omega_max,
+    def __init__(self, *, omega_start: float = OMEGA_START,
+                 omega_min: float = OMEGA_START, omega_max: float = OMEGA_MAX,
                  on_warning: Optional[Callable[[str], None]] = None):
         self.omega_min = check_positive('omega_min', omega_min, 'rad/s')
         self.omega_max = check_range('omega_max', omega_max, self.omega_min, units='rad/s')

@@ -23,7 +23,7 @@ import numpy as np
 
 from . import integrator, kernels
 from .integrator import S_ETA, S_HAS_PREV, S_T, S_UNCONVERGED, S_X, STATE_SIZE
-from .params import FrictionZones, RobotParams
+from .params import DT_MAX, DT_MIN, FrictionZones, RobotParams
 from .validation import check_range
 
 
@@ -132,7 +132,7 @@ class SnakeSimulation:
 
     def __init__(self, robot: RobotParams, zones: FrictionZones | None = None,
                  dt: float = 1.0e-3):
-        self.dt = check_range('dt', dt, 0.0, 0.1, low_open=True, units='s')
+        self.dt = check_range('dt', dt, DT_MIN, DT_MAX, units='s')
         self.set_robot(robot)
         self.set_zones(zones or FrictionZones())
         self.reset(np.zeros(robot.num_joints), np.zeros(robot.num_joints))
@@ -165,7 +165,7 @@ class SnakeSimulation:
         A new step restarts the BDF2 history (the next step is implicit Euler), since
         the two-step formula assumes equal steps; the same step changes nothing.
         """
-        dt = check_range('dt', dt, 0.0, 0.1, low_open=True, units='s')
+        dt = check_range('dt', dt, DT_MIN, DT_MAX, units='s')
         if dt == self.dt:
             return
         self._t_reset = self.t

@@ -10,16 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
 import math
-import os
 from typing import Mapping
 
-import yaml
-
-# The range checks live in .validation; they stay importable from here (tools, dynamics).
 from .validation import check_count, check_finite, check_range
-
-# Node names whose parameter sections the sweep and the adapt tool merge, in order.
-NODE_SECTIONS = ('snake_simulator', 'snake_gait', 'snake_adaptation')
 
 # Ranges the integrator can take (integrator.advance). The stick regime of Eq. 1 is a
 # spring of stiffness mu_s m g / eps per wheel inside an implicit step; with mu up to
@@ -30,6 +23,14 @@ NODE_SECTIONS = ('snake_simulator', 'snake_gait', 'snake_adaptation')
 MU_MAX = 10.0
 FRICTION_EPS_MIN = 1.0e-6        # m/s
 FRICTION_EPS_MAX = 1.0           # m/s
+# The integration step SnakeSimulation and the simulator node take (s).
+DT_MIN = 1.0e-6
+DT_MAX = 0.01
+
+
+def check_mu(name: str, value) -> float:
+    """Return a friction coefficient ``value`` as a float if in [0, MU_MAX], else ValueError."""
+    return check_range(name, value, 0.0, MU_MAX)
 
 
 def default_module_inertia(mass: float, length: float) -> float:
@@ -71,7 +72,7 @@ class RobotParams:
         check_range('module_inertia', self.module_inertia, inertia_floor, low_open=True,
                     units='kg m^2 about the frame origin, above m*L_c^2')
         check_range('gravity', self.gravity, 0.0, low_open=True, units='m/s^2')
-        check_range('mu_s', self.mu_s, 0.0, MU_MAX)
+        check_mu('mu_s', self.mu_s)
         check_range('mu_k', self.mu_k, 0.0, self.mu_s, units='at most mu_s')
         check_range('friction_velocity_eps', self.friction_velocity_eps, FRICTION_EPS_MIN,
                     FRICTION_EPS_MAX, units='m/s')
@@ -119,116 +120,6 @@ class GaitParams:
 # Where the paper's sweep (and the adaptation) starts, and its top (rad/s).
 OMEGA_START = math.radians(20.0)
 OMEGA_MAX = math.radians(3000.0)
-# Ranges of the node parameters (rad/s, s, 1, rad, m): the nodes' descriptors and
-# on-set checks and the dataclasses below all use these.
-OMEGA_LIMIT = 1000.0             # largest omega_max a node accepts
-RAMP_TIME_MAX = 10.0             # omega_ramp_time and omega_lead_time
-HORIZON_MAX = 60.0               # a joint_trajectory message covers at most this
-NUM_POINTS_MAX = 1000            # num_points (the least points per message)
-# Smallest max_phase_step (rad): below it the gait's cap on points per message caps
-# any horizon anyway (60 s at omega_max = 1000 rad/s needs 12 rad per point), and
-# 5e-324 made the point count overflow.
-MIN_PHASE_STEP = 1e-3
-PUBLISH_PERIOD_MAX = 10.0
-WAVE_NUMBER_MAX = 100.0          # the gait node's wave_number
-MODULE_LENGTH_MAX = 100.0        # the gait node's module_length, m
-GAIT_NUM_MODULES_MAX = 1000      # the gait node's num_modules
-GAIT_TIMEOUT_MAX = 60.0          # the adaptation node's gait_timeout
-
-
-def check_omega_bounds(omega_min: float, omega_max: float) -> None:
-    """Raise ValueError unless 0 < omega_min <= omega_max <= OMEGA_LIMIT (rad/s)."""
-    check_range('omega_max', omega_max, 0.0, OMEGA_LIMIT, low_open=True, units='rad/s')
-    check_range('omega_min', omega_min, 0.0, omega_max, low_open=True,
-                units='rad/s, at most omega_max')
-
-
-@dataclass(frozen=True)
-class SimulatorSettings:
-    """The simulator node's timing and start settings (node ``snake_simulator``), SI units."""
-
-    dt: float = 1.0e-3                  # integration step, s
-    publish_rate: float = 100.0         # state messages and /clock per s of sim time, Hz
-    visualization_rate: float = 20.0    # module_poses and markers per s of sim time, Hz
-    real_time_factor: float = 1.0       # sim time per wall time; 0 = as fast as possible
-    publish_clock: bool = True          # publish the sim time on /clock
-    trajectory_wait: float = 1.0        # wall time to wait for a new trajectory, s
-    initial_x: float = 0.0              # nose (head_link) x in odom, m
-    initial_y: float = 0.0              # nose (head_link) y in odom, m
-    initial_yaw: float = math.pi        # head_link yaw in odom, rad
-
-
-@dataclass(frozen=True)
-class GaitNodeParams:
-    """
-    The gait node's own settings (node ``snake_gait``): ω bounds, ramps, messages.
-
-    The serpenoid itself is ``GaitParams``, the geometry ``RobotParams``.  Times in s of
-    the node clock.
-    """
-
-    # Smallest ω: a cycle of 2π/0.01 s ≈ 10.5 min; below it the robot is as good as
-    # stopped, and a cycle (what the adaptation measures) would never end.
-    omega_min: float = 0.01                     # rad/s
-    omega_max: float = OMEGA_MAX                # rad/s
-    omega_ramp_time: float = 0.1                # smoothstep ramp to a new ω
-    omega_lead_time: float = 0.2                # from an ω command to its ramp
-    horizon: float = 3.0                        # time covered by each message
-    num_points: int = 11                        # least points per message
-    max_phase_step: float = 0.5                 # rad between two points
-    time_grid: bool = False
-    publish_period: float = 0.1
-
-    def __post_init__(self):
-        check_omega_bounds(self.omega_min, self.omega_max)
-        check_range('omega_ramp_time', self.omega_ramp_time, 0.0, RAMP_TIME_MAX, units='s')
-        check_range('omega_lead_time', self.omega_lead_time, 0.0, RAMP_TIME_MAX, units='s')
-        check_range('publish_period', self.publish_period, 0.0, PUBLISH_PERIOD_MAX,
-                    low_open=True, units='s')
-        check_range('horizon', self.horizon, self.publish_period, HORIZON_MAX, low_open=True,
-                    units='s, above publish_period')
-        check_count('num_points', self.num_points, 2, NUM_POINTS_MAX)
-        check_range('max_phase_step', self.max_phase_step, MIN_PHASE_STEP, math.pi,
-                    units='rad')
-
-    def check_omega(self, omega: float) -> float:
-        """Return ``omega`` (the parameter or a command) if in [omega_min, omega_max]."""
-        return check_range('omega', omega, self.omega_min, self.omega_max, units='rad/s')
-
-    def replace(self, **changes) -> 'GaitNodeParams':
-        return replace(self, **changes)
-
-
-@dataclass(frozen=True)
-class AdaptationParams:
-    """
-    The adaptation node's settings (node ``snake_adaptation``), ω in rad/s.
-
-    ``strategy`` names one of ``snake_ros.control.strategy.STRATEGIES`` (checked
-    there); config/snake.yaml selects 'ground_adaptive'.
-    """
-
-    enabled: bool = False
-    strategy: str = 'ramp_and_hold'
-    omega_start: float = OMEGA_START
-    omega_min: float = OMEGA_START      # the ramp starts at the bottom of its range
-    omega_max: float = OMEGA_MAX
-    # s of the node clock without gait/omega: the gait is gone.  At real_time_factor 0
-    # one simulator tick covers up to 1 s of sim time and the gait answers each tick's
-    # /clock, so two gait/omega can be more than 1 s of sim time apart; 0.5 s dropped
-    # ~70 % of the cycles in some runs.  The simulator cannot run more than the gait's
-    # horizon (3 s) past its last trajectory without waiting.
-    gait_timeout: float = 5.0
-
-    def __post_init__(self):
-        check_omega_bounds(self.omega_min, self.omega_max)
-        check_range('omega_start', self.omega_start, self.omega_min, self.omega_max,
-                    units='rad/s, from omega_min to omega_max')
-        check_range('gait_timeout', self.gait_timeout, 0.0, GAIT_TIMEOUT_MAX, low_open=True,
-                    units='s')
-
-    def replace(self, **changes) -> 'AdaptationParams':
-        return replace(self, **changes)
 
 
 @dataclass(frozen=True)
@@ -261,7 +152,7 @@ class FrictionZones:
                 raise ValueError(f'friction_zones.x_bounds = {list(self.x_bounds)} is not '
                                  'allowed: must be strictly increasing (m)')
         for i, (mu_s, mu_k) in enumerate(zip(self.mu_s, self.mu_k)):
-            check_range(f'friction_zones.mu_s[{i}]', mu_s, 0.0, MU_MAX)
+            check_mu(f'friction_zones.mu_s[{i}]', mu_s)
             check_range(f'friction_zones.mu_k[{i}]', mu_k, 0.0, mu_s,
                         units=f'at most friction_zones.mu_s[{i}]')
 
@@ -338,68 +229,3 @@ def gait_params_from(values: Mapping) -> GaitParams:
 def zones_from(values: Mapping) -> FrictionZones:
     """Build FrictionZones from the ``friction_zones.*`` keys of a flat parameter dict."""
     return _from_dict(FrictionZones, values, prefix='friction_zones.')
-
-
-def _flatten(tree: Mapping, prefix: str = '') -> dict:
-    flat = {}
-    for key, value in tree.items():
-        name = f'{prefix}{key}'
-        if isinstance(value, Mapping):
-            flat.update(_flatten(value, name + '.'))
-        else:
-            flat[name] = value
-    return flat
-
-
-def read_yaml(path: str, what: str):
-    """
-    Return the YAML document in ``path`` ({} when empty).
-
-    Raises ValueError naming ``what`` (e.g. "params file") and the path when the file
-    cannot be read or is not valid YAML.
-    """
-    try:
-        with open(path, encoding='utf-8') as stream:
-            return yaml.safe_load(stream) or {}
-    except OSError as error:
-        raise ValueError(f'{what} {path!r} cannot be read: {error.strerror}') from None
-    except yaml.YAMLError as error:
-        raise ValueError(f'{what} {path!r} is not valid YAML: '
-                         f'{str(error).splitlines()[0]}') from None
-
-
-def load_param_file(path: str) -> dict:
-    """
-    Merge the ``ros__parameters`` of a ROS 2 parameter file into one flat dict.
-
-    The ``/**`` section is read first, then the sections of NODE_SECTIONS in order
-    (with or without a leading ``/``); later sections win.
-    """
-    document = read_yaml(path, 'params file')
-    if not isinstance(document, Mapping):
-        raise ValueError(f'params file {path!r} must map node names to ros__parameters')
-    merged = {}
-    for section in ('/**',) + NODE_SECTIONS:
-        for key in (section, '/' + section):
-            node = document.get(key)
-            if isinstance(node, Mapping) and isinstance(node.get('ros__parameters'), Mapping):
-                merged.update(_flatten(node['ros__parameters']))
-    if any(key.startswith('friction_zones.') for key in merged):
-        try:   # the simulator's own check, so a file it would refuse is refused here too
-            zones_from(merged)
-        except ValueError as error:
-            raise ValueError(f'params file {path!r}: {error}') from None
-    return merged
-
-
-def default_config_path() -> str:
-    """config/snake.yaml: the installed share directory if the package is installed."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        path = os.path.join(get_package_share_directory('snake_ros'), 'config', 'snake.yaml')
-        if os.path.exists(path):
-            return path
-    except (ImportError, LookupError, OSError):  # no ament index, or package not installed
-        pass
-    source_root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    return os.path.join(source_root, 'config', 'snake.yaml')

@@ -1,7 +1,7 @@
 """
-URDF of the snake robot, from the same RobotParams the simulator uses; ``snake-urdf``.
+URDF of the snake robot, from the same RobotParams the simulator uses.
 
-    snake-urdf [--params FILE.yaml] [--joint-limit RAD]
+``snake-urdf`` (snake_ros.tools.urdf_cli) prints it for a parameter file.
 
 One link per module: the root ``head_link`` is module 1's frame F_1 turned by π about z
 (x forward out of the nose, z up), the frame of odom's child; ``module_j_link`` (j = 2..p)
@@ -17,9 +17,7 @@ No rclpy: the simulator publishes this text on ``robot_description``.
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 from xml.sax.saxutils import quoteattr
 
 from .params import RobotParams
@@ -106,34 +104,3 @@ def robot_urdf(robot: RobotParams | None = None, joint_limit: float = math.pi / 
             ]
     lines.append('</robot>')
     return '\n'.join(lines) + '\n'
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog='snake-urdf', description='Print the URDF of the snake robot (root link '
-        'head_link, revolute z joints joint_2..joint_p) for a ROS 2 parameter file.')
-    parser.add_argument('--params', default=None,
-                        help="ROS 2 parameter file (default: the package's config/snake.yaml)")
-    parser.add_argument('--joint-limit', type=float, default=None,
-                        help="joint limit, rad (default: the file's joint_limit, else pi/2)")
-    return parser
-
-
-def main(argv=None) -> int:
-    from .params import default_config_path, load_param_file, robot_params_from
-    from .trajectory import DEFAULT_JOINT_LIMIT
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        values = load_param_file(args.params or default_config_path())
-        limit = args.joint_limit if args.joint_limit is not None else float(
-            values.get('joint_limit', DEFAULT_JOINT_LIMIT))
-        text = robot_urdf(robot_params_from(values), limit)
-    except ValueError as error:
-        parser.error(str(error))
-    sys.stdout.write(text)
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

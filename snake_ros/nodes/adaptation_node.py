@@ -20,43 +20,32 @@ import math
 import struct
 
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock
 from rclpy.clock import ClockType
 from rclpy.serialization import deserialize_message
 from snake_ros.nodes import ros_common
 from std_msgs.msg import Float64
 
+from .parameters import ADAPTATION as TABLE
+from .parameters import NodeParameters
 from .qos import COMMAND_QOS
 from .qos import STATE_QOS
 from .rclpy_compat import odometry_reader_works
 from .rclpy_compat import odometry_time_and_forward_speed
 from .rclpy_compat import PolledCallbackGroup
 from .rclpy_compat import take_messages
-from .ros_common import accept
-from .ros_common import bool_descriptor
-from .ros_common import float_descriptor
-from .ros_common import reject
 from .ros_common import spin_node
-from .ros_common import string_descriptor
 
 from ..control.cycle_monitor import CycleMonitor
 from ..control.strategy import CycleMeasurement
 from ..control.strategy import make_strategy
-from ..model.params import AdaptationParams
-from ..model.params import GAIT_TIMEOUT_MAX
-from ..model.params import OMEGA_LIMIT
 from ..model.separation import slip_factor
-
-# Every default and range of the parameters comes from the model's dataclass and limits.
-DEFAULTS = AdaptationParams()
 
 # odom as STATE_QOS, with as deep a queue as the publisher's history (100 s of
 # 100 Hz samples): the cycle mean needs every sample, and at real_time_factor 0 the
 # simulator publishes up to 1 s of sim time in one go (pacing.MAX_TICK_SIM_S).
 ODOM_MEASURE_QOS = copy.copy(STATE_QOS)
 STRATEGY_PARAMETERS = ('strategy', 'omega_start', 'omega_min', 'omega_max')
-CHECKED_PARAMETERS = STRATEGY_PARAMETERS + ('gait_timeout',)
 # odom is taken from its queue every ODOM_POLL_S of wall time, at most ODOM_BATCH
 # samples a time (see _take_odom).
 ODOM_POLL_S = 0.01
@@ -68,11 +57,8 @@ class AdaptationNode(ros_common.SnakeNode):
 
     def __init__(self, **kwargs):
         super().__init__('snake_adaptation', **kwargs)
-        self._declare_parameters()
-        values = {name: self.get_parameter(name).value for name in CHECKED_PARAMETERS}
-        reason = self._settings_reason(values)
-        if reason:
-            raise ValueError(reason)
+        self.parameters = NodeParameters(self, TABLE, check=self._strategy_reason)
+        values = self.parameters.values
         self._strategy = self._make_strategy(values)
         self._enabled = self.get_parameter('enabled').value
         self._gait_timeout = values['gait_timeout']
@@ -103,7 +89,6 @@ class AdaptationNode(ros_common.SnakeNode):
             ODOM_POLL_S, self._poll_odom, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_subscription(Float64, 'gait/omega', self._on_omega, COMMAND_QOS)
         self.create_subscription(Float64, 'gait/celerity', self._on_celerity, COMMAND_QOS)
-        self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         if self._enabled:
             self._start_adapting()
@@ -113,35 +98,11 @@ class AdaptationNode(ros_common.SnakeNode):
 
     # ------------------------------------------------------------ parameters
 
-    def _declare_parameters(self):
-        self.declare_parameter('enabled', DEFAULTS.enabled, bool_descriptor(
-            "Live. true: send the strategy's omega on gait/omega_cmd; false: only measure"))
-        self.declare_parameter('strategy', DEFAULTS.strategy, string_descriptor(
-            'Live. Adaptation strategy (snake_ros.control.strategy.make_strategy); a change '
-            'restarts it from omega_start', constraints='a name make_strategy knows'))
-        self.declare_parameter('omega_max', DEFAULTS.omega_max, float_descriptor(
-            'Live. Largest omega the strategy may command', 'rad/s',
-            from_value=0.0, to_value=OMEGA_LIMIT, constraints='> 0, >= omega_start'))
-        self.declare_parameter('omega_start', DEFAULTS.omega_start, float_descriptor(
-            'Live. omega the strategy starts from when enabled', 'rad/s',
-            from_value=0.0, to_value=OMEGA_LIMIT,
-            constraints='omega_min <= omega_start <= omega_max'))
-        self.declare_parameter('omega_min', DEFAULTS.omega_min, float_descriptor(
-            'Live. Smallest omega the strategy may command', 'rad/s',
-            from_value=0.0, to_value=OMEGA_LIMIT, constraints='> 0, <= omega_start'))
-        self.declare_parameter('gait_timeout', DEFAULTS.gait_timeout, float_descriptor(
-            'Live. Without gait/omega for this long (node clock), the cycle in progress is '
-            'dropped and measuring pauses; keep it above the sim time between two '
-            "gait/omega: the gait's publish_period, and at real_time_factor 0 one "
-            "simulator tick (up to 1 s) plus the gait's reaction", 's',
-            from_value=0.0, to_value=GAIT_TIMEOUT_MAX, constraints='> 0'))
-
-    def _settings_reason(self, values):
-        """Say why ``values`` (CHECKED_PARAMETERS) cannot be used, or return None."""
-        try:
-            DEFAULTS.replace(**values)
-        except ValueError as error:
-            return str(error)
+    def _strategy_reason(self, changes, current):
+        """Say why the strategy cannot be made with the values changed, or return None."""
+        if not set(changes) & set(STRATEGY_PARAMETERS):
+            return None
+        values = {**current, **changes}
         try:
             self._make_strategy(values)
         except ValueError as error:
@@ -157,16 +118,6 @@ class AdaptationNode(ros_common.SnakeNode):
 
     def _strategy_warning(self, text):
         self.get_logger().warning(text, throttle_duration_sec=2.0)
-
-    def _validate_parameters(self, parameters) -> SetParametersResult:
-        changed = {p.name: p.value for p in parameters}
-        if any(name in changed for name in CHECKED_PARAMETERS):
-            values = {name: changed.get(name, self.get_parameter(name).value)
-                      for name in CHECKED_PARAMETERS}
-            reason = self._settings_reason(values)
-            if reason:
-                return reject(reason)
-        return accept()
 
     def _apply_parameters(self, parameters) -> None:
         names = {p.name for p in parameters}

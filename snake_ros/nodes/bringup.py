@@ -51,9 +51,9 @@ from rclpy.parameter import Parameter
 from snake_ros.nodes import ros_common
 
 from . import startup
+from .parameters import default_config_path
 from .rclpy_compat import MultiThreadedExecutor
 from .ros_process import declared_parameters
-from ..model.params import default_config_path
 
 EXECUTORS = ('single', 'threads', 'multi')
 DEFAULT_EXECUTOR = 'single'

@@ -30,9 +30,9 @@ arrives: a lockstep run (StepSimulation) and a free run give bit-identical state
 """
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import JumpThreshold
 from rclpy.duration import Duration
 from rclpy.parameter import Parameter
@@ -40,46 +40,30 @@ from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
 
+from .parameters import GAIT as TABLE
+from .parameters import NodeParameters
 from .qos import COMMAND_QOS
 from .qos import TRAJECTORY_QOS
-from .ros_common import accept
-from .ros_common import bool_descriptor
 from .ros_common import duration_msg
-from .ros_common import float_descriptor
-from .ros_common import int_descriptor
-from .ros_common import reject
 from .ros_common import SnakeNode
 from .ros_common import spin_node
 
 from ..model.gait import OmegaSchedule
 from ..model.gait import SerpenoidGait
-from ..model.params import GAIT_NUM_MODULES_MAX
-from ..model.params import GaitNodeParams
 from ..model.params import GaitParams
-from ..model.params import HORIZON_MAX
-from ..model.params import MIN_PHASE_STEP
-from ..model.params import MODULE_LENGTH_MAX
-from ..model.params import NUM_POINTS_MAX
-from ..model.params import OMEGA_LIMIT
-from ..model.params import PUBLISH_PERIOD_MAX
-from ..model.params import RAMP_TIME_MAX
 from ..model.params import robot_params_from
-from ..model.params import RobotParams
-from ..model.params import WAVE_NUMBER_MAX
 
 MAX_POINTS = 5000                          # hard cap on points per message
-# Every default and range of the parameters comes from the model's dataclasses and limits.
-SETTINGS = GaitNodeParams()
-SETTING_NAMES = frozenset(SETTINGS.__dataclass_fields__)
-GAIT = GaitParams()
-ROBOT = RobotParams()
+# The node's own settings (the rest of its table is the serpenoid and the geometry).
+SETTING_NAMES = ('omega_min', 'omega_max', 'omega_ramp_time', 'omega_lead_time', 'horizon',
+                 'num_points', 'max_phase_step', 'time_grid', 'publish_period')
 
 # time_grid: the phase origin is the last multiple of this many seconds of the clock
 # before its first reading (0 in sim time; bounded phases on a wall clock).
 TIME_GRID_ANCHOR_S = 1000.0
 
 
-def point_spacing(schedule: OmegaSchedule, omega_now: float, settings: GaitNodeParams) -> float:
+def point_spacing(schedule: OmegaSchedule, omega_now: float, settings) -> float:
     """Return the largest spacing (s) of the points that num_points and max_phase_step allow."""
     # Pending ramps may go faster than where the schedule ends (a command stream).
     fastest = max(omega_now, schedule.fastest)
@@ -136,11 +120,9 @@ class GaitNode(SnakeNode):
 
     def __init__(self, **kwargs):
         super().__init__('snake_gait', **kwargs)
-        self._declare_parameters()
+        self.parameters = NodeParameters(self, TABLE)
         value = self._value
-        # Ranges a descriptor cannot express (open bounds, cross-checks): ValueError.
-        self._settings = GaitNodeParams(**{name: value(name) for name in SETTING_NAMES})
-        self._settings.check_omega(value('omega'))
+        self._settings = SimpleNamespace(**{name: value(name) for name in SETTING_NAMES})
         robot = robot_params_from({
             'num_modules': value('num_modules'),
             'module_length': value('module_length'),
@@ -163,7 +145,6 @@ class GaitNode(SnakeNode):
         self._omega_pub = self.create_publisher(Float64, 'gait/omega', COMMAND_QOS)
         self._celerity_pub = self.create_publisher(Float64, 'gait/celerity', COMMAND_QOS)
         self.create_subscription(Float64, 'gait/omega_cmd', self._on_omega_cmd, COMMAND_QOS)
-        self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._timer = self.create_timer(value('publish_period'), self._publish)
         # Sim time set back (e.g. a ResetSimulation of its time): continue φ and ω from the
@@ -181,94 +162,33 @@ class GaitNode(SnakeNode):
 
     # ------------------------------------------------------------ parameters
 
-    def _declare_parameters(self):
-        omega_max = self.declare_parameter('omega_max', SETTINGS.omega_max, float_descriptor(
-            'Largest omega accepted by parameter or gait/omega_cmd', 'rad/s',
-            from_value=0.0, to_value=OMEGA_LIMIT, read_only=True, constraints='> 0')).value
-        omega_min = self.declare_parameter('omega_min', SETTINGS.omega_min, float_descriptor(
-            'Smallest omega accepted by parameter or gait/omega_cmd (one cycle then takes '
-            '2 pi / omega_min of time)', 'rad/s', from_value=0.0, to_value=omega_max,
-            read_only=True, constraints='> 0')).value
-        self.declare_parameter('omega', GAIT.omega, float_descriptor(
-            'Temporal frequency of the serpenoid wave, live; read back: the omega the gait '
-            'is at or ramping to', 'rad/s', from_value=min(omega_min, omega_max),
-            to_value=omega_max))
-        self.declare_parameter('omega_ramp_time', SETTINGS.omega_ramp_time, float_descriptor(
-            'Time of the smoothstep ramp to a new omega, live; 0 steps omega', 's',
-            from_value=0.0, to_value=RAMP_TIME_MAX))
-        self.declare_parameter('omega_lead_time', SETTINGS.omega_lead_time, float_descriptor(
-            'Delay from an omega command to the start of its ramp, live: the trajectory '
-            'already published stays valid until then', 's', from_value=0.0,
-            to_value=RAMP_TIME_MAX))
-        self.declare_parameter('winding_angle', GAIT.winding_angle, float_descriptor(
-            'Winding angle alpha_o of the serpenoid', 'rad',
-            from_value=0.0, to_value=math.pi / 2, read_only=True, constraints='> 0'))
-        self.declare_parameter('wave_number', GAIT.wave_number, float_descriptor(
-            'Number of waves K_n along the body', '1',
-            from_value=0.0, to_value=WAVE_NUMBER_MAX, read_only=True, constraints='> 0'))
-        self.declare_parameter('direction', GAIT.direction, int_descriptor(
-            '+1: wave head to tail, robot head-first; -1: literal Eq. 16', '1',
-            from_value=-1, to_value=1, step=2, read_only=True))
-        self.declare_parameter('num_modules', ROBOT.num_modules, int_descriptor(
-            'Number of modules p (joints joint_2..joint_p)', '1',
-            from_value=2, to_value=GAIT_NUM_MODULES_MAX, read_only=True))
-        self.declare_parameter('module_length', ROBOT.module_length, float_descriptor(
-            'Module length L (k = 2 pi K_n / (p L))', 'm',
-            from_value=0.0, to_value=MODULE_LENGTH_MAX, read_only=True, constraints='> 0'))
-        self.declare_parameter('horizon', SETTINGS.horizon, float_descriptor(
-            'Time span covered by each joint_trajectory message, live', 's',
-            from_value=0.0, to_value=HORIZON_MAX, constraints='> publish_period'))
-        self.declare_parameter('num_points', SETTINGS.num_points, int_descriptor(
-            'Least number of points per joint_trajectory message, live', '1',
-            from_value=2, to_value=NUM_POINTS_MAX))
-        self.declare_parameter('max_phase_step', SETTINGS.max_phase_step, float_descriptor(
-            'Largest phase advance between two trajectory points, live', 'rad',
-            from_value=MIN_PHASE_STEP, to_value=math.pi))
-        self.declare_parameter('time_grid', SETTINGS.time_grid, bool_descriptor(
-            'points on a fixed grid of clock times and the phase origin at clock time 0, so '
-            'that every trajectory agrees with every other where they overlap (the '
-            'simulated motion does not depend on when a trajectory arrives)', read_only=True))
-        self.declare_parameter('publish_period', SETTINGS.publish_period, float_descriptor(
-            'Period of joint_trajectory, gait/omega and gait/celerity, in the node clock',
-            's', from_value=0.0, to_value=PUBLISH_PERIOD_MAX, read_only=True,
-            constraints='> 0'))
-
     def _value(self, name):
         return self.get_parameter(name).value
-
-    def _validate_parameters(self, parameters) -> SetParametersResult:
-        changed = {p.name: p.value for p in parameters}
-        try:
-            self._settings.replace(**{name: value for name, value in changed.items()
-                                      if name in SETTING_NAMES})
-            if 'omega' in changed:
-                self._settings.check_omega(changed['omega'])
-        except ValueError as error:
-            return reject(str(error))
-        return accept()
 
     def _apply_parameters(self, parameters) -> None:
         for parameter in parameters:        # in order: an omega ramps by the settings so far
             if parameter.name in SETTING_NAMES:
-                self._settings = self._settings.replace(**{parameter.name: parameter.value})
+                setattr(self._settings, parameter.name, parameter.value)
             elif parameter.name == 'omega':
                 self._command_omega(float(parameter.value))
 
     # ------------------------------------------------------------ ω commands
 
     def _on_omega_cmd(self, msg: Float64) -> None:
-        try:
-            self._settings.check_omega(msg.data)
-        except ValueError as error:
+        reason = TABLE.reason({'omega': msg.data}, self.parameters.current())
+        if reason:
             self.rejected_commands += 1
             self.get_logger().warning(
-                f'gait/omega_cmd ignored: {error} ({self.rejected_commands} ignored)',
+                f'gait/omega_cmd ignored: {reason} ({self.rejected_commands} ignored)',
                 throttle_duration_sec=2.0)
             return
         if msg.data == self._value('omega'):
             return
-        # Through the parameter, so that the omega read back is the omega in use.
-        result = self.set_parameters([Parameter('omega', Parameter.Type.DOUBLE, msg.data)])[0]
+        # Through the parameter, so that the omega read back is the omega in use (a
+        # command, not a change of the parameter by a user: not logged).
+        with self.parameters.quiet():
+            result = self.set_parameters(
+                [Parameter('omega', Parameter.Type.DOUBLE, msg.data)])[0]
         if not result.successful:
             self.rejected_commands += 1
             self.get_logger().warning(f'gait/omega_cmd ignored: {result.reason}',

@@ -25,8 +25,6 @@ import argparse
 import importlib
 import sys
 
-from rcl_interfaces.msg import ParameterDescriptor
-from rcl_interfaces.msg import ParameterType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy
@@ -41,6 +39,8 @@ from snake_ros.nodes.bag import check_new_bag_dir
 from snake_ros.nodes.bag import header_stamp_ns
 from snake_ros.nodes.bag import OfferedQos
 from snake_ros.nodes.bag import PACKAGE_TOPICS
+from snake_ros.nodes.parameters import NodeParameters
+from snake_ros.nodes.parameters import RECORDER
 from snake_ros.nodes.qos import STATE_HISTORY_DEPTH
 from snake_ros.nodes.rclpy_compat import take_messages
 
@@ -76,19 +76,10 @@ class RecorderNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        self.declare_parameter('output', '', ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING, read_only=True,
-            description='bag directory to create (must not exist)'))
-        self.declare_parameter('topics', list(PACKAGE_TOPICS), ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description='topics to record, relative to the namespace (default: all of the '
-                        'package)'))
-        self.declare_parameter('custom_data', [''], ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description='KEY=VALUE entries for custom_data of metadata.yaml'))
+        self.parameters = NodeParameters(self, RECORDER)
         output = self.get_parameter('output').value
         custom = {}
-        for entry in self.get_parameter('custom_data').value:
+        for entry in self.get_parameter('custom_data').value or ():
             if entry:
                 key, sep, value = entry.partition('=')
                 if not sep or not key:
@@ -105,7 +96,7 @@ class RecorderNode(Node):
         self._subscriptions_by_topic = {}
         self._unknown = []              # resolved names whose type discovery must give
         self._refused = set()           # topics whose type the bag cannot describe
-        for name in self.get_parameter('topics').value:
+        for name in self.get_parameter('topics').value or sorted(PACKAGE_TOPICS):
             resolved = self.resolve_topic_name(name)
             msgtype = PACKAGE_TOPICS.get(name) or PACKAGE_TOPICS.get(resolved.lstrip('/'))
             if name == '/clock' or resolved == '/clock':

@@ -1,9 +1,8 @@
 """
-Parameter helpers shared by the snake_ros nodes: descriptors, results, SnakeNode.
+The node base class of the snake_ros nodes: SnakeNode.
 
-Nothing here knows about the robot; the nodes use these so that every parameter is
-declared the same way (description with units, range, read-only) and a bad start-up
-value is refused in one line (SnakeNode).
+A bad start-up value is refused in one line (SnakeNode); the parameters themselves
+come from the tables of ``snake_ros.nodes.parameters``.
 
 For the nodes' convenience this module also re-exports, from where they live:
 the process helpers of ``ros_process`` (start_ros, spin_node, ...), the message helpers
@@ -13,11 +12,8 @@ of ``messages`` (time_msg, to_seconds, ...).
 import math
 from typing import Optional
 
-from rcl_interfaces.msg import FloatingPointRange
-from rcl_interfaces.msg import IntegerRange
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
 from .messages import copy_message
@@ -38,129 +34,6 @@ from .ros_process import STOP_SIGNALS
 from .ros_process import stopping
 from .ros_process import tear_down
 from .ros_process import try_shutdown
-
-# ---------------------------------------------------------------- descriptors
-
-
-def _describe(description: str, units: str) -> str:
-    return f'{description} [{units}]' if units else description
-
-
-def float_descriptor(
-    description: str,
-    units: str = '',
-    *,
-    from_value: Optional[float] = None,
-    to_value: Optional[float] = None,
-    step: float = 0.0,
-    read_only: bool = False,
-    constraints: str = '',
-) -> ParameterDescriptor:
-    """
-    Descriptor of a double parameter.
-
-    ``from_value``/``to_value`` give a closed FloatingPointRange that rclpy itself
-    enforces (it also refuses NaN). Give both or neither; open or exclusive bounds
-    (e.g. ``> 0``) go in ``constraints`` and must be checked by the node's
-    on-set callback.
-    """
-    descriptor = ParameterDescriptor(
-        type=ParameterType.PARAMETER_DOUBLE,
-        description=_describe(description, units),
-        read_only=read_only,
-    )
-    if (from_value is None) != (to_value is None):
-        raise ValueError('float_descriptor: give both from_value and to_value, or neither')
-    if from_value is not None:
-        descriptor.floating_point_range = [FloatingPointRange(
-            from_value=float(from_value), to_value=float(to_value), step=float(step))]
-        bounds = f'[{from_value:g}, {to_value:g}]'
-        constraints = f'{bounds}; {constraints}' if constraints else bounds
-    descriptor.additional_constraints = constraints
-    return descriptor
-
-
-def int_descriptor(
-    description: str,
-    units: str = '',
-    *,
-    from_value: Optional[int] = None,
-    to_value: Optional[int] = None,
-    step: int = 1,
-    read_only: bool = False,
-    constraints: str = '',
-) -> ParameterDescriptor:
-    """Descriptor of an integer parameter with an optional closed IntegerRange."""
-    descriptor = ParameterDescriptor(
-        type=ParameterType.PARAMETER_INTEGER,
-        description=_describe(description, units),
-        read_only=read_only,
-    )
-    if (from_value is None) != (to_value is None):
-        raise ValueError('int_descriptor: give both from_value and to_value, or neither')
-    if from_value is not None:
-        descriptor.integer_range = [IntegerRange(
-            from_value=int(from_value), to_value=int(to_value), step=int(step))]
-        bounds = f'[{from_value}, {to_value}]'
-        constraints = f'{bounds}; {constraints}' if constraints else bounds
-    descriptor.additional_constraints = constraints
-    return descriptor
-
-
-def bool_descriptor(description: str, *, read_only: bool = False) -> ParameterDescriptor:
-    """Descriptor of a boolean parameter."""
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_BOOL, description=description, read_only=read_only)
-
-
-def string_descriptor(
-    description: str, *, read_only: bool = False, constraints: str = '',
-) -> ParameterDescriptor:
-    """Descriptor of a string parameter; list the allowed values in ``constraints``."""
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_STRING, description=description,
-        read_only=read_only, additional_constraints=constraints)
-
-
-def double_array_descriptor(
-    description: str, units: str = '', *, read_only: bool = False, constraints: str = '',
-) -> ParameterDescriptor:
-    """
-    Descriptor of a double-array parameter.
-
-    Declare such a parameter with ``node.declare_parameter(name,
-    Parameter.Type.DOUBLE_ARRAY, descriptor)`` when its default is empty: rclpy
-    cannot infer a type from ``[]``. Read it back with :func:`double_array_value`.
-    """
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_DOUBLE_ARRAY,
-        description=_describe(description, units),
-        read_only=read_only, additional_constraints=constraints)
-
-
-def double_array_value(value) -> tuple:
-    """Value of a double-array parameter as a tuple of floats (unset/None -> ())."""
-    if value is None:
-        return ()
-    return tuple(float(v) for v in value)
-
-
-# ---------------------------------------------------------------- results
-
-
-def accept() -> SetParametersResult:
-    """Return a successful SetParametersResult."""
-    return SetParametersResult(successful=True)
-
-
-def reject(reason: str) -> SetParametersResult:
-    """
-    Return a refused SetParametersResult.
-
-    ``reason`` names parameter, value and allowed range.
-    """
-    return SetParametersResult(successful=False, reason=reason)
-
 
 # ---------------------------------------------------------------- node base
 
@@ -291,9 +164,6 @@ class SnakeNode(Node):
 
 
 __all__ = [
-    'float_descriptor', 'int_descriptor', 'bool_descriptor', 'string_descriptor',
-    'double_array_descriptor', 'double_array_value',
-    'accept', 'reject',
     'SnakeNode', 'coerce_integer', 'descriptor_reason',
     # re-exported (see the module docstring)
     'time_msg', 'duration_msg', 'to_seconds', 'copy_message',

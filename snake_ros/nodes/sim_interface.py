@@ -34,7 +34,6 @@ says so in one warning; /tf needs only tf2_msgs.
 import numpy as np
 
 from snake_ros.nodes import sim_entity
-from snake_ros.nodes import sim_parameters
 from snake_ros.nodes.qos import FEEDBACK_QOS
 from snake_ros.nodes.sim_entity import ENTITY
 from snake_ros.nodes.sim_outputs import HeadTransformBroadcaster
@@ -79,7 +78,6 @@ class SimInterface:
         self.available = False
         self.tf = None
         logger = node.get_logger()
-        sim_parameters.declare_start_paused(node)
 
         tf_types, tf_reason = _import_tf()
         if tf_types is None:

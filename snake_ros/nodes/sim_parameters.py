@@ -1,10 +1,10 @@
 """
 Parameters of ``snake_simulator``: declaration, validation and application.
 
-Defaults come from the dataclasses (params.RobotParams, params.SimulatorSettings,
-the trajectory limits of snake_ros.model.trajectory). Changes are completed in the
-pre-set callback (a lone mu_s or friction_zones.* set), refused in the on-set callback
-with the model's own reason, and put in force in the post-set callback.
+Names, defaults and ranges are the table ``parameters.SIMULATOR``. Changes are
+completed in the pre-set callback (a lone mu_s or friction_zones.* set), refused in
+the on-set callback with the table's or the model's own reason, and put in force in
+the post-set callback.
 """
 
 import math
@@ -12,19 +12,13 @@ from typing import NamedTuple
 
 from rclpy.parameter import Parameter
 
-from snake_ros.model.params import default_module_inertia
-from snake_ros.model.params import FRICTION_EPS_MAX
-from snake_ros.model.params import FRICTION_EPS_MIN
 from snake_ros.model.params import FrictionZones
-from snake_ros.model.params import MU_MAX
 from snake_ros.model.params import RobotParams
-from snake_ros.model.params import SimulatorSettings
 from snake_ros.model.params import zone_array
-from snake_ros.model.trajectory import DEFAULT_ACCELERATION_LIMIT
-from snake_ros.model.trajectory import DEFAULT_JOINT_LIMIT
-from snake_ros.model.trajectory import DEFAULT_VELOCITY_LIMIT
-from snake_ros.nodes import ros_common
 from snake_ros.nodes.pacing import head_pose
+from snake_ros.nodes.parameters import NodeParameters
+from snake_ros.nodes.parameters import SIMULATOR
+from snake_ros.nodes.parameters import SIMULATOR_DEFAULTS
 
 # Physical parameters (docs/model.md §5) -> live (True) or read-only (False).
 ROBOT_PARAMETERS = {
@@ -33,13 +27,6 @@ ROBOT_PARAMETERS = {
     'mu_s': True, 'mu_k': True, 'friction_velocity_eps': True,
 }
 ZONE_PARAMETERS = ('friction_zones.x_bounds', 'friction_zones.mu_s', 'friction_zones.mu_k')
-ZONE_TEXT = {
-    'friction_zones.x_bounds': ('world-x boundaries of the friction zones, strictly '
-                                'increasing; empty = uniform mu_s/mu_k', 'm'),
-    'friction_zones.mu_s': ('static friction of each zone, one more entry than x_bounds', '-'),
-    'friction_zones.mu_k': ('kinetic friction of each zone, <= friction_zones.mu_s, '
-                            'one more entry than x_bounds', '-'),
-}
 INITIAL_POSE = ('initial_x', 'initial_y', 'initial_yaw')
 
 
@@ -89,102 +76,9 @@ def visualization_reason(rate, period: float):
     return None
 
 
-def declare_parameters(node) -> None:
-    """Declare every parameter of the simulator on ``node``, with its descriptor."""
-    d, s = RobotParams(), SimulatorSettings()
-    fd, idesc = ros_common.float_descriptor, ros_common.int_descriptor
-    geometry = 'read-only; the robot geometry is fixed at start'
-    declare = node.declare_parameter
-    declare('num_modules', d.num_modules, idesc(
-        'number of modules p (p-1 joints joint_2..joint_p)', 'modules',
-        from_value=2, to_value=200, read_only=True, constraints=geometry))
-    declare('module_mass', d.module_mass, fd(
-        'mass m of one module', 'kg', from_value=1e-6, to_value=1e3, read_only=True))
-    declare('module_length', d.module_length, fd(
-        'length L of one module, joint to joint', 'm', from_value=1e-4, to_value=10.0,
-        read_only=True))
-    declare('contact_offset', d.contact_offset, fd(
-        'offset L_c of the module CoM and wheel contact along x_j', 'm',
-        from_value=0.0, to_value=10.0, read_only=True, constraints='<= module_length'))
-    # Default I_z from the mass and length in force (docs/model.md §5), as
-    # params.robot_params_from gives it when a file gives no module_inertia.
-    value = node.get_parameter
-    inertia = default_module_inertia(value('module_mass').value, value('module_length').value)
-    declare('module_inertia', inertia, fd(
-        'module inertia I_z about its frame origin (Eq. 25); default m L^2 / 3',
-        'kg m^2', from_value=0.0, to_value=1e3, read_only=True,
-        constraints='> module_mass * contact_offset^2'))
-    declare('gravity', d.gravity, fd(
-        'gravitational acceleration g (normal load m g per wheel)', 'm/s^2',
-        from_value=1e-3, to_value=100.0, read_only=True))
-    declare('mu_s', d.mu_s, fd(
-        'static lateral friction coefficient (Eq. 1), live; set alone below mu_k, '
-        'mu_k is scaled with it (mu_k/mu_s kept)', '-',
-        from_value=0.0, to_value=MU_MAX, constraints='>= mu_k'))
-    declare('mu_k', d.mu_k, fd(
-        'kinetic lateral friction coefficient (Eq. 1), live', '-',
-        from_value=0.0, to_value=MU_MAX, constraints='<= mu_s'))
-    declare('friction_velocity_eps', d.friction_velocity_eps, fd(
-        'lateral speed below which a wheel sticks (epsilon of Eq. 1), live', 'm/s',
-        from_value=FRICTION_EPS_MIN, to_value=FRICTION_EPS_MAX))
-    for name, (text, units) in ZONE_TEXT.items():
-        # Dynamic typing: rclpy cannot type an empty default, and `ros2 param set`
-        # sends [] as a bool array and [0, 1] as an integer array. The on-set
-        # callback accepts any numeric or empty array and refuses the rest.
-        descriptor = ros_common.double_array_descriptor(
-            f'{text}; zone i covers x_bounds[i-1] <= x < x_bounds[i] (wheel contact x)',
-            units)
-        descriptor.type = 0
-        descriptor.dynamic_typing = True
-        declare(name, None, descriptor)
-    declare('dt', s.dt, fd(
-        'integration step of the dynamics', 's', from_value=1e-6, to_value=0.01,
-        read_only=True))
-    declare('publish_rate', s.publish_rate, fd(
-        'rate of joint_states, odom, com, module_poses, markers and /clock, in sim time; '
-        'rounded to a whole number of dt', 'Hz', from_value=1.0, to_value=1000.0,
-        read_only=True))
-    declare('visualization_rate', s.visualization_rate, fd(
-        'rate of module_poses and markers, in sim time, rounded to a whole number of '
-        'publish periods (at most publish_rate: joint_states, odom, com and /clock go '
-        'out at publish_rate), live', 'Hz', from_value=0.1, to_value=1000.0))
-    declare('real_time_factor', s.real_time_factor, fd(
-        'sim time per wall time; 0 = as fast as the machine allows, live', '-',
-        from_value=0.0, to_value=1000.0))
-    declare('publish_clock', s.publish_clock, ros_common.bool_descriptor(
-        'publish the sim time on /clock (rosgraph_msgs/Clock), live'))
-    declare('trajectory_wait', s.trajectory_wait, fd(
-        'when the joint_trajectory in force is about to run out, wait this long (wall '
-        'time) for a new one before the joints hold; 0 = never wait, live', 's',
-        from_value=0.0, to_value=60.0))
-    declare('joint_limit', DEFAULT_JOINT_LIMIT, fd(
-        'largest |position| a joint_trajectory may command; larger ones are rejected, '
-        'live', 'rad', from_value=1e-3, to_value=math.pi))
-    declare('max_joint_velocity', DEFAULT_VELOCITY_LIMIT, fd(
-        'largest |velocity| a joint_trajectory point may command (and 1.5 times it '
-        'between points); larger ones are rejected, live', 'rad/s',
-        from_value=1e-3, to_value=1e3))
-    declare('max_joint_acceleration', DEFAULT_ACCELERATION_LIMIT, fd(
-        'largest |acceleration| a joint_trajectory point may command (and 1.5 times '
-        'it between points); larger ones are rejected, live', 'rad/s^2',
-        from_value=1e-3, to_value=1e6))
-    declare('initial_x', s.initial_x, fd(
-        'nose (head_link) x in odom after start and reset_simulation, live', 'm',
-        from_value=-1e6, to_value=1e6))
-    declare('initial_y', s.initial_y, fd(
-        'nose (head_link) y in odom after start and reset_simulation, live', 'm',
-        from_value=-1e6, to_value=1e6))
-    declare('initial_yaw', s.initial_yaw, fd(
-        'head_link yaw in odom after start and reset_simulation (pi = frame F_1 at '
-        'theta 0, as the model tools start), live', 'rad',
-        from_value=-2.0 * math.pi, to_value=2.0 * math.pi))
-
-
-def declare_start_paused(node) -> None:
-    """Declare start_paused (read by the standard interface, sim_interface)."""
-    node.declare_parameter('start_paused', False, ros_common.bool_descriptor(
-        'start with the physics paused (PAUSED: nothing moves until play, '
-        'unpause_physics or a step)', read_only=True))
+def declare_parameters(node) -> dict:
+    """Declare every parameter of the simulator's table on ``node``; return the values."""
+    return SIMULATOR.declare(node, SIMULATOR_DEFAULTS)
 
 
 def initial_pose_of(node) -> tuple:
@@ -225,7 +119,7 @@ class SimulatorParameters:
         self.limits = joint_limits_of(node)
         self._fit_visualization_rate()
         node.add_pre_set_parameters_callback(self.complete)
-        node.add_on_set_parameters_callback(self.validate)
+        self.table = NodeParameters(node, SIMULATOR, check=self.validate, declare=False)
         node.add_post_set_parameters_callback(self.apply)
 
     def _value(self, name):
@@ -310,31 +204,29 @@ class SimulatorParameters:
             extra.append(Parameter(name, Parameter.Type.DOUBLE_ARRAY, values))
         return extra
 
-    def validate(self, parameters):
-        """On-set callback: refuse a change that the model would refuse, with its reason."""
-        changes = {p.name: p.value for p in parameters}
+    def validate(self, changes, current):
+        """Say why the checked ``changes`` cannot be, by the model's reason, or return None."""
         if 'visualization_rate' in changes:
             reason = visualization_reason(changes['visualization_rate'], self._pacer.period)
             if reason:
-                return ros_common.reject(reason)
+                return reason
         robot_changes = {n: v for n, v in changes.items() if n in ROBOT_PARAMETERS}
         if robot_changes:
             try:
                 self._pacer.sim.robot.replace(**robot_changes)
             except (TypeError, ValueError) as error:
-                return ros_common.reject(str(error))
+                return str(error)
         if any(name in ZONE_PARAMETERS for name in changes):
-            for p in parameters:
-                if p.name in ZONE_PARAMETERS and p.type_ == Parameter.Type.NOT_SET:
-                    return ros_common.reject(
-                        f'{p.name} cannot be unset: set it to [] for uniform friction')
-            values = {name: self._value(name) for name in ZONE_PARAMETERS}
+            for name in ZONE_PARAMETERS:
+                if name in changes and changes[name] is None:
+                    return f'{name} cannot be unset: set it to [] for uniform friction'
+            values = {name: current[name] for name in ZONE_PARAMETERS}
             values.update({n: v for n, v in changes.items() if n in ZONE_PARAMETERS})
             try:
                 zones_from_values(values)
             except (TypeError, ValueError) as error:
-                return ros_common.reject(str(error))
-        return ros_common.accept()
+                return str(error)
+        return None
 
     def apply(self, parameters):
         """Post-set callback: put accepted values in force."""

@@ -57,8 +57,9 @@ from .closed_loop import (DEFAULT_DT, DEFAULT_GAIT_PERIOD, DEFAULT_LEAD_TIME, DE
 from .ros_cycles import ROS_REAL_TIME_FACTOR
 from .scenario import build_strategy, load_scenario, positive_int, SCENARIOS
 from ..model.gait import SerpenoidGait
-from ..model.params import gait_params_from, load_param_file, robot_params_from
+from ..model.params import gait_params_from, robot_params_from
 from ..model.validation import check_range
+from ..nodes.parameters import default_config_path, load_param_file
 
 
 # ----------------------------------------------------------------------- CLI
@@ -143,7 +144,6 @@ def main(argv=None) -> int:
                 build_strategy(scenario)
             if args.cycles is not None:
                 scenario = replace(scenario, cycles=positive_int('--cycles', args.cycles))
-            from ..model.params import default_config_path
             params = load_param_file(args.params or default_config_path())
             robot = robot_params_from(params)
             gait = gait_params_from(params)

@@ -227,8 +227,8 @@ def rows_from_bag(path: str, robot=None, gait=None, contact_offset: Optional[flo
     """
     from .scenario import build_strategy
     from ..model.gait import SerpenoidGait
-    from ..model.params import default_config_path, gait_params_from, load_param_file, \
-        robot_params_from
+    from ..model.params import gait_params_from, robot_params_from
+    from ..nodes.parameters import default_config_path, load_param_file
     from ..control.strategy import CycleMeasurement
 
     topics = ('/slip_factor', '/gait/omega', '/odom', '/com', '/clock', '/joint_states')
@@ -325,8 +325,8 @@ def replay_main(parser, args) -> int:
 
 
 def _robot_gait(options):
-    from ..model.params import default_config_path, gait_params_from, load_param_file, \
-        robot_params_from
+    from ..model.params import gait_params_from, robot_params_from
+    from ..nodes.parameters import default_config_path, load_param_file
     values = load_param_file(options.get('params') or default_config_path())
     return robot_params_from(values), gait_params_from(values)
 

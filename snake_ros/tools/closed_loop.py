@@ -23,14 +23,15 @@ from ..control.strategy import CycleMeasurement, Strategy
 from ..model.dynamics import module_frames, SnakeSimulation
 from ..model.gait import OmegaSchedule, SerpenoidGait
 from ..model.measures import slip_factor
-from ..model.params import GaitNodeParams, GaitParams, RobotParams, SimulatorSettings
+from ..model.params import GaitParams, RobotParams
+from ..nodes.parameters import GAIT, SIMULATOR
 
-# The nodes' defaults of the loop's timing, from their dataclasses:
-DEFAULT_RAMP_TIME = GaitNodeParams.omega_ramp_time     # s
-DEFAULT_LEAD_TIME = GaitNodeParams.omega_lead_time     # s
-DEFAULT_GAIT_PERIOD = GaitNodeParams.publish_period    # s
-DEFAULT_DT = SimulatorSettings.dt                      # s, the simulator node's
-DEFAULT_PUBLISH_RATE = SimulatorSettings.publish_rate  # Hz, the simulator node's
+# The nodes' defaults of the loop's timing, from their parameter tables:
+DEFAULT_RAMP_TIME = GAIT.row('omega_ramp_time').default     # s
+DEFAULT_LEAD_TIME = GAIT.row('omega_lead_time').default     # s
+DEFAULT_GAIT_PERIOD = GAIT.row('publish_period').default    # s
+DEFAULT_DT = SIMULATOR.row('dt').default                    # s
+DEFAULT_PUBLISH_RATE = SIMULATOR.row('publish_rate').default  # Hz
 CSV_COLUMNS = ['time_s', 'omega_rad_s', 'celerity_m_s', 'v1x_m_s', 'slip_percent',
                'mu_s_head', 'state']
 

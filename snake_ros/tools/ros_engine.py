@@ -27,8 +27,8 @@ from .ros_cycles import (CycleLog, distinct, recorder_parameters, ros_parameters
                          ROS_REAL_TIME_FACTOR)
 from .scenario import Scenario
 from ..model.gait import SerpenoidGait
-from ..model.params import (default_config_path, gait_params_from, load_param_file,
-                            robot_params_from)
+from ..model.params import gait_params_from, robot_params_from
+from ..nodes.parameters import default_config_path, load_param_file
 
 SPIN_STEP = 0.05              # s wall of one executor.spin_once while waiting
 

@@ -19,8 +19,9 @@ import yaml
 
 from .sweep_grid import DEFAULT_MU_K_RATIO
 from ..control.strategy import make_strategy, Strategy
-from ..model.params import AdaptationParams, FrictionZones, RobotParams
+from ..model.params import check_mu, FrictionZones, RobotParams
 from ..model.validation import check_range
+from ..nodes.parameters import ADAPTATION
 
 SCENARIOS = ('constant', 'step', 'patches')
 STRATEGY = 'ground_adaptive'     # the strategy of every scenario file that names none
@@ -34,7 +35,7 @@ class Scenario:
     description: str = ''
     mu_s: float = RobotParams.mu_s           # uniform μ_s at t = 0
     mu_k_ratio: float = DEFAULT_MU_K_RATIO   # μ_k = ratio μ_s
-    omega_start: float = AdaptationParams.omega_start   # rad/s
+    omega_start: float = ADAPTATION.row('omega_start').default   # rad/s
     cycles: int = 40                         # most cycles to run
     duration: Optional[float] = None         # s of sim time; stop after the cycle past it
     stop_x: Optional[float] = None           # m; stop after the cycle the head passes it
@@ -130,7 +131,7 @@ def load_scenario(name: str, mu_s: Optional[float] = None) -> Scenario:
         if schedule and time_s <= schedule[-1][0]:
             raise ValueError(f'scenario {name!r}: schedule times must increase '
                              f'(schedule[{i}].time_s = {time_s})')
-        schedule.append((time_s, check_range(f'schedule[{i}].mu_s', item['mu_s'], 0.0)))
+        schedule.append((time_s, check_mu(f'schedule[{i}].mu_s', item['mu_s'])))
     zones_doc = doc.get('zones') or {}
     zones = FrictionZones()
     if zones_doc:
@@ -144,7 +145,7 @@ def load_scenario(name: str, mu_s: Optional[float] = None) -> Scenario:
     scenario = Scenario(
         name=str(doc.get('name', name)),
         description=str(doc.get('description', _DEFAULTS['description'])),
-        mu_s=check_range('mu_s', doc.get('mu_s', _DEFAULTS['mu_s']), 0.0),
+        mu_s=check_mu('mu_s', doc.get('mu_s', _DEFAULTS['mu_s'])),
         mu_k_ratio=ratio,
         omega_start=(_DEFAULTS['omega_start'] if start_deg is None else math.radians(
             check_range('omega_start_deg_s', start_deg, 0.0, low_open=True, units='deg/s'))),
@@ -157,14 +158,15 @@ def load_scenario(name: str, mu_s: Optional[float] = None) -> Scenario:
         zones=zones,
         strategy=str(doc.get('strategy', _DEFAULTS['strategy'])),
         strategy_params=dict(doc.get('strategy_params') or {}),
-        mu_s_choices=tuple(float(v) for v in doc.get('mu_s_choices') or ()),
+        mu_s_choices=tuple(check_mu(f'mu_s_choices[{i}]', v)
+                           for i, v in enumerate(doc.get('mu_s_choices') or ())),
     )
     make_strategy(scenario.strategy, **strategy_kwargs(scenario))   # fail early
     if mu_s is not None:
         if not scenario.uniform:
             raise ValueError(f'--mu-s applies to a uniform ground; scenario '
                              f'{scenario.name!r} sets its own friction')
-        scenario = replace(scenario, mu_s=check_range('--mu-s', mu_s, 0.0))
+        scenario = replace(scenario, mu_s=check_mu('--mu-s', mu_s))
     return scenario
 
 
@@ -179,7 +181,8 @@ def strategy_kwargs(scenario: Scenario) -> dict:
     """Return the scenario's strategy parameters, its start ω and an ω floor filled in."""
     kwargs = dict(scenario.strategy_params)
     kwargs.setdefault('omega_start', scenario.omega_start)
-    kwargs.setdefault('omega_min', min(AdaptationParams.omega_min, scenario.omega_start))
+    kwargs.setdefault('omega_min', min(ADAPTATION.row('omega_min').default,
+                                       scenario.omega_start))
     return kwargs
 
 

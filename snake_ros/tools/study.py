@@ -34,8 +34,9 @@ from .study_exec import Runner, validate_protocol
 from .study_grid import Axis, DEFAULT_OMEGA_DEG, parse_spec, StudyGrid
 from .study_run import StopRequest, Study, StudyStopped
 from .sweep_grid import DEFAULT_PROTOCOL
-from ..model.params import gait_params_from, load_param_file, robot_params_from
+from ..model.params import gait_params_from, robot_params_from
 from ..model.protocols import DEFAULT_MAX_CYCLES, DEFAULT_SETTLE, PROTOCOLS
+from ..nodes.parameters import default_config_path, load_param_file, read_yaml
 
 STUDY_KEYS = ('grid', 'protocol', 'settle_cycles', 'max_cycles', 'params')
 
@@ -45,8 +46,7 @@ STUDY_KEYS = ('grid', 'protocol', 'settle_cycles', 'max_cycles', 'params')
 
 def load_study_file(path: str) -> dict:
     """Return the settings of a study file (YAML mapping with keys of STUDY_KEYS)."""
-    from ..model.params import read_yaml
-    document = read_yaml(path, '--study')
+    document = read_yaml(path, '--study') or {}
     if not isinstance(document, dict):
         raise ValueError(f"--study {path!r} must be a mapping with keys {', '.join(STUDY_KEYS)}")
     unknown = sorted(set(document) - set(STUDY_KEYS))
@@ -57,7 +57,9 @@ def load_study_file(path: str) -> dict:
     if not isinstance(grid, dict):
         raise ValueError(f'--study {path!r}: grid must map parameter names to '
                          'start:stop:count or lists')
-    if document.get('params') is not None:
+    if isinstance(document.get('params'), dict):
+        pass                   # the parameters themselves, inline (load_param_file)
+    elif document.get('params') is not None:
         document['params'] = os.path.join(os.path.dirname(os.path.abspath(path)),
                                           str(document['params']))
     document['grid'] = grid
@@ -129,7 +131,6 @@ def prepare(args) -> Study:
             settle = DEFAULT_SETTLE.get(protocol)
         if max_cycles is None and protocol == 'steady':
             max_cycles = DEFAULT_MAX_CYCLES
-    from ..model.params import default_config_path
     params = load_param_file(args.params or settings.get('params') or default_config_path())
     robot, gait = robot_params_from(params), gait_params_from(params)
     from .study_grid import check_axis_name

@@ -39,9 +39,10 @@ from .sweep_report import (plot_figures, plot_protocols, PROTOCOLS_FIGURE,  # no
                            Separation, SEPARATION_COLUMNS, separation_lines, separation_table,
                            separations, SWEEP_COLUMNS, unconverged_summary)
 from ..model import protocols  # noqa: E402
-from ..model.params import (gait_params_from, GaitParams, load_param_file,  # noqa: E402
+from ..model.params import (check_mu, gait_params_from, GaitParams,  # noqa: E402
                             robot_params_from, RobotParams)
 from ..model.validation import check_range  # noqa: E402
+from ..nodes.parameters import default_config_path, load_param_file  # noqa: E402
 
 DEFAULT_MU_S = '0,0.2,0.4,0.6,0.8,1.0'
 # 20, 40, ..., 3000 deg/s: the paper's range in steps of 20 deg/s.  The ramp adds a start-up
@@ -116,7 +117,7 @@ def check_friction(robot: RobotParams, mu_s_values, mu_k_ratio: float) -> None:
     """Refuse a μ_s list or μ_k ratio the robot cannot take (ValueError, one line)."""
     check_range('--mu-k-ratio', mu_k_ratio, 0.0, 1.0, units='mu_k = ratio * mu_s')
     for mu_s in mu_s_values:
-        check_range('--mu-s', mu_s, 0.0)
+        check_mu('--mu-s', mu_s)
         robot.replace(mu_s=mu_s, mu_k=mu_s * mu_k_ratio)      # the robot's own checks
     if len(set(mu_s_values)) != len(mu_s_values):
         raise ValueError(f"--mu-s = {','.join(f'{m:g}' for m in mu_s_values)} is not "
@@ -352,7 +353,6 @@ def _main(argv) -> int:
         for name in ((protocol,) if not args.compare else protocols.PROTOCOLS):
             protocols.validate_protocol_options(name, omega_deg, args.settle_cycles,
                                                 args.max_cycles)
-        from ..model.params import default_config_path
         params = load_param_file(args.params or default_config_path())
         robot = robot_params_from(params)
         gait = gait_params_from(params)
