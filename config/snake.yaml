@@ -1,8 +1,9 @@
 # snake_ros defaults (docs/model.md §5), in ROS 2 parameter-file form.
 # The nodes load this file (bringup, launch/snake.launch.py) and the sweep and adapt
 # tools read the same numbers.  SI units: kg, m, s, rad.
-# Every value here is the default of a dataclass in snake_ros/model/params.py (the one
-# source) unless marked "not the default"; test/test_config_defaults.py checks it.
+# Every value here is the default of the nodes' parameter tables (snake_ros/nodes/
+# parameters.py, docs/ros.md) unless marked "not the default";
+# test/test_parameter_tables.py checks the keys and values against the tables.
 /**:
   ros__parameters:
     # Geometry, shared by the simulator (dynamics) and the gait (k = 2 pi K_n / (p L)).

@@ -40,6 +40,7 @@ from ..model.params import DT_MAX
 from ..model.params import DT_MIN
 from ..model.params import FRICTION_EPS_MAX
 from ..model.params import FRICTION_EPS_MIN
+from ..model.params import GaitParams
 from ..model.params import MU_MAX
 from ..model.params import OMEGA_MAX
 from ..model.params import OMEGA_START
@@ -295,6 +296,7 @@ REAL_TIME_FACTOR_MIN = 1.0e-3
 REAL_TIME_FACTOR_MAX = 1000.0
 
 ROBOT = RobotParams()
+SERPENOID = GaitParams()
 
 # The geometry the simulator and the gait both read from the `/**` section.
 NUM_MODULES = Param(
@@ -412,7 +414,7 @@ GAIT = Table('snake_gait', (
     _omega_row('omega_min', OMEGA_LOW,
                'smallest omega accepted by parameter or gait/omega_cmd (one cycle then '
                'takes 2 pi / omega_min of time)', False),
-    Param('omega', 'double', math.radians(100.0),
+    Param('omega', 'double', SERPENOID.omega,
           'temporal frequency of the serpenoid wave; read back: the omega the gait is at '
           'or ramping to', 'rad/s', OMEGA_LOW, OMEGA_HIGH, live=True,
           note='from omega_min to omega_max'),
@@ -422,11 +424,12 @@ GAIT = Table('snake_gait', (
     Param('omega_lead_time', 'double', 0.2,
           'delay from an omega command to the start of its ramp: the trajectory already '
           'published stays valid until then', 's', 0.0, 10.0, live=True),
-    Param('winding_angle', 'double', math.radians(30.0),
+    Param('winding_angle', 'double', SERPENOID.winding_angle,
           'winding angle alpha_o of the serpenoid', 'rad', 0.0, math.pi / 2, low_open=True),
-    Param('wave_number', 'double', 1.0, 'number of waves K_n along the body', '',
+    Param('wave_number', 'double', SERPENOID.wave_number,
+          'number of waves K_n along the body', '',
           0.0, 100.0, low_open=True),
-    Param('direction', 'integer', 1,
+    Param('direction', 'integer', SERPENOID.direction,
           '+1: wave head to tail, robot head-first; -1: literal Eq. 16', '',
           choices=(-1, 1)),
     NUM_MODULES,
