@@ -132,7 +132,8 @@ class Param:
             return None
         items = [] if value is None else value
         if isinstance(items, (str, bytes, bool, int, float)) or not hasattr(items, '__iter__'):
-            return f'{name} = {value!r} is not allowed: must be an array'
+            return f'{name} = {value!r} is not allowed: must be an array of ' + (
+                'strings' if kind == 'string[]' else 'numbers')
         if kind == 'string[]':
             if not all(isinstance(v, str) for v in items):
                 return f'{name} = {value!r} is not allowed: must be an array of strings'
@@ -163,10 +164,10 @@ class Param:
         descriptor = ParameterDescriptor(
             type=types[self.kind], description=description, read_only=not self.live,
             additional_constraints=constraints)
-        if self.kind == 'double[]':
+        if self.kind.endswith('[]') and not self.default:
             # Dynamic typing: rclpy cannot type an empty default, and `ros2 param set`
             # sends [] as a bool array and [0, 1] as an integer array; the row's check
-            # accepts any numeric or empty list and refuses the rest.
+            # accepts any list of the row's kind, or an empty one, and refuses the rest.
             descriptor.type = ParameterType.PARAMETER_NOT_SET
             descriptor.dynamic_typing = True
         elif self.kind == 'double' and self.low is not None:
@@ -184,13 +185,8 @@ class Param:
 
     def declared_default(self):
         """Return the default as declare_parameter takes it (None for a dynamic array)."""
-        if self.kind == 'double[]':
-            return None
-        if self.kind == 'string[]':
-            if not self.default:    # rclpy cannot type an empty list: declare the type
-                from rclpy.parameter import Parameter
-                return Parameter.Type.STRING_ARRAY
-            return list(self.default)
+        if self.kind.endswith('[]'):
+            return list(self.default) if self.default else None
         return self.default
 
 
