@@ -11,8 +11,6 @@ import pathlib
 import re
 
 import pytest
-import yaml
-
 from snake_ros.model.dynamics import SnakeSimulation
 from snake_ros.model.params import FrictionZones, RobotParams
 from snake_ros.nodes import parameters
@@ -21,6 +19,7 @@ from snake_ros.nodes.gait_node import GaitNode
 from snake_ros.nodes.parameters import (ADAPTATION, GAIT, load_param_file, SIMULATOR,
                                         TABLES)
 from snake_ros.nodes.simulator_node import SimulatorNode
+import yaml
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 CONFIG = ROOT / 'config' / 'snake.yaml'
