@@ -26,8 +26,8 @@ from rclpy.serialization import deserialize_message
 from snake_ros.nodes import ros_common
 from std_msgs.msg import Float64
 
+from .param_table import NodeParameters
 from .parameters import ADAPTATION as TABLE
-from .parameters import NodeParameters
 from .qos import COMMAND_QOS
 from .qos import STATE_QOS
 from .rclpy_compat import odometry_reader_works

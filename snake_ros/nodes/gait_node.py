@@ -40,8 +40,8 @@ from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
 
+from .param_table import NodeParameters
 from .parameters import GAIT as TABLE
-from .parameters import NodeParameters
 from .qos import COMMAND_QOS
 from .qos import TRAJECTORY_QOS
 from .ros_common import duration_msg

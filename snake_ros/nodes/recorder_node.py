@@ -39,7 +39,7 @@ from snake_ros.nodes.bag import check_new_bag_dir
 from snake_ros.nodes.bag import header_stamp_ns
 from snake_ros.nodes.bag import OfferedQos
 from snake_ros.nodes.bag import PACKAGE_TOPICS
-from snake_ros.nodes.parameters import NodeParameters
+from snake_ros.nodes.param_table import NodeParameters
 from snake_ros.nodes.parameters import RECORDER
 from snake_ros.nodes.qos import STATE_HISTORY_DEPTH
 from snake_ros.nodes.rclpy_compat import take_messages

@@ -16,7 +16,7 @@ from snake_ros.model.params import FrictionZones
 from snake_ros.model.params import RobotParams
 from snake_ros.model.params import zone_array
 from snake_ros.nodes.pacing import head_pose
-from snake_ros.nodes.parameters import NodeParameters
+from snake_ros.nodes.param_table import NodeParameters
 from snake_ros.nodes.parameters import SIMULATOR
 from snake_ros.nodes.parameters import SIMULATOR_DEFAULTS
 
