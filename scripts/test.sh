@@ -5,6 +5,25 @@
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+
+# The browser tests drive Debian's chromium through chromium-driver. Install them when
+# missing (as root); otherwise say so once and go on: those tests then skip, or fail under CI=true.
+if [ ! -x /usr/bin/chromium ] || [ ! -x /usr/bin/chromedriver ]; then
+    if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null 2>&1; then
+        apt_log="$(mktemp)"
+        export DEBIAN_FRONTEND=noninteractive
+        if ! apt-get install -y -qq -o DPkg::Lock::Timeout=600 chromium chromium-driver >"$apt_log" 2>&1; then
+            # An image whose package lists were never fetched knows no chromium yet.
+            apt-get update -qq -o DPkg::Lock::Timeout=600 >>"$apt_log" 2>&1 || true
+            apt-get install -y -qq -o DPkg::Lock::Timeout=600 chromium chromium-driver >>"$apt_log" 2>&1 \
+                || echo "test.sh: apt-get install chromium chromium-driver failed (log: $apt_log); the browser tests will not run" >&2
+        fi
+        if [ -x /usr/bin/chromium ] && [ -x /usr/bin/chromedriver ]; then rm -f "$apt_log"; fi
+    else
+        echo "test.sh: /usr/bin/chromium or /usr/bin/chromedriver is missing (apt-get install chromium chromium-driver as root); the browser tests will not run" >&2
+    fi
+fi
+
 bash "$ROOT/scripts/setup.sh"
 # shellcheck disable=SC1091
 . "$ROOT/scripts/ros_env.sh"
