@@ -2,7 +2,8 @@
 # Environment for running snake_ros from this checkout. Source it, don't execute it:
 #     . scripts/ros_env.sh
 # It activates .venv (made by scripts/setup.sh), sources install/local_setup.bash (made by
-# scripts/build.sh) and keeps DDS on loopback with a domain id of its own.
+# scripts/build.sh), puts the package's executables (install/snake_ros/lib/snake_ros) and the
+# venv's bin on PATH, and keeps DDS on loopback with a domain id of its own.
 
 SNAKE_ROS_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export SNAKE_ROS_ROOT
@@ -25,6 +26,10 @@ if [ -f "$SNAKE_ROS_ROOT/install/local_setup.bash" ]; then
     # whatever workspace happened to be sourced when the package was built.
     # shellcheck disable=SC1091
     . "$SNAKE_ROS_ROOT/install/local_setup.bash"
+    # The package's executables (bringup, sweep, snake-study, ...), as `ros2 run snake_ros` finds them.
+    case ":$PATH:" in *":$SNAKE_ROS_ROOT/install/snake_ros/lib/snake_ros:"*) ;; *)
+        PATH="$SNAKE_ROS_ROOT/install/snake_ros/lib/snake_ros:$PATH" ;; esac
+    export PATH
 else
     echo "ros_env.sh: $SNAKE_ROS_ROOT/install is missing; run scripts/build.sh" >&2
 fi

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# The main job on its defaults: scripts/setup.sh (venv + build), then the installed
-# lib/snake_ros/sweep (the executable `ros2 run snake_ros sweep` starts), writing CSVs and the
-# Fig. 3-5 plots to results/sweep unless --out is given. Extra arguments go to the sweep, e.g.
+# The main job on its defaults: scripts/setup.sh (venv + build; nothing to do when nothing
+# changed), then the installed lib/snake_ros/sweep (the executable `ros2 run snake_ros sweep`
+# starts), writing CSVs and the Fig. 3-5 plots to results/sweep unless --out is given. Extra
+# arguments go to the sweep, e.g.
 #     scripts/run_sweep.sh --mu-s 0.2,0.6 --omega-deg 20:1000:30 --out /tmp/sweep
 set -euo pipefail
 
@@ -10,8 +11,7 @@ bash "$ROOT/scripts/setup.sh" >&2
 # shellcheck disable=SC1091
 . "$ROOT/scripts/ros_env.sh"
 
-prefix="$(python -c 'from ament_index_python.packages import get_package_prefix; print(get_package_prefix("snake_ros"))')"
-sweep="$prefix/lib/snake_ros/sweep"
+sweep="$ROOT/install/snake_ros/lib/snake_ros/sweep"
 if [ ! -x "$sweep" ]; then
     echo "run_sweep.sh: $sweep is missing or not executable" >&2
     exit 1

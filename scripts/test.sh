@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The whole test suite: scripts/setup.sh (venv + build), then pytest on test/ in the ROS
+# The whole test suite: scripts/setup.sh --test (venv with requirements-test.txt + build), then pytest on test/ in the ROS
 # environment of scripts/ros_env.sh. Extra arguments go to pytest, e.g. scripts/test.sh -k sweep.
 # Exits non-zero when pytest collects no test (its exit code 5).
 set -euo pipefail
@@ -24,7 +24,7 @@ if [ ! -x /usr/bin/chromium ] || [ ! -x /usr/bin/chromedriver ]; then
     fi
 fi
 
-bash "$ROOT/scripts/setup.sh"
+bash "$ROOT/scripts/setup.sh" --test
 # shellcheck disable=SC1091
 . "$ROOT/scripts/ros_env.sh"
 
