@@ -230,6 +230,40 @@ def test_snake_adapt_stop_signal_keeps_the_finished_cycles(tmp_path):
     assert not [p for p in os.listdir(out) if p.endswith('.tmp')]
 
 
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_snake_adapt_stop_signal_during_the_reference_sweep(tmp_path, signum):
+    """A stop while the closing reference sweep runs: one line, 128 + signum, CSV and figure."""
+    out = tmp_path / 'out'
+    log = open(tmp_path / 'log', 'wb')
+    with reserved_domain() as domain:
+        process = subprocess.Popen(
+            [str(executable_path('snake-adapt')), '--scenario', 'constant', '--mu-s', '0.6',
+             '--engine', 'model', '--cycles', '3', '--no-progress', '--out', str(out)],
+            env=node_environment(domain), stdout=log, stderr=subprocess.STDOUT)
+        try:
+            # adapt.csv is written just before the reference sweep (about 180 steady cells)
+            wait_until(lambda: (out / 'adapt.csv').exists() or process.poll() is not None,
+                       120.0, 'adapt.csv')
+            assert process.poll() is None, (tmp_path / 'log').read_text()
+            process.send_signal(signum)
+            code = process.wait(timeout=60.0)
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+            log.close()
+    text = (tmp_path / 'log').read_text()
+    assert code == 128 + signum, text
+    assert 'Traceback' not in text, text
+    lines = text.strip().splitlines()
+    assert len(lines) == 1, text
+    assert lines[0].startswith(f'snake-adapt: stopped by {signal.Signals(signum).name} while '
+                               'computing the reference separations; wrote the 3 cycles'), text
+    assert len((out / 'adapt.csv').read_text().strip().splitlines()) == 1 + 3
+    assert (out / 'adapt.png').stat().st_size > 10000
+    assert not [p for p in os.listdir(out) if p.endswith('.tmp')]
+
+
 # ------------------------------------------------------------------ node start-up
 
 

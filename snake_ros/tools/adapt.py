@@ -34,7 +34,8 @@ protocol (``REFERENCE_PROTOCOL``) on a 2 % grid: the closed loop runs the gait c
 cycle, so the slip it meets is the steady one.  The ``rest`` protocol still has the start
 from rest in its measured cycle, and its ω_sep comes out about 28 % lower.
 
-Writes DIR/adapt.csv (one row per cycle, header ``CSV_COLUMNS``) and DIR/adapt.png.
+Writes DIR/adapt.csv (one row per cycle, header ``CSV_COLUMNS``) and DIR/adapt.png;
+``--engine ros`` also DIR/logs/ (each node's output and the parameter files it was given).
 Progress on stderr; a summary per ground segment on stdout.  No rclpy at import.
 
 This module is the CLI; the scenario schema is ``scenario``, the model loop
@@ -124,6 +125,7 @@ def main(argv=None) -> int:
     code is 128 + the signal number (130 for Ctrl-C).
     """
     from ..nodes.stop_signals import Stopped
+    from .sweep import SweepStopped
 
     rows: list = []
     stage, scenario, out, title = 'starting', None, None, ''
@@ -191,7 +193,7 @@ def main(argv=None) -> int:
                 run_ros(scenario, args.params, cycles=scenario.cycles, domain=args.domain_id,
                         real_time_factor=args.real_time_factor,
                         progress=not args.no_progress, rows=rows, bag=args.bag,
-                        bag_custom_data=custom)
+                        bag_custom_data=custom, log_dir=os.path.join(out, 'logs'))
             except (RuntimeError, ValueError) as error:
                 print(f'snake-adapt: {error}', file=sys.stderr)
                 return 1
@@ -200,12 +202,14 @@ def main(argv=None) -> int:
             return 1
         stage = 'writing'
         write_csv(os.path.join(out, 'adapt.csv'), rows)
-        stage = 'reference'
+        stage = 'computing the reference separations'
         seps = {} if args.no_reference else reference_separations(
             robot, gait, scenario.course_mu_s(), scenario.mu_k_ratio)
         stage = 'writing'
         plot(rows, scenario, os.path.join(out, 'adapt.png'), seps, title=title)
-    except (Stopped, KeyboardInterrupt) as stop:
+    except (Stopped, KeyboardInterrupt, SweepStopped) as stop:
+        # the reference sweep hands its stop signal on inside SweepStopped
+        stop = stop.signal if isinstance(stop, SweepStopped) else stop
         return _stopped(stop, stage, rows, scenario, out, title)
     for line in summary(scenario, rows, seps):
         print(line)

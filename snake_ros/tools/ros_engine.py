@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 import time
 from typing import Optional
@@ -83,6 +84,9 @@ class RosEngine:
     base of the children's environment; the nodes also get SIGTERM if this process dies
     (``stop_signals.child_environment``).  ``bag``: a directory (must not exist) that
     the installed ``recorder`` fills with every topic, ``bag_custom_data`` in its metadata.
+    ``log_dir``: where the nodes' logs and the scenario's parameter files go (made if
+    missing, kept); by default a temporary directory that ``stop()`` removes when every
+    node exited cleanly.
     """
 
     def __init__(self, scenario: Scenario, params_path: Optional[str] = None,
@@ -90,7 +94,8 @@ class RosEngine:
                  real_time_factor: float = ROS_REAL_TIME_FACTOR, progress: bool = False,
                  timeout: float = 900.0, info: Optional[dict] = None,
                  rows: Optional[list] = None, bag: Optional[str] = None,
-                 bag_custom_data: Optional[dict] = None, environ: Optional[dict] = None):
+                 bag_custom_data: Optional[dict] = None, environ: Optional[dict] = None,
+                 log_dir: Optional[str] = None):
         if scenario.strategy_params:
             raise ValueError('--engine ros: the adaptation node takes only omega_start, '
                              "omega_min and omega_max; the scenario's strategy_params "
@@ -110,7 +115,8 @@ class RosEngine:
         self.progress = progress
         self.env: Optional[dict] = None          # the children's environment
         self.processes: list[NodeProcess] = []
-        self.log_dir: Optional[str] = None
+        self.log_dir: Optional[str] = log_dir
+        self._temporary_log_dir = log_dir is None
         self.deadline: Optional[float] = None    # time.monotonic() the run must end by
         self.context = self.node = self.executor = None
         self.log: Optional[CycleLog] = None
@@ -139,7 +145,10 @@ class RosEngine:
         if self.domain is None:
             self.domain = self._reserve_domain()
         self.info.update(domain=self.domain, command_mismatches=0, param_sets=[])
-        self.log_dir = tempfile.mkdtemp(prefix='snake_adapt_ros_')
+        if self._temporary_log_dir:
+            self.log_dir = tempfile.mkdtemp(prefix='snake_adapt_ros_')
+        else:
+            os.makedirs(self.log_dir, exist_ok=True)
         self.info['log_dir'] = self.log_dir
         overrides = self._write_yaml('scenario.yaml', ros_parameters(
             self.scenario, self.robot, self.gait, self.real_time_factor))
@@ -352,6 +361,10 @@ class RosEngine:
         if self._domain_holder is not None:
             self._domain_holder.__exit__(None, None, None)
             self._domain_holder = None
+        if (self._temporary_log_dir and self.log_dir is not None
+                and all(code == 0 for code in self.info['exit_codes'].values())):
+            shutil.rmtree(self.log_dir, ignore_errors=True)
+            self.log_dir = None
         return codes
 
 
@@ -360,7 +373,8 @@ def run_ros(scenario: Scenario, params_path: Optional[str] = None, cycles: Optio
             progress: bool = False, timeout: float = 900.0,
             info: Optional[dict] = None, rows: Optional[list] = None,
             bag: Optional[str] = None,
-            bag_custom_data: Optional[dict] = None) -> list[CycleRow]:
+            bag_custom_data: Optional[dict] = None,
+            log_dir: Optional[str] = None) -> list[CycleRow]:
     """
     Run the closed loop through the installed executables: start, run, stop a RosEngine.
 
@@ -369,5 +383,6 @@ def run_ros(scenario: Scenario, params_path: Optional[str] = None, cycles: Optio
     """
     with RosEngine(scenario, params_path, cycles=cycles, domain=domain,
                    real_time_factor=real_time_factor, progress=progress, timeout=timeout,
-                   info=info, rows=rows, bag=bag, bag_custom_data=bag_custom_data) as engine:
+                   info=info, rows=rows, bag=bag, bag_custom_data=bag_custom_data,
+                   log_dir=log_dir) as engine:
         return engine.run()
