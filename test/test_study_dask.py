@@ -9,11 +9,15 @@ cleanly with one line and ``--resume`` finishes it to the uninterrupted result; 
 killed mid-study has its tasks rerun by Dask and the study completes.
 """
 
+import contextlib
+import http.server
 import os
 import signal
 import socket
+import socketserver
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -238,3 +242,84 @@ def test_a_worker_killed_mid_study_has_its_tasks_rerun(cluster, references, tmp_
     assert 'Remove worker' in cluster.log_text('scheduler'), cluster.log_text('scheduler')
     for name in ('study.csv', 'separation.csv', 'best.csv'):
         assert (out / name).read_bytes() == (references['slow'] / name).read_bytes(), name
+
+
+# ------------------------------------------------ --scheduler at an address that is no scheduler
+
+NOT_A_SCHEDULER_DEADLINE = 30.0 + 30.0   # s: the tool's own limit, plus start-up under load
+
+
+class _QuietHTTPHandler(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, *args):
+        pass
+
+
+class _GarbageHandler(socketserver.BaseRequestHandler):
+    """Write random bytes to whoever connects: 200 blocks of 4 KiB at most, then close."""
+
+    def handle(self):
+        with contextlib.suppress(OSError):
+            for _ in range(200):
+                self.request.sendall(os.urandom(4096))
+                time.sleep(0.01)
+
+
+@contextlib.contextmanager
+def _serving(kind, directory):
+    """tcp://127.0.0.1:PORT of an HTTP server (as Dask's dashboard) or of a garbage writer."""
+    if kind == 'http':
+        def handler(*args, **kwargs):
+            return _QuietHTTPHandler(*args, directory=str(directory), **kwargs)
+        server = http.server.ThreadingHTTPServer(('127.0.0.1', 0), handler)
+    else:
+        server = socketserver.ThreadingTCPServer(('127.0.0.1', 0), _GarbageHandler)
+    server.daemon_threads = True
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield f'tcp://127.0.0.1:{server.server_address[1]}'
+    finally:
+        server.shutdown()
+        server.server_close()
+        thread.join(timeout=10.0)
+
+
+def _catches(pid, signum):
+    """Return True once process ``pid`` has a handler for ``signum`` (SigCgt of /proc)."""
+    with contextlib.suppress(OSError), open(f'/proc/{pid}/status') as stream:
+        for line in stream:
+            if line.startswith('SigCgt:'):
+                return bool(int(line.split()[1], 16) & (1 << (signum - 1)))
+    return False
+
+
+@pytest.mark.parametrize('kind', ['http', 'garbage'])
+def test_a_scheduler_address_that_is_no_scheduler_fails_in_one_line(kind, tmp_path):
+    with _serving(kind, tmp_path) as address:
+        process = _study_process(TINY + ['--scheduler', address], tmp_path / 'out')
+        out, err = _finish(process, NOT_A_SCHEDULER_DEADLINE)
+    assert process.returncode == 1, (out, err)
+    assert 'Traceback' not in out + err, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f'study: {address}: cannot run tasks there: '), err
+
+
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_a_stop_signal_while_connecting_stops_the_study(tmp_path, signum):
+    """At an HTTP server, which never answers the handshake, the first stop signal ends it."""
+    with _serving('http', tmp_path) as address:
+        process = _study_process(TINY + ['--scheduler', address], tmp_path / 'out')
+        try:
+            deadline = time.monotonic() + NOT_A_SCHEDULER_DEADLINE
+            while not _catches(process.pid, signal.SIGTERM) and process.poll() is None:
+                assert time.monotonic() < deadline, 'the study did not install its handlers'
+                time.sleep(0.02)
+            process.send_signal(signum)
+        finally:
+            out, err = _finish(process, NOT_A_SCHEDULER_DEADLINE)
+    assert process.returncode == 128 + signum, (out, err)
+    assert 'Traceback' not in out + err, err
+    assert err.strip().splitlines() == [
+        f'study: stopped by {signal.Signals(signum).name} while connecting to {address}; '
+        'nothing was run'], err

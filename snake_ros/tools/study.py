@@ -168,8 +168,12 @@ def main(argv=None) -> int:
     except (ValueError, OutputError) as error:
         parser.error(str(error))
     stop = StopRequest()
+    connecting = []        # [True] while connecting to --scheduler: a stop signal stops at once
 
     def request_stop(signum, frame):
+        if connecting:
+            stop.signal = signum
+            raise KeyboardInterrupt
         if stop.requested:               # a second Ctrl-C: stop now, the journal is whole
             raise KeyboardInterrupt
         stop.signal = signum
@@ -185,14 +189,29 @@ def main(argv=None) -> int:
             if done_before:
                 print(f'study: resuming, {done_before} of {study.grid.num_cells} cells already '
                       'done', flush=True)
+            where = args.scheduler or 'the local cluster'
+            if args.scheduler:
+                connecting.append(True)
             try:
+                if connecting and stop.requested:     # a stop signal before this block
+                    raise KeyboardInterrupt
                 runner = _runner(args)
                 runner.wait_for_workers()
             except (OSError, TimeoutError) as error:
-                where = args.scheduler or 'the local cluster'
                 print(f'study: {where}: cannot run tasks there: {type(error).__name__}: '
                       f"{str(error).splitlines()[0] if str(error) else ''}", file=sys.stderr)
                 return 1
+            except ImportError as error:
+                print(f"study: {where}: needs Dask's distributed package "
+                      f'(requirements-test.txt installs it): {error}', file=sys.stderr)
+                return 1
+            except KeyboardInterrupt:
+                signum = stop.signal or signal.SIGINT
+                print(f'study: stopped by {signal.Signals(signum).name} while connecting to '
+                      f'{where}; nothing was run', file=sys.stderr)
+                return 128 + signum
+            finally:
+                connecting.clear()
             try:
                 stats = study.run(runner, journal, stop, progress=not args.no_progress,
                                   batch=args.batch)

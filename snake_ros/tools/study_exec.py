@@ -124,6 +124,41 @@ def _pool_worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+HANDSHAKE_TIMEOUT = 5.0    # s, for a scheduler to answer a comm's handshake
+CONNECT_TIMEOUT = 10.0     # s, for the Client to connect and register
+
+
+def check_scheduler(address: str, timeout: float) -> None:
+    """
+    Raise OSError or TimeoutError (one line) unless a Dask comm answers at ``address``.
+
+    distributed's Client bounds the TCP connect by its timeout but then waits for the
+    handshake without one, so a port that accepts and stays silent (an HTTP server, Dask's
+    dashboard) would hang it; and one that answers garbage gives whatever its decoder
+    raises.  This opens one comm (``distributed.comm.connect``) under a deadline.
+    """
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def handshake():
+        comm = await connect(address, timeout=timeout)
+        await comm.close()
+
+    try:
+        # the outer deadline is a little later, so that connect's own message wins
+        asyncio.run(asyncio.wait_for(handshake(), timeout + 1.0))
+    except (asyncio.TimeoutError, TimeoutError):
+        raise TimeoutError(f'no Dask handshake within {timeout:g} s (is this a scheduler\'s '
+                           'address, not its dashboard or another server?)') from None
+    except OSError:
+        raise
+    except Exception as error:      # noqa: B902 a decoder's error on what the peer sent
+        raise OSError(f'the peer did not answer as a Dask scheduler '
+                      f'({type(error).__name__}: {str(error).splitlines()[0] if str(error) else ""})'
+                      ) from None
+
+
 class Runner:
     """
     A concurrent.futures executor plus what the study needs to know about it.
@@ -160,7 +195,8 @@ class Runner:
             self._client = Client(self._cluster)
             self.address = f'Dask LocalCluster of {jobs} at {self._cluster.scheduler_address}'
         elif mode == 'scheduler':
-            self._client = Client(scheduler, timeout='20s')
+            check_scheduler(scheduler, HANDSHAKE_TIMEOUT)
+            self._client = Client(scheduler, timeout=CONNECT_TIMEOUT)
             self.address = f'Dask scheduler {scheduler}'
         else:
             raise ValueError(f'mode = {mode!r} is not allowed: pool, local-cluster or scheduler')
