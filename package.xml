@@ -13,6 +13,8 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -21,21 +23,33 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <!-- The standard simulation services and /tf: the simulator runs without them (it says so
+       in one warning). interfaces/ builds both where no prefix has them. -->
   <exec_depend>simulation_interfaces</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
+  <!-- launch/snake.launch.py (ros2 launch) -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <!-- the ROS engine of snake-adapt reserves a ROS domain through it (else ROS_DOMAIN_ID) -->
+  <exec_depend>domain_coordinator</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- Optional: bag recovery (python -m snake_ros.nodes.bag recover) reads the MCAP file with it -->
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <!-- Optional: the Dask modes of snake-study (a local cluster, a scheduler) -->
   <exec_depend>python3-distributed</exec_depend>
 
+  <!-- Optional: building interfaces/ (simulation_interfaces, tf2_msgs) needs the rosidl chain
+       (ament_cmake, rosidl_default_generators); requirements-test.txt installs it. -->
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
-  <test_depend>domain_coordinator</test_depend>
-  <test_depend>python3-mcap-pip</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
   <test_depend>python3-yourdfpy-pip</test_depend>
 
   <export>

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The whole test suite: scripts/setup.sh --test (venv with requirements-test.txt + build), then pytest on test/ in the ROS
-# environment of scripts/ros_env.sh. Extra arguments go to pytest, e.g. scripts/test.sh -k sweep.
+# environment of scripts/ros_env.sh. Extra arguments go to pytest (pytest.ini: test/ when no path
+# is given), e.g. scripts/test.sh -k sweep, scripts/test.sh test/test_sweep.py, -m "not slow".
 # Exits non-zero when pytest collects no test (its exit code 5).
 set -euo pipefail
 
@@ -30,7 +31,7 @@ bash "$ROOT/scripts/setup.sh" --test
 
 cd "$ROOT"
 status=0
-python -m pytest test -q "$@" || status=$?
+python -m pytest -q "$@" || status=$?
 if [ "$status" -eq 5 ]; then
     echo "test.sh: pytest ran no test; counting that as a failure" >&2
     exit 1

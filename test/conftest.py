@@ -1,31 +1,31 @@
 """
-Shared fixtures for the snake_ros tests.
+Shared fixtures for the snake_ros tests, and the one place that sets up their environment.
 
 - ``install_prefix`` / ``share_dir`` / ``snake_executable``: the colcon install of this
   package, found through ``ament_index_python`` as ``ros2 run`` finds it.
 - ``ros_env``: one ROS domain per test, reserved with ``domain_coordinator``, and
   loopback-only discovery, for in-process rclpy and for child processes.
+- every test's temporary files (``tempfile``, ``TMPDIR`` of its child processes, the ROS
+  logs) go to its own ``tmp_path``.
 
 ``scripts/test.sh`` sources ``install/local_setup.bash`` first. When pytest is started
 from a bare shell instead, this file sources this checkout's ``install/local_setup.bash``
 into the test process's environment (after ``scripts/build.sh``), so that plain
-``.venv/bin/python -m pytest test`` works too.
+``.venv/bin/python -m pytest test`` works too.  ``ros_harness`` (also used by the
+benchmarks, outside pytest) imports ``source_install_setup`` from here.
 """
 
 import os
 import pathlib
+import subprocess
+import sys
+import tempfile
 
-from install_env import source_install_setup
 import pytest
 
 PACKAGE = 'snake_ros'
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 REPO_INSTALL = REPO_ROOT / 'install'
-
-# Every executable that setup.py routes to lib/snake_ros (setup.cfg).
-EXECUTABLES = ('simulator', 'gait', 'adaptation', 'bringup',
-               'sweep', 'snake-sweep', 'adapt', 'snake-adapt', 'recorder', 'snake-urdf',
-               'study', 'snake-study')
 
 # Whatever a test forgets, DDS stays on loopback (read by rcl at rclpy.init).
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -34,6 +34,29 @@ os.environ.pop('ROS_LOCALHOST_ONLY', None)
 os.environ.setdefault('MPLBACKEND', 'Agg')
 os.environ.setdefault('NUMBA_CACHE_DIR', str(REPO_ROOT / '.cache' / 'numba'))
 os.environ.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
+
+
+def source_install_setup():
+    """
+    Take AMENT_PREFIX_PATH and PYTHONPATH from this checkout's ``install/local_setup.bash``.
+
+    Sourcing the real colcon script (rather than guessing paths) keeps the
+    symlink-install's ``build/snake_ros`` entry on PYTHONPATH, which the console
+    scripts need. Does nothing when there is no install yet.
+    """
+    setup = REPO_INSTALL / 'local_setup.bash'
+    if not setup.is_file():
+        return
+    out = subprocess.run(
+        ['bash', '-c', f'. "{setup}" >/dev/null && '
+         'printf "%s\\0%s" "${AMENT_PREFIX_PATH:-}" "${PYTHONPATH:-}"'],
+        check=True, capture_output=True, text=True, timeout=60).stdout
+    ament_prefix_path, python_path = out.split('\0')
+    os.environ['AMENT_PREFIX_PATH'] = ament_prefix_path
+    os.environ['PYTHONPATH'] = python_path
+    for entry in reversed([p for p in python_path.split(os.pathsep) if p]):
+        if entry not in sys.path:
+            sys.path.insert(0, entry)
 
 
 def _ament_index_has_package(env):
@@ -102,17 +125,19 @@ def snake_executable(install_prefix):
     return locate
 
 
-def make_ros_env(domain, base=None):
-    """Environment dict for a ROS process on ``domain``, discovery on loopback only."""
-    env = dict(os.environ if base is None else base)
-    env['ROS_DOMAIN_ID'] = str(int(domain))
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env.pop('ROS_STATIC_PEERS', None)
-    env.pop('ROS_LOCALHOST_ONLY', None)
-    env['PYTHONUNBUFFERED'] = '1'
-    env.setdefault('MPLBACKEND', 'Agg')
-    env.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
-    return env
+@pytest.fixture(autouse=True)
+def _temporary_files_in_tmp_path(tmp_path, monkeypatch):
+    """
+    Send the test's temporary files to its own ``tmp_path``, not the system's temp dir.
+
+    ``tempfile`` in the test process, ``TMPDIR`` for its child processes and the ROS log
+    directory of both.
+    """
+    scratch = tmp_path / 'tmp'
+    scratch.mkdir()
+    monkeypatch.setenv('TMPDIR', str(scratch))
+    monkeypatch.setenv('ROS_LOG_DIR', str(tmp_path / 'ros_log'))
+    monkeypatch.setattr(tempfile, 'tempdir', str(scratch))
 
 
 @pytest.fixture
@@ -126,8 +151,9 @@ def ros_env(monkeypatch):
     ``int(ros_env['ROS_DOMAIN_ID'])``.
     """
     from domain_coordinator import domain_id
+    from ros_harness import node_environment
     with domain_id() as domain:
-        env = make_ros_env(domain)
+        env = node_environment(domain)
         for key in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'PYTHONUNBUFFERED'):
             monkeypatch.setenv(key, env[key])
         yield env

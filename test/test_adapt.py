@@ -75,6 +75,7 @@ def settled_from(rows, omega_sep, plateau, start=0, stop=None):
 
 
 @pytest.mark.parametrize('mu_s', [0.2, 0.6, 1.0])
+@pytest.mark.slow
 def test_constant_ground_holds_the_separation_point(mu_s, reference):
     omega_sep, plateau = reference[mu_s]
     rows = run_model(load_scenario('constant', mu_s))
@@ -90,6 +91,7 @@ def test_constant_ground_holds_the_separation_point(mu_s, reference):
 
 
 @pytest.mark.parametrize('name', ['step', 'patches'])
+@pytest.mark.slow
 def test_changing_ground_resettles_within_10_cycles(name, reference):
     scenario = load_scenario(name)
     rows = run_model(scenario)
@@ -110,6 +112,7 @@ def test_changing_ground_resettles_within_10_cycles(name, reference):
 
 
 @pytest.mark.parametrize('name', ['step', 'patches'])
+@pytest.mark.slow
 def test_adaptive_beats_the_best_fixed_omega(name, reference):
     scenario = load_scenario(name)
     rows = run_model(scenario)
@@ -201,6 +204,8 @@ def test_scenario_files_say_what_the_issue_asks():
         assert scenario.mu_k_ratio == 0.8 and scenario.strategy == 'ground_adaptive'
 
 
+@pytest.mark.ros
+@pytest.mark.slow
 def test_the_ros_engine_leaves_this_process_environment_as_it_was(monkeypatch):
     """The nodes get their environment through env=; os.environ is the same after a run."""
     from domain_coordinator import domain_id
@@ -217,6 +222,8 @@ def test_the_ros_engine_leaves_this_process_environment_as_it_was(monkeypatch):
     assert info['exit_codes'] == {'adaptation': 0, 'gait': 0, 'simulator': 0}, info
 
 
+@pytest.mark.ros
+@pytest.mark.slow
 def test_ros_engine_matches_the_model_engine():
     """--engine ros (the three installed nodes) holds the ω the model engine holds."""
     from domain_coordinator import domain_id

@@ -84,6 +84,8 @@ def test_from_bag_refuses_a_directory_without_a_bag(tmp_path):
                     str(tmp_path / 'out')])     # exists already
 
 
+@pytest.mark.ros
+@pytest.mark.slow
 def test_ros_run_rebuilds_from_its_bag(tmp_path):
     from domain_coordinator import domain_id
     from snake_ros.tools.adapt_bag import custom_data, rows_from_bag

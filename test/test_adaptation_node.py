@@ -20,6 +20,8 @@ from snake_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS
 from snake_ros.nodes.ros_common import time_msg
 from std_msgs.msg import Float64
 
+pytestmark = pytest.mark.ros
+
 OMEGA = 2.0 * math.pi        # rad/s: one cycle per second of sim time
 CELERITY = 0.26              # m/s
 MEAN_SPEED = 0.25            # m/s, cycle mean of the synthetic forward speed

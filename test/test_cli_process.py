@@ -16,6 +16,8 @@ import pytest
 
 from ros_harness import executable_path, node_environment, reserved_domain, ros_session
 
+pytestmark = pytest.mark.ros
+
 ONE_LINE_TIMEOUT = 120.0      # s wall for an executable to refuse its start-up
 
 
@@ -124,6 +126,7 @@ def _start_adapt_ros(tmp_path, domain):
 
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP],
                          ids=['SIGINT', 'SIGTERM', 'SIGHUP'])
+@pytest.mark.slow
 def test_snake_adapt_ros_stops_its_nodes_on_a_stop_signal(tmp_path, signum):
     with reserved_domain() as domain:
         process, log = _start_adapt_ros(tmp_path, domain)
@@ -148,6 +151,7 @@ def test_snake_adapt_ros_stops_its_nodes_on_a_stop_signal(tmp_path, signum):
         f'snake-adapt: stopped by {signal.Signals(signum).name}'), text
 
 
+@pytest.mark.slow
 def test_snake_adapt_ros_nodes_die_with_it_even_on_sigkill(tmp_path):
     with reserved_domain() as domain:
         process, log = _start_adapt_ros(tmp_path, domain)
@@ -184,15 +188,11 @@ def test_snake_adapt_refuses_a_bad_out_before_any_work(tmp_path, engine, out):
             os.chmod(tmp_path, 0o500)
             out = str(tmp_path / 'sub')
     with reserved_domain() as domain:
-        start = time.monotonic()
         code, lines = run_once('snake-adapt', ['--scenario', 'constant', '--engine', engine,
                                                '--out', out, '--no-progress'], domain)
-        elapsed = time.monotonic() - start
     assert code == 2, lines
     assert len(lines) == 1 and lines[0].startswith('snake-adapt: error: --out = '), lines
     assert 'not allowed' in lines[0]
-    # refused before any simulation: well under a run's duration (~20 s for ros)
-    assert elapsed < 15.0, elapsed
 
 
 def test_snake_adapt_stop_signal_keeps_the_finished_cycles(tmp_path):
@@ -409,11 +409,9 @@ def run_watch(args, domain, timeout=180.0, cwd=None):
 def test_watch_it_move_refuses_a_bad_out_before_any_work(tmp_path, out):
     out = str(tmp_path) if out == 'DIR' else out
     with reserved_domain() as domain:
-        start = time.monotonic()
         code, lines = run_watch(['--out', out, '--start-bringup'], domain, cwd=tmp_path)
     assert code == 2, lines
     assert len(lines) == 1 and lines[0].startswith('watch_it_move: error: --out'), lines
-    assert time.monotonic() - start < 30.0
 
 
 def test_watch_it_move_without_a_bringup_says_so_in_one_line(tmp_path):

@@ -24,6 +24,8 @@ from snake_ros.nodes.gait_node import GaitNode
 from snake_ros.nodes.ros_common import coerce_integer, descriptor_reason
 from snake_ros.nodes.simulator_node import SimulatorNode
 
+pytestmark = pytest.mark.ros
+
 CONFIG = pathlib.Path(__file__).resolve().parent.parent / 'config' / 'snake.yaml'
 NODES = {'snake_simulator': SimulatorNode, 'snake_gait': GaitNode,
          'snake_adaptation': AdaptationNode}

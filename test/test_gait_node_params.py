@@ -22,6 +22,8 @@ from snake_ros.nodes.ros_common import time_msg, to_seconds
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 
+pytestmark = pytest.mark.ros
+
 OMEGA_0 = math.radians(100.0)
 SERPENOID = SerpenoidGait(RobotParams(), GaitParams())
 A = SERPENOID.amplitude

@@ -194,6 +194,7 @@ def test_command_during_a_pending_ramp_keeps_the_published_future():
 # ---------------------------------------------------------------- simulator node
 
 
+@pytest.mark.ros
 def test_node_refuses_hostile_trajectories_and_stays_finite(make_node):
     node = make_node()
     node.receive_trajectory(gait_like())
@@ -224,6 +225,7 @@ class LogSpy:
         return getattr(self.inner, name)
 
 
+@pytest.mark.ros
 def test_node_holds_on_a_non_finite_step_and_recovers(make_node):
     node = make_node()
     spy = node._logger = LogSpy(node.get_logger())
@@ -250,6 +252,7 @@ def test_node_holds_on_a_non_finite_step_and_recovers(make_node):
     assert any(level == 'info' and 'stepping again' in m for level, m in spy.lines)
 
 
+@pytest.mark.ros
 def test_velocity_and_acceleration_limits_are_live_parameters(make_node):
     node = make_node()
     assert node.set_parameters([Parameter('max_joint_velocity', value=0.1)])[0].successful
@@ -265,6 +268,7 @@ def test_velocity_and_acceleration_limits_are_live_parameters(make_node):
     assert node.accepted_trajectories == 1
 
 
+@pytest.mark.ros
 def test_repeated_single_point_at_time_zero_does_not_stall(make_node):
     node = make_node(real_time_factor=0.0, trajectory_wait=1.0)
     single = message([(0.0, [1.5] * N, [0.0] * N, [0.0] * N)])
@@ -278,6 +282,7 @@ def test_repeated_single_point_at_time_zero_does_not_stall(make_node):
     np.testing.assert_allclose(node.simulation.q, 1.5)
 
 
+@pytest.mark.ros
 def test_lone_mu_s_below_mu_k_scales_mu_k(make_node):
     node = make_node()
     result = node.set_parameters([Parameter('mu_s', value=0.3)])[0]
@@ -289,6 +294,7 @@ def test_lone_mu_s_below_mu_k_scales_mu_k(make_node):
     assert node.get_parameter('mu_k').value == pytest.approx(0.24)     # not needed: kept
 
 
+@pytest.mark.ros
 def test_friction_zones_one_at_a_time(make_node):
     node = make_node()
     set_one = lambda name, value: node.set_parameters([Parameter(name, value=value)])[0]  # noqa
@@ -308,12 +314,14 @@ def test_friction_zones_one_at_a_time(make_node):
 
 @pytest.mark.parametrize('asked, in_effect', [(150.0, 100.0), (30.0, 100.0 / 3.0),
                                               (20.0, 20.0)])
+@pytest.mark.ros
 def test_visualization_rate_reads_back_what_is_in_effect(make_node, asked, in_effect):
     node = make_node(visualization_rate=asked)
     assert node.get_parameter('visualization_rate').value == pytest.approx(in_effect)
     assert 1.0 / (node.outputs.visualization_every * node.pacer.period) == pytest.approx(in_effect)
 
 
+@pytest.mark.ros
 def test_max_phase_step_has_a_lower_bound(make_node, context):
     node = GaitNode(context=context)
     try:

@@ -28,6 +28,8 @@ from snake_ros.nodes.rclpy_compat import (MultiThreadedExecutor, odometry_reader
                                           SerializedTemplate, take_messages)
 from snake_ros.nodes.ros_common import SnakeNode
 
+pytestmark = pytest.mark.ros
+
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                  reliability=ReliabilityPolicy.RELIABLE)
 WAIT_S = 20.0   # generous: two shared cores

@@ -16,10 +16,13 @@ from bag_readers import deserialize, metadata, read_both
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
 import numpy as np
+import pytest
 from ros_harness import assert_clean_exit, ros_session, stamp_seconds
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
+
+pytestmark = pytest.mark.ros
 
 TIMEOUT = 180.0            # s wall
 SIM_SECONDS = 30.0         # sim time to record

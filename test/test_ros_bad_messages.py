@@ -11,11 +11,14 @@ import math
 
 from builtin_interfaces.msg import Duration
 from nav_msgs.msg import Odometry
+import pytest
 from ros_harness import (assert_clean_exit, joint_positions, joint_state_is_finite,
                          odom_is_finite, ros_session, stamp_seconds)
 from sensor_msgs.msg import JointState
 from snake_ros.model.params import RobotParams
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+pytestmark = pytest.mark.ros
 
 TIMEOUT = 120.0          # s wall
 REAL_TIME_FACTOR = 2.0   # a bad message is delivered long before OBSERVE has passed

@@ -8,11 +8,14 @@ model's v1x (snake_ros.model.measures.run_gait) within 2 %, and is forward (posi
 import math
 
 from nav_msgs.msg import Odometry
+import pytest
 from ros_harness import (assert_clean_exit, odom_is_finite, ros_session, stamp_seconds,
                          time_mean)
 from snake_ros.model.measures import run_gait
 from snake_ros.model.params import GaitParams, RobotParams
 from std_msgs.msg import Float64
+
+pytestmark = pytest.mark.ros
 
 OMEGA = math.radians(100.0)         # rad/s
 MU_S, MU_K = 0.6, 0.48
@@ -23,6 +26,7 @@ REAL_TIME_FACTOR = 5.0              # at 0 the gait's default 1 s horizon runs o
 TIMEOUT = 120.0                     # s wall
 
 
+@pytest.mark.slow
 def test_closed_loop_odom_matches_model_v1x():
     model = run_gait(RobotParams(mu_s=MU_S, mu_k=MU_K), GaitParams(omega=OMEGA), OMEGA)
     with ros_session() as ros:

@@ -13,12 +13,15 @@ import math
 import signal
 import time
 
+import pytest
 from ros_harness import (assert_clean_exit, joint_positions, joint_state_is_finite,
                          ros_session, stamp_seconds)
 from sensor_msgs.msg import JointState
 from snake_ros.model.measures import run_gait, SEPARATION_THRESHOLD_PP
 from snake_ros.model.params import GaitParams, RobotParams
 from std_msgs.msg import Float64
+
+pytestmark = pytest.mark.ros
 
 TIMEOUT = 120.0                 # s wall
 OMEGA = math.radians(300.0)     # T = 1.2 s of sim time: quick cycles for slip_factor

@@ -17,6 +17,7 @@ import time
 
 from nav_msgs.msg import Odometry
 import numpy as np
+import pytest
 from ros_harness import (assert_clean_exit, joint_positions, joint_state_is_finite,
                          odom_is_finite, ros_session, stamp_seconds)
 from sensor_msgs.msg import JointState
@@ -28,6 +29,8 @@ from snake_ros.nodes.rclpy_compat import (odometry_time_and_forward_speed,
 from snake_ros.nodes.ros_common import duration_msg, time_msg
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+pytestmark = pytest.mark.ros
 
 TIMEOUT = 120.0
 NAMES = RobotParams().joint_names

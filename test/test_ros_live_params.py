@@ -13,6 +13,7 @@ services, as ``ros2 param set/get`` do.
 
 import math
 
+import pytest
 from ros_harness import (assert_clean_exit, joint_positions, joint_state_is_finite,
                          ros_session, stamp_seconds)
 from sensor_msgs.msg import JointState
@@ -20,6 +21,8 @@ from snake_ros.model.gait import SerpenoidGait
 from snake_ros.model.measures import run_gait, SEPARATION_THRESHOLD_PP
 from snake_ros.model.params import GaitParams, RobotParams
 from std_msgs.msg import Float64
+
+pytestmark = pytest.mark.ros
 
 TIMEOUT = 120.0   # s wall
 

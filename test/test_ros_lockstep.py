@@ -20,6 +20,8 @@ from ros_harness import assert_clean_exit, joint_state_is_finite, ros_session, s
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
+pytestmark = pytest.mark.ros
+
 srv = pytest.importorskip('simulation_interfaces.srv')
 msg = pytest.importorskip('simulation_interfaces.msg')
 

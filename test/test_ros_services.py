@@ -14,10 +14,13 @@ import math
 import time
 
 from nav_msgs.msg import Odometry
+import pytest
 from ros_harness import (assert_clean_exit, odom_is_finite, ros_session, stamp_seconds,
                          wrap_angle, yaw_of)
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Empty
+
+pytestmark = pytest.mark.ros
 
 TIMEOUT = 120.0             # s wall
 REAL_TIME_FACTOR = 2.0      # the pause must be observable over a useful wall time

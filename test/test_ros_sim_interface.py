@@ -17,6 +17,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from snake_ros.nodes.qos import FEEDBACK_QOS
 
+pytestmark = pytest.mark.ros
+
 srv = pytest.importorskip('simulation_interfaces.srv')
 msg = pytest.importorskip('simulation_interfaces.msg')
 action = pytest.importorskip('simulation_interfaces.action')

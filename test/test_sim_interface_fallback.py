@@ -7,9 +7,12 @@ services are there under the node's namespace.
 
 import sys
 
+import pytest
 from rclpy.parameter import Parameter
 
 from snake_ros.nodes.simulator_node import SimulatorNode
+
+pytestmark = pytest.mark.ros
 
 STANDARD = {'/snake_simulator/' + name for name in (
     'get_simulator_features', 'get_simulation_state', 'set_simulation_state',

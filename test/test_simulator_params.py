@@ -24,6 +24,8 @@ from std_srvs.srv import Empty
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
 
+pytestmark = pytest.mark.ros
+
 ROBOT = RobotParams()
 NAMES = ROBOT.joint_names
 

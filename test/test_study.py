@@ -269,6 +269,7 @@ def test_sigterm_stops_cleanly_and_resume_finishes(tmp_path, tiny):
     assert (out / 'study.csv').read_bytes() == (reference / 'study.csv').read_bytes()
 
 
+@pytest.mark.ros
 def test_installed_executables_show_the_contract_options(snake_executable):
     for name in ('study', 'snake-study'):
         result = subprocess.run([str(snake_executable(name)), '--help'], capture_output=True,

@@ -183,6 +183,7 @@ def _finish(process, timeout=RUN_TIMEOUT):
             process.wait(timeout=10.0)
 
 
+@pytest.mark.slow
 def test_every_mode_gives_the_embedded_pool_bits(cluster, references, tmp_path, capsys):
     reference = references['tiny']
     for name, mode in (('scheduler', ['--scheduler', cluster.address]),
@@ -200,6 +201,7 @@ def test_every_mode_gives_the_embedded_pool_bits(cluster, references, tmp_path, 
                 (name, csv_name)
 
 
+@pytest.mark.slow
 def test_sigint_stops_a_dask_study_cleanly_and_resume_completes_it(cluster, references,
                                                                    tmp_path):
     out = tmp_path / 'interrupted'
@@ -225,6 +227,7 @@ def test_sigint_stops_a_dask_study_cleanly_and_resume_completes_it(cluster, refe
         assert (out / name).read_bytes() == (references['slow'] / name).read_bytes(), name
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_study_has_its_tasks_rerun(cluster, references, tmp_path):
     out = tmp_path / 'killed'
     process = _study_process(SLOW + ['--scheduler', cluster.address], out)

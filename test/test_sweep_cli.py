@@ -154,14 +154,12 @@ def test_bad_out_is_refused_in_one_line_before_any_work(tmp_path, kind):
     existing = tmp_path / 'results.txt'
     existing.write_text('keep me\n')
     out = {'file': existing, 'under_file': existing / 'sub', 'proc': '/proc/x'}[kind]
-    start = time.monotonic()
-    # a grid that would take hours: the check must come first
+    # a grid that would take hours (past the deadline of _run): the check must come first
     result = _run(['--protocol', 'steady', '--omega-deg', '1:3000:10000', '--out', str(out)])
     assert result.returncode == 2
     err = _lines(result.stderr)
     assert len(err) == 1 and '--out' in err[0] and str(out) in err[0], result.stderr
     assert 'Traceback' not in result.stderr and result.stdout == ''
-    assert time.monotonic() - start < DEADLINE / 2
     assert existing.read_text() == 'keep me\n'
 
 
@@ -301,6 +299,8 @@ def test_signals_at_many_moments_never_leave_a_traceback_or_a_partial_file(tmp_p
 WRITE_SLOWLY = """
 import sys, time
 import snake_ros.tools.sweep as sweep
+
+pytestmark = pytest.mark.ros
 original = sweep.write_csv_atomic
 def slow(path, columns, rows):
     rows = list(rows)

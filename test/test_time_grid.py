@@ -17,6 +17,8 @@ from snake_ros.nodes.ros_common import to_seconds
 
 from test_gait_node_params import Harness
 
+pytestmark = pytest.mark.ros
+
 NAMES = [f'joint_{j}' for j in range(2, 11)]
 
 

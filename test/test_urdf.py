@@ -89,6 +89,7 @@ def test_forward_kinematics_gives_the_module_centres(robot):
             assert abs(error) < 1e-12
 
 
+@pytest.mark.ros
 def test_snake_urdf_prints_the_robot_of_a_parameter_file(tmp_path, snake_executable):
     params = tmp_path / 'p.yaml'
     params.write_text('/**:\n  ros__parameters:\n    num_modules: 5\n    joint_limit: 1.0\n')
@@ -104,6 +105,7 @@ def test_snake_urdf_prints_the_robot_of_a_parameter_file(tmp_path, snake_executa
     assert 'joint_limit = 4.0 is not allowed' in bad.stderr.strip().splitlines()[-1]
 
 
+@pytest.mark.ros
 def test_rviz_config_is_installed_with_the_displays(share_dir):
     import yaml
     config = yaml.safe_load((share_dir / 'rviz' / 'snake.rviz').read_text(encoding='utf-8'))

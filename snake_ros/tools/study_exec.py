@@ -149,14 +149,14 @@ def check_scheduler(address: str, timeout: float) -> None:
         # the outer deadline is a little later, so that connect's own message wins
         asyncio.run(asyncio.wait_for(handshake(), timeout + 1.0))
     except (asyncio.TimeoutError, TimeoutError):
-        raise TimeoutError(f'no Dask handshake within {timeout:g} s (is this a scheduler\'s '
-                           'address, not its dashboard or another server?)') from None
+        raise TimeoutError(f'no Dask handshake within {timeout:g} s (is this the address of '
+                           'a scheduler, not of its dashboard or another server?)') from None
     except OSError:
         raise
     except Exception as error:      # noqa: B902 a decoder's error on what the peer sent
+        first_line = str(error).splitlines()[0] if str(error) else ''
         raise OSError(f'the peer did not answer as a Dask scheduler '
-                      f'({type(error).__name__}: {str(error).splitlines()[0] if str(error) else ""})'
-                      ) from None
+                      f'({type(error).__name__}: {first_line})') from None
 
 
 class Runner:
