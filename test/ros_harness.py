@@ -180,6 +180,41 @@ def _endpoint_qos(infos, depth):
                     else DurabilityPolicy.VOLATILE))
 
 
+class Harness:
+    """
+    A node under test in this process, a tester node beside it, one executor.
+
+    ``node`` (made in ``context`` by the test) and ``self.tester`` spin together;
+    ``clock_pub`` publishes /clock for a node on sim time.  A test adds its publishers and
+    recorders on ``self.tester``.  Waits poll ``spin_once`` until a deadline.
+    """
+
+    def __init__(self, context, node, tester_name, spin_step=0.01):
+        from rosgraph_msgs.msg import Clock
+        from snake_ros.nodes.qos import CLOCK_QOS
+        self.node = node
+        self.spin_step = spin_step
+        self.tester = rclpy.create_node(tester_name, context=context)
+        self.clock_pub = self.tester.create_publisher(Clock, '/clock', CLOCK_QOS)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.tester)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.tester.destroy_node()
+
+    def run_until(self, condition, timeout=10.0):
+        """Spin until ``condition()`` holds or ``timeout`` s pass; return ``condition()``."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if condition():
+                return True
+            self.executor.spin_once(timeout_sec=self.spin_step)
+        return condition()
+
+
 class TestNode:
     """A plain rclpy node in ``domain`` on its own context, polled with spin_once."""
 

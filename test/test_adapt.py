@@ -224,6 +224,23 @@ def test_the_ros_engine_leaves_this_process_environment_as_it_was(monkeypatch):
 
 @pytest.mark.ros
 @pytest.mark.slow
+def test_the_ros_engine_logs_go_under_out_and_nothing_to_the_temp_dir(tmp_path, capsys):
+    """The nodes' logs and parameter files land in DIR/logs/; the system temp dir stays empty."""
+    import tempfile
+    system_tmp = tempfile.gettempdir()      # this test's own (conftest), empty so far
+    assert os.listdir(system_tmp) == []
+    out = tmp_path / 'out'
+    assert adapt.main(['--scenario', 'constant', '--mu-s', '0.6', '--engine', 'ros',
+                       '--cycles', '2', '--no-reference', '--no-progress',
+                       '--out', str(out)]) == 0, capsys.readouterr().err
+    logs = sorted(os.listdir(out / 'logs'))
+    assert logs == ['adaptation.log', 'gait.log', 'scenario.yaml', 'simulator.log'], logs
+    assert (out / 'logs' / 'simulator.log').stat().st_size > 0
+    assert os.listdir(system_tmp) == []
+
+
+@pytest.mark.ros
+@pytest.mark.slow
 def test_ros_engine_matches_the_model_engine():
     """--engine ros (the three installed nodes) holds the ω the model engine holds."""
     from domain_coordinator import domain_id

@@ -7,16 +7,14 @@ LOCALHOST discovery, and polls spin_once until a deadline.
 """
 
 import math
-import time
 
 from nav_msgs.msg import Odometry
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from ros_harness import Harness
 from rosgraph_msgs.msg import Clock
 from snake_ros.nodes.adaptation_node import AdaptationNode
-from snake_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS
+from snake_ros.nodes.qos import COMMAND_QOS, STATE_QOS
 from snake_ros.nodes.ros_common import time_msg
 from std_msgs.msg import Float64
 
@@ -28,13 +26,14 @@ MEAN_SPEED = 0.25            # m/s, cycle mean of the synthetic forward speed
 SLIP = (CELERITY - MEAN_SPEED) / CELERITY * 100.0   # Eq. 21: 3.846 %
 
 
-class Harness:
+class AdaptationHarness(Harness):
+    """The adaptation node, fed /clock, odom, gait/omega and gait/celerity by the test."""
+
     def __init__(self, context, **overrides):
         params = [Parameter('use_sim_time', value=True)]
         params += [Parameter(name, value=value) for name, value in overrides.items()]
-        self.node = AdaptationNode(context=context, parameter_overrides=params)
-        self.tester = rclpy.create_node('adaptation_tester', context=context)
-        self.clock_pub = self.tester.create_publisher(Clock, '/clock', CLOCK_QOS)
+        super().__init__(context, AdaptationNode(context=context, parameter_overrides=params),
+                         'adaptation_tester', spin_step=0.005)
         self.odom_pub = self.tester.create_publisher(Odometry, 'odom', STATE_QOS)
         self.omega_pub = self.tester.create_publisher(Float64, 'gait/omega', COMMAND_QOS)
         self.celerity_pub = self.tester.create_publisher(Float64, 'gait/celerity', COMMAND_QOS)
@@ -43,28 +42,12 @@ class Harness:
             Float64, 'slip_factor', lambda m: self.slips.append(m.data), COMMAND_QOS)
         self.tester.create_subscription(
             Float64, 'gait/omega_cmd', lambda m: self.commands.append(m.data), COMMAND_QOS)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-        self.executor.add_node(self.tester)
         self.t = 0.0
         self.omega = OMEGA
         self.celerity = CELERITY
         self.speed_offset = 0.0
         assert self.run_until(lambda: self.odom_pub.get_subscription_count() > 0
                               and self.omega_pub.get_subscription_count() > 0)
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.tester.destroy_node()
-
-    def run_until(self, condition, timeout=10.0):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if condition():
-                return True
-            self.executor.spin_once(timeout_sec=0.005)
-        return condition()
 
     def play(self, seconds, gait=True, dt=0.01):
         """``seconds`` of sim time at 100 Hz; the gait topics at 10 Hz when ``gait``."""
@@ -92,7 +75,7 @@ class Harness:
 
 @pytest.fixture
 def harness(context):
-    h = Harness(context)
+    h = AdaptationHarness(context)
     try:
         yield h
     finally:

@@ -10,14 +10,13 @@ import time
 
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from ros_harness import Harness
 from rosgraph_msgs.msg import Clock
 from snake_ros.model.gait import SerpenoidGait
 from snake_ros.model.params import GaitParams, RobotParams
 from snake_ros.nodes.gait_node import GaitNode
-from snake_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, TRAJECTORY_QOS
+from snake_ros.nodes.qos import COMMAND_QOS, TRAJECTORY_QOS
 from snake_ros.nodes.ros_common import time_msg, to_seconds
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
@@ -30,15 +29,15 @@ A = SERPENOID.amplitude
 OFFSETS = SERPENOID.joint_offsets
 
 
-class Harness:
+class GaitHarness(Harness):
     """The gait node, a /clock publisher and recorders of its three outputs."""
 
     def __init__(self, context, **overrides):
         params = [Parameter('use_sim_time', value=True)]
         params += [Parameter(name, value=value) for name, value in overrides.items()]
-        self.gait = GaitNode(context=context, parameter_overrides=params)
-        self.tester = rclpy.create_node('gait_tester', context=context)
-        self.clock_pub = self.tester.create_publisher(Clock, '/clock', CLOCK_QOS)
+        super().__init__(context, GaitNode(context=context, parameter_overrides=params),
+                         'gait_tester')
+        self.gait = self.node
         self.cmd_pub = self.tester.create_publisher(Float64, 'gait/omega_cmd', COMMAND_QOS)
         self.trajectories, self.omegas, self.celerities = [], [], []
         self.tester.create_subscription(
@@ -47,26 +46,10 @@ class Harness:
             Float64, 'gait/omega', lambda m: self.omegas.append(m.data), COMMAND_QOS)
         self.tester.create_subscription(
             Float64, 'gait/celerity', lambda m: self.celerities.append(m.data), COMMAND_QOS)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.gait)
-        self.executor.add_node(self.tester)
         self.sim_time = 0.0
-
-    def close(self):
-        self.executor.shutdown()
-        self.gait.destroy_node()
-        self.tester.destroy_node()
 
     def gait_time(self):
         return self.gait.get_clock().now().nanoseconds * 1e-9
-
-    def run_until(self, condition, timeout=10.0):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if condition():
-                return True
-            self.executor.spin_once(timeout_sec=0.01)
-        return condition()
 
     def set_clock(self, seconds, timeout=10.0):
         """Publish /clock = seconds until the gait node's clock shows it."""
@@ -91,7 +74,7 @@ class Harness:
 
 @pytest.fixture
 def harness(context):
-    h = Harness(context)
+    h = GaitHarness(context)
     try:
         yield h
     finally:
@@ -209,7 +192,7 @@ def test_consecutive_trajectories_agree(harness):
 
 
 def test_points_stay_dense_in_phase_at_high_omega(context):
-    h = Harness(context, omega=math.radians(3000.0))
+    h = GaitHarness(context, omega=math.radians(3000.0))
     try:
         h.set_clock(1.0)
         h.step_clock(1.2)

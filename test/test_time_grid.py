@@ -15,7 +15,7 @@ import pytest
 from snake_ros.model.trajectory import Trajectory, validate_trajectory
 from snake_ros.nodes.ros_common import to_seconds
 
-from test_gait_node_params import Harness
+from test_gait_node_params import GaitHarness
 
 pytestmark = pytest.mark.ros
 
@@ -24,7 +24,7 @@ NAMES = [f'joint_{j}' for j in range(2, 11)]
 
 def collect(context, first, step, until):
     """Trajectories of a time_grid gait whose clock starts at ``first`` and ticks by ``step``."""
-    h = Harness(context, time_grid=True)
+    h = GaitHarness(context, time_grid=True)
     try:
         h.set_clock(first)
         h.step_clock(until, step=step)
@@ -86,7 +86,7 @@ def test_time_grid_trajectories_agree_bit_for_bit_and_sample_alike(context):
 
 
 def test_without_time_grid_the_stamp_is_now(context):
-    h = Harness(context)
+    h = GaitHarness(context)
     try:
         h.set_clock(0.37)
         h.step_clock(0.6, step=0.01)

@@ -348,8 +348,12 @@ def recover(mcap_path: str, path: str) -> int:
     kill. Topics, types and offered QoS come from the file's channels; custom_data, which
     only metadata.yaml held, is lost.
     """
-    from mcap.records import Channel, Message, Schema
-    from mcap.stream_reader import StreamReader
+    try:
+        from mcap.records import Channel, Message, Schema
+        from mcap.stream_reader import StreamReader
+    except ImportError as error:
+        raise BagError(f'recover needs the mcap package, which requirements-test.txt '
+                       f'installs ({error})') from None
 
     schemas, channels, count = {}, {}, 0
     with open(mcap_path, 'rb') as stream, BagWriter(path) as bag:
