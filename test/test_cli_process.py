@@ -237,13 +237,16 @@ def test_snake_adapt_stop_signal_during_the_reference_sweep(tmp_path, signum):
     log = open(tmp_path / 'log', 'wb')
     with reserved_domain() as domain:
         process = subprocess.Popen(
-            [str(executable_path('snake-adapt')), '--scenario', 'constant', '--mu-s', '0.6',
-             '--engine', 'model', '--cycles', '3', '--no-progress', '--out', str(out)],
+            [str(executable_path('snake-adapt')), '--scenario', 'step', '--engine', 'model',
+             '--cycles', '3', '--no-progress', '--out', str(out)],
             env=node_environment(domain), stdout=log, stderr=subprocess.STDOUT)
         try:
-            # adapt.csv is written just before the reference sweep (about 180 steady cells)
+            # adapt.csv is written just before the reference sweep (three μ of about 180
+            # steady cells: about 20 s here)
             wait_until(lambda: (out / 'adapt.csv').exists() or process.poll() is not None,
                        120.0, 'adapt.csv')
+            assert process.poll() is None, (tmp_path / 'log').read_text()
+            time.sleep(4.0)        # past the kernels' warm-up, into the cells
             assert process.poll() is None, (tmp_path / 'log').read_text()
             process.send_signal(signum)
             code = process.wait(timeout=60.0)
