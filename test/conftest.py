@@ -6,7 +6,7 @@ Shared fixtures for the snake_ros tests, and the one place that sets up their en
 - ``ros_env``: one ROS domain per test, reserved with ``domain_coordinator``, and
   loopback-only discovery, for in-process rclpy and for child processes.
 - every test's temporary files (``tempfile``, ``TMPDIR`` of its child processes, the ROS
-  logs) go to its own ``tmp_path``.
+  logs) go to directories of its own under pytest's basetemp, next to its ``tmp_path``.
 
 ``scripts/test.sh`` sources ``install/local_setup.bash`` first. When pytest is started
 from a bare shell instead, this file sources this checkout's ``install/local_setup.bash``
@@ -126,17 +126,17 @@ def snake_executable(install_prefix):
 
 
 @pytest.fixture(autouse=True)
-def _temporary_files_in_tmp_path(tmp_path, monkeypatch):
+def _temporary_files_of_the_test(tmp_path_factory, monkeypatch):
     """
-    Send the test's temporary files to its own ``tmp_path``, not the system's temp dir.
+    Send the test's temporary files to a directory of its own under pytest's basetemp.
 
-    ``tempfile`` in the test process, ``TMPDIR`` for its child processes and the ROS log
-    directory of both.
+    ``tempfile`` in the test process and ``TMPDIR`` for its child processes point to an
+    empty directory, and ``ROS_LOG_DIR`` to another: nothing lands in the system's
+    temporary directory, and the test's ``tmp_path`` holds only what the test makes.
     """
-    scratch = tmp_path / 'tmp'
-    scratch.mkdir()
+    scratch = tmp_path_factory.mktemp('tmp')
     monkeypatch.setenv('TMPDIR', str(scratch))
-    monkeypatch.setenv('ROS_LOG_DIR', str(tmp_path / 'ros_log'))
+    monkeypatch.setenv('ROS_LOG_DIR', str(tmp_path_factory.mktemp('ros_log')))
     monkeypatch.setattr(tempfile, 'tempdir', str(scratch))
 
 
