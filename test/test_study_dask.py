@@ -305,7 +305,7 @@ def test_a_scheduler_address_that_is_no_scheduler_fails_in_one_line(kind, tmp_pa
     assert 'Traceback' not in out + err, err
     lines = err.strip().splitlines()
     assert len(lines) == 1, err
-    assert lines[0].startswith(f'study: {address}: cannot run tasks there: '), err
+    assert lines[0].startswith(f'snake-study: {address}: cannot run tasks there: '), err
 
 
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
@@ -324,5 +324,5 @@ def test_a_stop_signal_while_connecting_stops_the_study(tmp_path, signum):
     assert process.returncode == 128 + signum, (out, err)
     assert 'Traceback' not in out + err, err
     assert err.strip().splitlines() == [
-        f'study: stopped by {signal.Signals(signum).name} while connecting to {address}; '
+        f'snake-study: stopped by {signal.Signals(signum).name} while connecting to {address}; '
         'nothing was run'], err
