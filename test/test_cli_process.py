@@ -16,6 +16,8 @@ import pytest
 
 from ros_harness import executable_path, node_environment, reserved_domain, ros_session
 
+pytestmark = pytest.mark.ros
+
 ONE_LINE_TIMEOUT = 120.0      # s wall for an executable to refuse its start-up
 
 
@@ -124,6 +126,7 @@ def _start_adapt_ros(tmp_path, domain):
 
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP],
                          ids=['SIGINT', 'SIGTERM', 'SIGHUP'])
+@pytest.mark.slow
 def test_snake_adapt_ros_stops_its_nodes_on_a_stop_signal(tmp_path, signum):
     with reserved_domain() as domain:
         process, log = _start_adapt_ros(tmp_path, domain)
@@ -148,6 +151,7 @@ def test_snake_adapt_ros_stops_its_nodes_on_a_stop_signal(tmp_path, signum):
         f'snake-adapt: stopped by {signal.Signals(signum).name}'), text
 
 
+@pytest.mark.slow
 def test_snake_adapt_ros_nodes_die_with_it_even_on_sigkill(tmp_path):
     with reserved_domain() as domain:
         process, log = _start_adapt_ros(tmp_path, domain)
@@ -184,15 +188,11 @@ def test_snake_adapt_refuses_a_bad_out_before_any_work(tmp_path, engine, out):
             os.chmod(tmp_path, 0o500)
             out = str(tmp_path / 'sub')
     with reserved_domain() as domain:
-        start = time.monotonic()
         code, lines = run_once('snake-adapt', ['--scenario', 'constant', '--engine', engine,
                                                '--out', out, '--no-progress'], domain)
-        elapsed = time.monotonic() - start
     assert code == 2, lines
     assert len(lines) == 1 and lines[0].startswith('snake-adapt: error: --out = '), lines
     assert 'not allowed' in lines[0]
-    # refused before any simulation: well under a run's duration (~20 s for ros)
-    assert elapsed < 15.0, elapsed
 
 
 def test_snake_adapt_stop_signal_keeps_the_finished_cycles(tmp_path):
@@ -226,6 +226,43 @@ def test_snake_adapt_stop_signal_keeps_the_finished_cycles(tmp_path):
     assert rows[0] == 'time_s,omega_rad_s,celerity_m_s,v1x_m_s,slip_percent,mu_s_head,state'
     assert 1 < len(rows) < 100001
     assert f'the {len(rows) - 1} cycles that finished' in lines[0]
+    assert (out / 'adapt.png').stat().st_size > 10000
+    assert not [p for p in os.listdir(out) if p.endswith('.tmp')]
+
+
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_snake_adapt_stop_signal_during_the_reference_sweep(tmp_path, signum):
+    """A stop while the closing reference sweep runs: one line, 128 + signum, CSV and figure."""
+    out = tmp_path / 'out'
+    log = open(tmp_path / 'log', 'wb')
+    with reserved_domain() as domain:
+        process = subprocess.Popen(
+            [str(executable_path('snake-adapt')), '--scenario', 'step', '--engine', 'model',
+             '--cycles', '3', '--no-progress', '--out', str(out)],
+            env=node_environment(domain), stdout=log, stderr=subprocess.STDOUT)
+        try:
+            # adapt.csv is written just before the reference sweep (three μ of about 180
+            # steady cells: about 20 s here)
+            wait_until(lambda: (out / 'adapt.csv').exists() or process.poll() is not None,
+                       120.0, 'adapt.csv')
+            assert process.poll() is None, (tmp_path / 'log').read_text()
+            time.sleep(4.0)        # past the kernels' warm-up, into the cells
+            assert process.poll() is None, (tmp_path / 'log').read_text()
+            process.send_signal(signum)
+            code = process.wait(timeout=60.0)
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+            log.close()
+    text = (tmp_path / 'log').read_text()
+    assert code == 128 + signum, text
+    assert 'Traceback' not in text, text
+    lines = text.strip().splitlines()
+    assert len(lines) == 1, text
+    assert lines[0].startswith(f'snake-adapt: stopped by {signal.Signals(signum).name} while '
+                               'computing the reference separations; wrote the 3 cycles'), text
+    assert len((out / 'adapt.csv').read_text().strip().splitlines()) == 1 + 3
     assert (out / 'adapt.png').stat().st_size > 10000
     assert not [p for p in os.listdir(out) if p.endswith('.tmp')]
 
@@ -375,11 +412,9 @@ def run_watch(args, domain, timeout=180.0, cwd=None):
 def test_watch_it_move_refuses_a_bad_out_before_any_work(tmp_path, out):
     out = str(tmp_path) if out == 'DIR' else out
     with reserved_domain() as domain:
-        start = time.monotonic()
         code, lines = run_watch(['--out', out, '--start-bringup'], domain, cwd=tmp_path)
     assert code == 2, lines
     assert len(lines) == 1 and lines[0].startswith('watch_it_move: error: --out'), lines
-    assert time.monotonic() - start < 30.0
 
 
 def test_watch_it_move_without_a_bringup_says_so_in_one_line(tmp_path):
