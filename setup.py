@@ -22,6 +22,7 @@ setup(
     name=package_name,
     version=_version(),
     packages=find_packages(exclude=['test', 'test.*']),
+    package_data={package_name: ['nodes/console.html']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -50,9 +51,11 @@ setup(
             'adapt = snake_ros.entry:adapt',
             'snake-adapt = snake_ros.entry:adapt',
             'recorder = snake_ros.entry:recorder',
-            'snake-urdf = snake_ros.model.urdf:main',
+            'snake-urdf = snake_ros.tools.urdf_cli:main',
             'study = snake_ros.tools.study:main',
             'snake-study = snake_ros.tools.study:main',
+            'console = snake_ros.nodes.console_node:main',
+            'snake-console = snake_ros.nodes.console_node:main',
         ],
     },
 )

@@ -34,8 +34,9 @@ from .study_exec import Runner, validate_protocol
 from .study_grid import Axis, DEFAULT_OMEGA_DEG, OMEGA_AXIS, parse_spec, StudyGrid
 from .study_run import StopRequest, Study, StudyStopped
 from .sweep_grid import DEFAULT_PROTOCOL
-from ..model.params import gait_params_from, load_param_file, robot_params_from
+from ..model.params import gait_params_from, robot_params_from
 from ..model.protocols import DEFAULT_MAX_CYCLES, DEFAULT_SETTLE, PROTOCOLS
+from ..nodes.parameters import default_config_path, load_param_file, read_yaml
 
 STUDY_KEYS = ('grid', 'protocol', 'settle_cycles', 'max_cycles', 'params')
 MAX_CELLS_UNASKED = 100000       # a study of more cells than this needs --yes
@@ -46,8 +47,7 @@ MAX_CELLS_UNASKED = 100000       # a study of more cells than this needs --yes
 
 def load_study_file(path: str) -> dict:
     """Return the settings of a study file (YAML mapping with keys of STUDY_KEYS)."""
-    from ..model.params import read_yaml
-    document = read_yaml(path, '--study')
+    document = read_yaml(path, '--study') or {}
     if not isinstance(document, dict):
         raise ValueError(f"--study {path!r} must be a mapping with keys {', '.join(STUDY_KEYS)}")
     unknown = sorted(set(document) - set(STUDY_KEYS))
@@ -58,7 +58,9 @@ def load_study_file(path: str) -> dict:
     if not isinstance(grid, dict):
         raise ValueError(f'--study {path!r}: grid must map parameter names to '
                          'start:stop:count or lists')
-    if document.get('params') is not None:
+    if isinstance(document.get('params'), dict):
+        pass                   # the parameters themselves, inline (load_param_file)
+    elif document.get('params') is not None:
         document['params'] = os.path.join(os.path.dirname(os.path.abspath(path)),
                                           str(document['params']))
     document['grid'] = grid
@@ -151,7 +153,6 @@ def prepare(args) -> Study:
             settle = DEFAULT_SETTLE.get(protocol)
         if max_cycles is None and protocol == 'steady':
             max_cycles = DEFAULT_MAX_CYCLES
-    from ..model.params import default_config_path
     params = load_param_file(args.params or settings.get('params') or default_config_path())
     robot, gait = robot_params_from(params), gait_params_from(params)
     from .study_grid import check_axis_name
@@ -212,8 +213,12 @@ def main(argv=None) -> int:
                      f'{MAX_CELLS_UNASKED:,}: add --yes to run them (or --dry-run to see '
                      'the estimate only)')
     stop = StopRequest()
+    connecting = []        # [True] while connecting to --scheduler: a stop signal stops at once
 
     def request_stop(signum, frame):
+        if connecting:
+            stop.signal = signum
+            raise KeyboardInterrupt
         if stop.requested:               # a second Ctrl-C: stop now, the journal is whole
             raise KeyboardInterrupt
         stop.signal = signum
@@ -229,14 +234,29 @@ def main(argv=None) -> int:
             if done_before:
                 print(f'{parser.prog}: resuming, {done_before} of {study.grid.num_cells} cells '
                       'already done', flush=True)
+            where = args.scheduler or 'the local cluster'
+            if args.scheduler:
+                connecting.append(True)
             try:
+                if connecting and stop.requested:     # a stop signal before this block
+                    raise KeyboardInterrupt
                 runner = _runner(args)
                 runner.wait_for_workers()
             except (OSError, TimeoutError) as error:
-                where = args.scheduler or 'the local cluster'
                 print(f'{parser.prog}: {where}: cannot run tasks there: {type(error).__name__}: '
                       f"{str(error).splitlines()[0] if str(error) else ''}", file=sys.stderr)
                 return 1
+            except ImportError as error:
+                print(f"{parser.prog}: {where}: needs Dask's distributed package "
+                      f'(requirements-test.txt installs it): {error}', file=sys.stderr)
+                return 1
+            except KeyboardInterrupt:
+                signum = stop.signal or signal.SIGINT
+                print(f'{parser.prog}: stopped by {signal.Signals(signum).name} while '
+                      f'connecting to {where}; nothing was run', file=sys.stderr)
+                return 128 + signum
+            finally:
+                connecting.clear()
             try:
                 stats = study.run(runner, journal, stop, progress=not args.no_progress,
                                   batch=args.batch)
