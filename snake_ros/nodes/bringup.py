@@ -295,8 +295,8 @@ def main(args=None):
         console = console_server.open_or_exit(
             console_server.DEFAULT_HOST, console_server.DEFAULT_PORT
             if options.port is None else options.port, False, prog)
-    run(options.executor, bringup_args(argv, default_config_path(), line.namespace), line, prog, record,
-        console, options.status_period)
+    run(options.executor, bringup_args(argv, default_config_path(), line.namespace), line, prog,
+        record, console, options.status_period)
 
 
 if __name__ == '__main__':
