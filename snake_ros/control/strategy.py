@@ -12,6 +12,8 @@ tests drive the same classes.
 - ``GroundAdaptiveController``: learns the plateau, brackets the point of
   separation (geometric growth, then bisection helped by speed matching), holds it
   within a tolerance and re-finds it when the ground changes.
+- ``FastestGait``: tunes the winding angle α_o as well as ω, for the fastest
+  no-slip gait (``fastest_gait``).
 - ``FixedOmega``: a constant ω, the baseline of the efficiency comparison.
 
 Units: ω in rad/s, c and speeds in m/s, ε and its thresholds in percent (pp).
@@ -22,12 +24,13 @@ from __future__ import annotations
 import math
 from typing import Optional
 
+from .fastest_gait import FastestGait
 from .ground_adaptive import GroundAdaptiveController
 from .strategy_base import CycleMeasurement, Decision, LOGGER, Strategy
 from ..model.separation import SEPARATION_THRESHOLD_PP
 from ..model.validation import check_count, check_positive, choice_reason
 
-__all__ = ['CycleMeasurement', 'Decision', 'FixedOmega', 'GroundAdaptiveController', 'LOGGER',
+__all__ = ['CycleMeasurement', 'Decision', 'FastestGait', 'FixedOmega', 'GroundAdaptiveController', 'LOGGER',
            'RampAndHold', 'STRATEGIES', 'Strategy', 'make_strategy']
 
 
@@ -93,12 +96,13 @@ class RampAndHold(Strategy):
 STRATEGIES = {
     RampAndHold.name: RampAndHold,
     GroundAdaptiveController.name: GroundAdaptiveController,
+    FastestGait.name: FastestGait,
     FixedOmega.name: FixedOmega,
 }
 
 
 def make_strategy(name: str, **kwargs) -> Strategy:
-    """Return the strategy called ``name`` ('ramp_and_hold', 'ground_adaptive' or 'fixed')."""
+    """Return the strategy called ``name`` (a key of ``STRATEGIES``)."""
     reason = choice_reason('strategy', name, STRATEGIES)
     if reason:
         raise ValueError(reason)

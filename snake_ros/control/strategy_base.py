@@ -1,16 +1,18 @@
 """
 What every adaptation strategy shares: the cycle it is given, its answer, the checks.
 
-``CycleMeasurement`` is one completed undulation cycle, ``Decision`` the ω for the
-next one and a state name; ``Strategy`` checks both and keeps the commanded ω.  The
+``CycleMeasurement`` is one completed undulation cycle, ``Decision`` the ω (and, for a
+strategy that tunes it, the winding angle α_o) for the next one and a state name;
+``Strategy`` checks both and keeps the commanded ω.  The
 strategies themselves are in ``strategy`` (and ``ground_adaptive``).
-Units: ω in rad/s, c and speeds in m/s, ε in percent.
+Units: ω in rad/s, α_o in rad, c and speeds in m/s, ε in percent.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 import logging
+import math
 from typing import Callable, Optional
 
 from ..model.params import AdaptationParams
@@ -29,6 +31,8 @@ class CycleMeasurement:
     omega: float       # ω in use during the cycle, rad/s
     celerity: float    # c = ω/k, m/s (Eq. 13)
     v1x: float         # cycle-mean forward head speed, m/s (+ = head-first)
+    com_speed: float = math.nan       # |CoM displacement| / T over the cycle, m/s
+    winding_angle: float = math.nan   # α_o in use during the cycle, rad (nan: not known)
 
 
 @dataclass(frozen=True)
@@ -37,6 +41,7 @@ class Decision:
 
     omega: float       # rad/s
     state: str         # e.g. 'ramping', 'bracketing', 'holding', 'recovering', 'no_grip'
+    winding_angle: Optional[float] = None   # α_o wanted (rad); None: leave it as it is
 
 
 def measurement_reason(m) -> Optional[str]:
@@ -111,8 +116,13 @@ class Strategy:
         return self._state
 
     @property
+    def winding_angle(self) -> Optional[float]:
+        """Return the α_o (rad) the strategy wants now, None for a strategy of ω alone."""
+        return None
+
+    @property
     def decision(self) -> Decision:
-        return Decision(self._omega, self._state)
+        return Decision(self._omega, self._state, self.winding_angle)
 
     # -- for subclasses
     def _restart(self, omega: float) -> None:

@@ -37,25 +37,39 @@ class SerpenoidGait:
         """T = 2π/ω (s)."""
         return 2.0 * math.pi / omega
 
-    def joint_motion(self, phase, omega, omega_dot=0.0):
+    def amplitude_of(self, winding_angle):
+        """Return the joint amplitude A (rad) of winding angle(s) α_o (rad)."""
+        return 2.0 * np.asarray(winding_angle, dtype=float) * math.sin(self.beta / 2.0)
+
+    def joint_motion(self, phase, omega, omega_dot=0.0, winding=None):
         """
         (q, q̇, q̈) at phase φ (Eqs. 16-18, including the ω̇ term of Eq. 18).
 
         A scalar phase gives arrays of shape (p-1,); an array of N phases (with ω and
-        ω̇ scalars or N-arrays) gives arrays of shape (N, p-1).
+        ω̇ scalars or N-arrays) gives arrays of shape (N, p-1).  ``winding``: (α_o, α̇_o,
+        α̈_o) when the winding angle changes (``WindingSchedule.sample``); the amplitude
+        then follows it and q̇, q̈ carry its derivatives.  None: the gait's own α_o.
         """
         phase = np.asarray(phase, dtype=float)
-        omega = np.asarray(omega, dtype=float)
-        omega_dot = np.asarray(omega_dot, dtype=float)
-        if phase.ndim:
-            omega = omega[..., None] if omega.ndim else omega
-            omega_dot = omega_dot[..., None] if omega_dot.ndim else omega_dot
+
+        def column(value):
+            value = np.asarray(value, dtype=float)
+            return value[..., None] if phase.ndim and value.ndim else value
+        omega = column(omega)
+        omega_dot = column(omega_dot)
         argument = phase[..., None] + self.joint_offsets
         sine, cosine = np.sin(argument), np.cos(argument)
-        a = self.amplitude
-        q = a * sine                                                    # Eq. 16
-        qd = a * omega * cosine                                         # Eq. 17
-        qdd = -a * omega ** 2 * sine + a * omega_dot * cosine           # Eq. 18
+        if winding is None:
+            a = self.amplitude
+            q = a * sine                                                    # Eq. 16
+            qd = a * omega * cosine                                         # Eq. 17
+            qdd = -a * omega ** 2 * sine + a * omega_dot * cosine           # Eq. 18
+            return q, qd, qdd
+        a, a_dot, a_ddot = (column(self.amplitude_of(value)) for value in winding)
+        q = a * sine
+        qd = a * omega * cosine + a_dot * sine
+        qdd = ((a_ddot - a * omega ** 2) * sine
+               + (a * omega_dot + 2.0 * a_dot * omega) * cosine)
         return q, qd, qdd
 
 
@@ -91,6 +105,19 @@ def _ramp_integral(tau, duration, omega_from, omega_to, rate=0.0):
     omega = np.where(step, np.where(tau > 0.0, omega_to, omega_from), omega)
     omega_dot = np.where(step, 0.0, omega_dot)
     return integral, omega, omega_dot
+
+
+def _ramp_second_derivative(tau, duration, omega_from, omega_to, rate=0.0):
+    """Return ω̈ of the ramp of _ramp_integral (0 outside it and for a step)."""
+    tau = np.asarray(tau, dtype=float)
+    duration = np.asarray(duration, dtype=float)
+    delta = np.asarray(omega_to, dtype=float) - np.asarray(omega_from, dtype=float)
+    rate = np.asarray(rate, dtype=float)
+    T = np.where(duration <= 0.0, 1.0, duration)
+    c2 = (3.0 * delta - 2.0 * rate * T) / T ** 2
+    c3 = (-2.0 * delta + rate * T) / T ** 3
+    inside = (duration > 0.0) & (tau >= 0.0) & (tau < T)
+    return np.where(inside, 2.0 * c2 + 6.0 * c3 * np.clip(tau, 0.0, T), 0.0)
 
 
 def _ramp_stays_positive(duration, omega_from, omega_to, rate) -> bool:
@@ -194,7 +221,7 @@ class OmegaSchedule:
         check_range('ramp_time', ramp_time, 0.0, units='s')
         check_range('lead', lead, 0.0, units='s')
         begin = max(float(now) + float(lead), self._starts[0])
-        phase, omega_begin, rate = self.sample(begin)
+        phase, omega_begin, rate = OmegaSchedule.sample(self, begin)
         # The new ramp starts with the ω̇ in force at ``begin`` (a ramp still running
         # there), so q̈ stays continuous and a trajectory point there is exact.
         rate = float(rate)
@@ -235,4 +262,46 @@ class OmegaSchedule:
         target = self.target
         self.__init__(float(omega), now, float(phase))
         if target != float(omega):
+            self.command(now, target, ramp_time)
+
+
+class WindingSchedule(OmegaSchedule):
+    """
+    α_o(t) on an absolute clock (s): the same ramps as ``OmegaSchedule``, for the amplitude.
+
+    A change of α_o ramps (smoothstep, or a cubic starting with the rate of a ramp still
+    running) so that α_o and α̇_o stay continuous, and with them q and q̇.
+    ``sample`` gives (α_o, α̇_o, α̈_o), what ``SerpenoidGait.joint_motion`` takes as
+    ``winding``.
+    """
+
+    def __init__(self, winding_angle: float, t0: float = 0.0):
+        check_range('winding_angle', winding_angle, 0.0, math.pi / 2, low_open=True,
+                    high_open=True, units='rad')
+        super().__init__(winding_angle, t0)
+
+    def sample(self, times):
+        """α_o (rad), α̇_o (rad/s), α̈_o (rad/s²) at absolute times (s)."""
+        times = np.asarray(times, dtype=float)
+        index = np.clip(np.searchsorted(np.asarray(self._starts), times, side='right') - 1,
+                        0, len(self._starts) - 1)
+        args = (times - np.asarray(self._starts)[index], np.asarray(self._ramp_times)[index],
+                np.asarray(self._froms)[index], np.asarray(self._tos)[index],
+                np.asarray(self._rates)[index])
+        _, alpha, alpha_dot = _ramp_integral(*args)
+        return alpha, alpha_dot, _ramp_second_derivative(*args)
+
+    def command(self, now: float, winding_angle: float, ramp_time: float,
+                lead: float = 0.0) -> None:
+        """Go to ``winding_angle`` by a ramp of ``ramp_time`` s starting at ``now + lead``."""
+        check_range('winding_angle', winding_angle, 0.0, math.pi / 2, low_open=True,
+                    high_open=True, units='rad')
+        super().command(now, winding_angle, ramp_time, lead)
+
+    def rebase(self, last: float, now: float, ramp_time: float = 0.0) -> None:
+        """Move the schedule from time ``last`` to ``now``, keeping α_o of ``last``."""
+        alpha = float(self.sample(last)[0])
+        target = self.target
+        self.__init__(alpha, now)
+        if target != alpha:
             self.command(now, target, ramp_time)

@@ -173,6 +173,7 @@ class GaitNodeParams:
     omega_max: float = OMEGA_MAX                # rad/s
     omega_ramp_time: float = 0.1                # smoothstep ramp to a new ω
     omega_lead_time: float = 0.2                # from an ω command to its ramp
+    amplitude_ramp_time: float = 0.5            # smoothstep ramp to a new winding angle
     horizon: float = 3.0                        # time covered by each message
     num_points: int = 11                        # least points per message
     max_phase_step: float = 0.5                 # rad between two points
@@ -183,6 +184,8 @@ class GaitNodeParams:
         check_omega_bounds(self.omega_min, self.omega_max)
         check_range('omega_ramp_time', self.omega_ramp_time, 0.0, RAMP_TIME_MAX, units='s')
         check_range('omega_lead_time', self.omega_lead_time, 0.0, RAMP_TIME_MAX, units='s')
+        check_range('amplitude_ramp_time', self.amplitude_ramp_time, 0.0, RAMP_TIME_MAX,
+                    units='s')
         check_range('publish_period', self.publish_period, 0.0, PUBLISH_PERIOD_MAX,
                     low_open=True, units='s')
         check_range('horizon', self.horizon, self.publish_period, HORIZON_MAX, low_open=True,

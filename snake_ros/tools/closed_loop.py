@@ -5,7 +5,8 @@ The closed loop on the model: ``SnakeSimulation`` and a strategy, one cycle at a
 (``OmegaSchedule``) reaches a new ω by the gait node's smoothstep ramp of
 ``omega_ramp_time`` that starts ``omega_lead_time`` after the command, and a cycle (2π
 of phase at the new ω) starts when the ramp ends; the strategy sees every cycle and
-judges the settle cycles itself.  ``CycleRow`` is one row of adapt.csv, for either
+judges the settle cycles itself.  A strategy that also sets the winding angle has it
+reached by the gait node's ramp of ``amplitude_ramp_time`` (``gait.WindingSchedule``).  ``CycleRow`` is one row of adapt.csv, for either
 engine.  No rclpy.
 """
 
@@ -21,18 +22,19 @@ from .reporting import progress_bar
 from .scenario import build_strategy, Scenario
 from ..control.strategy import CycleMeasurement, Strategy
 from ..model.dynamics import module_frames, SnakeSimulation
-from ..model.gait import OmegaSchedule, SerpenoidGait
+from ..model.gait import OmegaSchedule, SerpenoidGait, WindingSchedule
 from ..model.measures import slip_factor
 from ..model.params import GaitNodeParams, GaitParams, RobotParams, SimulatorSettings
 
 # The nodes' defaults of the loop's timing, from their dataclasses:
 DEFAULT_RAMP_TIME = GaitNodeParams.omega_ramp_time     # s
 DEFAULT_LEAD_TIME = GaitNodeParams.omega_lead_time     # s
+DEFAULT_AMPLITUDE_RAMP_TIME = GaitNodeParams.amplitude_ramp_time   # s
 DEFAULT_GAIT_PERIOD = GaitNodeParams.publish_period    # s
 DEFAULT_DT = SimulatorSettings.dt                      # s, the simulator node's
 DEFAULT_PUBLISH_RATE = SimulatorSettings.publish_rate  # Hz, the simulator node's
 CSV_COLUMNS = ['time_s', 'omega_rad_s', 'celerity_m_s', 'v1x_m_s', 'slip_percent',
-               'mu_s_head', 'state']
+               'mu_s_head', 'state', 'winding_angle_rad', 'com_speed_m_s']
 
 
 @dataclass(frozen=True)
@@ -51,6 +53,12 @@ class CycleRow:
     head_x: float = math.nan      # world x of the head wheel at the end, m
     next_omega: float = math.nan  # the strategy's ω for the next cycle
     next_state: str = ''          # and its state
+    winding_angle_rad: float = math.nan   # α_o in use during the cycle, rad
+
+    @property
+    def com_speed_m_s(self) -> float:
+        """The CoM speed of the cycle (column ``com_speed_m_s``), m/s."""
+        return self.com_speed
 
 
 def crawl_pose(robot: RobotParams, gait: GaitParams, heading: float = 0.0):
@@ -77,7 +85,8 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
               lead_time: float = DEFAULT_LEAD_TIME, cycles: Optional[int] = None,
               progress: bool = False,
               measurement_hook: Optional[Callable] = None,
-              rows: Optional[list] = None, bag=None) -> list[CycleRow]:
+              rows: Optional[list] = None, bag=None,
+              amplitude_ramp_time: float = DEFAULT_AMPLITUDE_RAMP_TIME) -> list[CycleRow]:
     """
     Run the closed loop on the model, one cycle at a time.
 
@@ -95,15 +104,22 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
     gait = gait or GaitParams()
     strategy = strategy or build_strategy(scenario)
     serpenoid = SerpenoidGait(robot, gait)
-    omega = strategy.reset(scenario.omega_start).omega
+    first = strategy.reset(scenario.omega_start)
+    omega = first.omega
+    if first.winding_angle is not None:
+        gait = gait.replace(winding_angle=first.winding_angle)
+        serpenoid = SerpenoidGait(robot, gait)
     sim = SnakeSimulation(robot, scenario.zones, dt)
     q0, qd0, _ = serpenoid.joint_motion(0.0, omega)
     sim.reset(q0, qd0, pose=crawl_pose(robot, gait))
     omegas = OmegaSchedule(omega, sim.t)
+    windings = WindingSchedule(gait.winding_angle, sim.t)
+    alpha = gait.winding_angle
     schedule = list(scenario.schedule)
     state = strategy.state
     # steps from a command to the end of its ramp (not measured)
     change_steps = int(math.ceil((lead_time + ramp_time) / dt - 1e-9))
+    alpha_steps = int(math.ceil((lead_time + amplitude_ramp_time) / dt - 1e-9))
     total = cycles or scenario.cycles
     bar = progress_bar(total, f'adapt {scenario.name}', 'cycle', progress)
     rows = [] if rows is None else rows
@@ -111,7 +127,8 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
     def advance(count):
         times = sim.t + dt * np.arange(1, count + 1)
         phase, omega_now, omega_dot = omegas.sample(times)
-        q, qd, qdd = serpenoid.joint_motion(phase, omega_now, omega_dot)   # Eqs. 16-18
+        q, qd, qdd = serpenoid.joint_motion(phase, omega_now, omega_dot,   # Eqs. 16-18
+                                            winding=windings.sample(times))
         speeds = []
         start = 0
         while start < count:
@@ -133,9 +150,15 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
         return np.concatenate(speeds) if speeds else np.empty(0)
 
     for _ in range(total):
+        steps_to_change = 0
         if omega != omegas.target:
             omegas.command(sim.t, omega, ramp_time, lead_time)
-            advance(max(change_steps, 1))
+            steps_to_change = max(change_steps, 1)
+        if alpha != windings.target:
+            windings.command(sim.t, alpha, amplitude_ramp_time, lead_time)
+            steps_to_change = max(steps_to_change, alpha_steps, 1)
+        if steps_to_change:
+            advance(steps_to_change)
         steps = max(8, int(round(2.0 * math.pi / (omega * dt))))
         t_start = sim.t
         com_start = sim.com()
@@ -144,7 +167,9 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
         mean_forward = float(np.sum(speeds[1:] + speeds[:-1]) / (2.0 * steps))
         period = steps * dt
         celerity = serpenoid.celerity(omega)
-        measurement = CycleMeasurement(sim.t, omega, celerity, mean_forward)
+        com_speed = float(np.hypot(*(sim.com() - com_start))) / period
+        measurement = CycleMeasurement(sim.t, omega, celerity, mean_forward,
+                                       com_speed=com_speed, winding_angle=alpha)
         seen = measurement_hook(measurement) if measurement_hook else measurement
         decision = strategy.update(seen)
         head_x = float(sim.module_centres()[0, 0])
@@ -154,12 +179,14 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
             time_s=sim.t, omega_rad_s=omega, celerity_m_s=celerity, v1x_m_s=mean_forward,
             slip_percent=slip_factor(celerity, mean_forward), mu_s_head=mu_head,
             state=state, t_start=t_start,
-            com_speed=float(np.hypot(*(sim.com() - com_start))) / period,
-            head_x=head_x, next_omega=decision.omega, next_state=decision.state))
+            com_speed=com_speed, head_x=head_x, next_omega=decision.omega,
+            next_state=decision.state, winding_angle_rad=alpha))
         if bag is not None:
             bag.cycle(sim.t, rows[-1].slip_percent)
         bar.update(1)
         omega, state = decision.omega, decision.state
+        if decision.winding_angle is not None:
+            alpha = decision.winding_angle
         if scenario.finished(sim.t, head_x):
             break
     bar.close()
