@@ -139,7 +139,7 @@ def test_valid_omega_is_accepted_and_read_back(harness):
 
 
 @pytest.mark.parametrize('name, value', [
-    ('winding_angle', 0.2), ('wave_number', 2.0), ('direction', -1), ('num_modules', 5),
+    ('wave_number', 2.0), ('direction', -1), ('num_modules', 5),
     ('module_length', 0.2), ('omega_max', 10.0), ('publish_period', 0.01),
 ])
 def test_gait_shape_and_geometry_are_read_only(harness, name, value):
@@ -320,3 +320,99 @@ def test_omega_min_at_start_up_bounds_omega(context):
         GaitNode(context=context, parameter_overrides=[Parameter('omega', value=0.005)])
     with pytest.raises(ValueError, match='omega_min'):
         GaitNode(context=context, parameter_overrides=[Parameter('omega_min', value=0.0)])
+
+
+# ------------------------------------------------------------------ winding angle
+
+
+def test_winding_angle_change_ramps_the_amplitude_with_q_and_qd_continuous(harness):
+    windings = []
+    harness.tester.create_subscription(Float64, 'gait/winding_angle',
+                                       lambda m: windings.append(m.data), COMMAND_QOS)
+    harness.set_clock(1.0)
+    harness.step_clock(1.45)
+    before = harness.trajectories[-1]
+    count = len(harness.trajectories)
+    alpha_0, alpha_1 = GaitParams().winding_angle, math.radians(10.0)
+    assert harness.gait.set_parameters([Parameter('winding_angle', value=alpha_1)])[0] \
+        .successful
+    assert harness.run_until(lambda: len(harness.trajectories) > count)
+    after = harness.trajectories[count]
+    lag = stamp(after) - stamp(before)
+    _, q_b, qd_b, _ = arrays(before)
+    phi = phase_of(q_b[0], qd_b[0], OMEGA_0) + OMEGA_0 * lag
+    times, q, qd, qdd = arrays(after)
+    # The ramp (smootherstep over amplitude_ramp_time) starts omega_lead_time after the
+    # command.
+    lead = harness.gait.get_parameter('omega_lead_time').value
+    ramp = harness.gait.get_parameter('amplitude_ramp_time').value
+    s = np.clip((times - lead) / ramp, 0.0, 1.0)
+    inside = (times > lead) & (times < lead + ramp)
+    delta = alpha_1 - alpha_0
+    alpha = alpha_0 + delta * (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5)
+    alpha_dot = delta * 30 * s ** 2 * (1 - s) ** 2 / ramp
+    alpha_ddot = delta * 60 * s * (1 - s) * (1 - 2 * s) / ramp ** 2
+    # written out from Eqs. 16-18 with a time-varying amplitude A(t) = 2 α(t) sin(β/2)
+    gain = 2.0 * math.sin(SERPENOID.beta / 2.0)
+    arg = (phi + OMEGA_0 * times)[:, None] + OFFSETS
+    a, a_d, a_dd = (gain * x[:, None] for x in (alpha, alpha_dot, alpha_ddot))
+    np.testing.assert_allclose(q, a * np.sin(arg), atol=1e-9)
+    np.testing.assert_allclose(qd, a * OMEGA_0 * np.cos(arg) + a_d * np.sin(arg), atol=1e-9)
+    np.testing.assert_allclose(qdd, (a_dd - a * OMEGA_0 ** 2) * np.sin(arg)
+                               + 2 * a_d * OMEGA_0 * np.cos(arg), atol=1e-7)
+    # There are points through the ramp, so the simulator's quintic follows it: the
+    # seams between points, sampled as the simulator does, stay within 1e-7 rad.
+    from snake_ros.model.trajectory import TrajectoryPoints
+    assert np.sum(inside) >= 8
+    dense = np.linspace(0.0, times[-1], 3001)
+    traj = TrajectoryPoints(times, q, qd, qdd)
+    q_s = traj_positions(traj, dense)
+    s_d = np.clip((dense - lead) / ramp, 0.0, 1.0)
+    a_s = gain * (alpha_0 + delta * (10 * s_d ** 3 - 15 * s_d ** 4 + 6 * s_d ** 5))
+    exact = a_s[:, None] * np.sin((phi + OMEGA_0 * dense)[:, None] + OFFSETS)
+    assert np.max(np.abs(q_s - exact)) < 1e-7
+    assert harness.gait.get_parameter('winding_angle').value == alpha_1
+    harness.step_clock(harness.sim_time + 1.0)
+    assert windings[-1] == pytest.approx(alpha_1, abs=1e-12)
+
+
+def traj_positions(traj, times):
+    """Quintic Hermite positions between the points, as joint_trajectory_controller."""
+    out = np.empty((len(times), traj.positions.shape[1]))
+    index = np.clip(np.searchsorted(traj.times, times, side='right') - 1, 0,
+                    len(traj.times) - 2)
+    for k, (i, t) in enumerate(zip(index, times)):
+        h = traj.times[i + 1] - traj.times[i]
+        u = (t - traj.times[i]) / h
+        p0, v0, a0 = traj.positions[i], traj.velocities[i] * h, traj.accelerations[i] * h * h
+        p1, v1, a1 = (traj.positions[i + 1], traj.velocities[i + 1] * h,
+                      traj.accelerations[i + 1] * h * h)
+        h0 = 1 - 10 * u ** 3 + 15 * u ** 4 - 6 * u ** 5
+        h1 = u - 6 * u ** 3 + 8 * u ** 4 - 3 * u ** 5
+        h2 = 0.5 * u ** 2 - 1.5 * u ** 3 + 1.5 * u ** 4 - 0.5 * u ** 5
+        h3 = 10 * u ** 3 - 15 * u ** 4 + 6 * u ** 5
+        h4 = -4 * u ** 3 + 7 * u ** 4 - 3 * u ** 5
+        h5 = 0.5 * u ** 3 - u ** 4 + 0.5 * u ** 5
+        out[k] = h0 * p0 + h1 * v0 + h2 * a0 + h3 * p1 + h4 * v1 + h5 * a1
+    return out
+
+
+def test_winding_angle_cmd_and_refusals(harness):
+    harness.set_clock(1.0)
+    pub = harness.tester.create_publisher(Float64, 'gait/winding_angle_cmd', COMMAND_QOS)
+    pub.publish(Float64(data=0.2))
+    assert harness.run_until(lambda: harness.gait.get_parameter('winding_angle').value == 0.2)
+    for bad in (math.nan, -0.1, 0.0, math.pi / 2, 2.0, math.inf):
+        result = harness.gait.set_parameters([Parameter('winding_angle', value=bad)])[0]
+        assert not result.successful and 'winding_angle' in result.reason
+        pub.publish(Float64(data=bad))
+    # At omega_max = 3000 deg/s a large angle needs joint speeds above the simulator's limit.
+    assert harness.gait.set_parameters([Parameter('omega', value=math.radians(3000.0))])[0] \
+        .successful
+    result = harness.gait.set_parameters([Parameter('winding_angle', value=1.55)])[0]
+    assert not result.successful and 'joint velocity' in result.reason
+    rejected = harness.gait.rejected_commands
+    pub.publish(Float64(data=1.55))
+    assert harness.run_until(lambda: harness.gait.rejected_commands > rejected)
+    harness.step_clock(harness.sim_time + 0.3)
+    assert harness.gait.get_parameter('winding_angle').value == 0.2

@@ -107,19 +107,6 @@ def _ramp_integral(tau, duration, omega_from, omega_to, rate=0.0):
     return integral, omega, omega_dot
 
 
-def _ramp_second_derivative(tau, duration, omega_from, omega_to, rate=0.0):
-    """Return ω̈ of the ramp of _ramp_integral (0 outside it and for a step)."""
-    tau = np.asarray(tau, dtype=float)
-    duration = np.asarray(duration, dtype=float)
-    delta = np.asarray(omega_to, dtype=float) - np.asarray(omega_from, dtype=float)
-    rate = np.asarray(rate, dtype=float)
-    T = np.where(duration <= 0.0, 1.0, duration)
-    c2 = (3.0 * delta - 2.0 * rate * T) / T ** 2
-    c3 = (-2.0 * delta + rate * T) / T ** 3
-    inside = (duration > 0.0) & (tau >= 0.0) & (tau < T)
-    return np.where(inside, 2.0 * c2 + 6.0 * c3 * np.clip(tau, 0.0, T), 0.0)
-
-
 def _ramp_stays_positive(duration, omega_from, omega_to, rate) -> bool:
     """Tell whether the ramp of _ramp_integral keeps ω above half the smaller end value."""
     if duration <= 0.0 or rate == 0.0:
@@ -221,7 +208,7 @@ class OmegaSchedule:
         check_range('ramp_time', ramp_time, 0.0, units='s')
         check_range('lead', lead, 0.0, units='s')
         begin = max(float(now) + float(lead), self._starts[0])
-        phase, omega_begin, rate = OmegaSchedule.sample(self, begin)
+        phase, omega_begin, rate = self.sample(begin)
         # The new ramp starts with the ω̇ in force at ``begin`` (a ramp still running
         # there), so q̈ stays continuous and a trajectory point there is exact.
         rate = float(rate)
@@ -265,38 +252,109 @@ class OmegaSchedule:
             self.command(now, target, ramp_time)
 
 
-class WindingSchedule(OmegaSchedule):
-    """
-    α_o(t) on an absolute clock (s): the same ramps as ``OmegaSchedule``, for the amplitude.
 
-    A change of α_o ramps (smoothstep, or a cubic starting with the rate of a ramp still
-    running) so that α_o and α̇_o stay continuous, and with them q and q̇.
-    ``sample`` gives (α_o, α̇_o, α̈_o), what ``SerpenoidGait.joint_motion`` takes as
-    ``winding``.
+def _quintic_ramp(tau, duration, value_from, value_to, rate, curvature):
+    """
+    Value, first and second derivative of a quintic ramp over ``duration``.
+
+    It starts at ``value_from`` with slope ``rate`` and second derivative ``curvature``
+    and ends at ``value_to`` with both derivatives 0 (with rate and curvature 0, the
+    smootherstep); constant before and after it.  Arrays broadcast.
+    """
+    tau = np.asarray(tau, dtype=float)
+    T = np.where(np.asarray(duration, dtype=float) <= 0.0, 1.0, duration)
+    step = np.asarray(duration, dtype=float) <= 0.0
+    a0 = np.asarray(value_from, dtype=float)
+    r = np.where(step, 0.0, rate)
+    c = np.where(step, 0.0, curvature)
+    d = np.asarray(value_to, dtype=float) - a0 - r * T - 0.5 * c * T ** 2
+    e = -r - c * T          # slope left to remove at the end
+    f = -c                  # second derivative left to remove
+    # p(x) = a0 + r x + c x²/2 + k3 x³ + k4 x⁴ + k5 x⁵ with p, p', p'' matching at T
+    k3 = (10.0 * d - 4.0 * e * T + 0.5 * f * T ** 2) / T ** 3
+    k4 = (-15.0 * d + 7.0 * e * T - f * T ** 2) / T ** 4
+    k5 = (6.0 * d - 3.0 * e * T + 0.5 * f * T ** 2) / T ** 5
+    x = np.clip(tau, 0.0, T)
+    value = a0 + r * x + 0.5 * c * x ** 2 + k3 * x ** 3 + k4 * x ** 4 + k5 * x ** 5
+    slope = r + c * x + 3 * k3 * x ** 2 + 4 * k4 * x ** 3 + 5 * k5 * x ** 4
+    second = c + 6 * k3 * x + 12 * k4 * x ** 2 + 20 * k5 * x ** 3
+    inside = (tau >= 0.0) & (tau < T) & ~step
+    after = (tau >= T) | (step & (tau > 0.0))
+    value = np.where(after, value_to, np.where(tau < 0.0, a0, value))
+    return value, np.where(inside, slope, 0.0), np.where(inside, second, 0.0)
+
+
+class WindingSchedule:
+    """
+    α_o(t) on an absolute clock (s): ramps of the winding angle for a gait publisher.
+
+    A change is a quintic ramp of ``ramp_time`` that starts ``lead`` after the command,
+    from the α_o, α̇_o and α̈_o in force there to the new angle with both derivatives 0,
+    so α_o, α̇_o and α̈_o stay continuous, and with them q, q̇ and q̈.  ``sample`` gives
+    (α_o, α̇_o, α̈_o), what ``SerpenoidGait.joint_motion`` takes as ``winding``.
+    Pending ramps are kept and superseded as ``OmegaSchedule`` does.
     """
 
     def __init__(self, winding_angle: float, t0: float = 0.0):
         check_range('winding_angle', winding_angle, 0.0, math.pi / 2, low_open=True,
                     high_open=True, units='rad')
-        super().__init__(winding_angle, t0)
+        # segment i: from starts[i], a ramp of ramp_times[i] from froms[i] (with rates[i],
+        # curvatures[i]) to tos[i], then constant
+        self._segments = [(float(t0), 0.0, float(winding_angle), float(winding_angle), 0.0,
+                           0.0)]
+
+    @property
+    def target(self) -> float:
+        """Return the α_o (rad) the schedule ends at."""
+        return self._segments[-1][3]
+
+    def _index(self, times):
+        starts = np.asarray([seg[0] for seg in self._segments])
+        return np.clip(np.searchsorted(starts, times, side='right') - 1, 0,
+                       len(self._segments) - 1)
 
     def sample(self, times):
         """α_o (rad), α̇_o (rad/s), α̈_o (rad/s²) at absolute times (s)."""
         times = np.asarray(times, dtype=float)
-        index = np.clip(np.searchsorted(np.asarray(self._starts), times, side='right') - 1,
-                        0, len(self._starts) - 1)
-        args = (times - np.asarray(self._starts)[index], np.asarray(self._ramp_times)[index],
-                np.asarray(self._froms)[index], np.asarray(self._tos)[index],
-                np.asarray(self._rates)[index])
-        _, alpha, alpha_dot = _ramp_integral(*args)
-        return alpha, alpha_dot, _ramp_second_derivative(*args)
+        table = np.asarray(self._segments)[self._index(times)]
+        return _quintic_ramp(times - table[..., 0], table[..., 1], table[..., 2],
+                             table[..., 3], table[..., 4], table[..., 5])
+
+    def boundaries(self, t0: float, t1: float, per_ramp: int = 8) -> np.ndarray:
+        """Return the times (s) in (t0, t1) of each ramp's start and ``per_ramp`` steps in it."""
+        times = []
+        for i, (start, ramp, *_rest) in enumerate(self._segments):
+            end = self._segments[i + 1][0] if i + 1 < len(self._segments) else math.inf
+            if end <= t0 or start >= t1:
+                continue
+            times.append(start)
+            if ramp > 0.0:
+                inside = start + ramp * np.arange(1, per_ramp + 1) / per_ramp
+                times.extend(inside[inside < end].tolist())
+        times = np.asarray(times)
+        return times[(times > t0) & (times < t1)]
 
     def command(self, now: float, winding_angle: float, ramp_time: float,
                 lead: float = 0.0) -> None:
         """Go to ``winding_angle`` by a ramp of ``ramp_time`` s starting at ``now + lead``."""
         check_range('winding_angle', winding_angle, 0.0, math.pi / 2, low_open=True,
                     high_open=True, units='rad')
-        super().command(now, winding_angle, ramp_time, lead)
+        check_range('ramp_time', ramp_time, 0.0, units='s')
+        check_range('lead', lead, 0.0, units='s')
+        begin = max(float(now) + float(lead), self._segments[0][0])
+        alpha, rate, curvature = (float(x) for x in self.sample(begin))
+        keep = [seg for seg in self._segments if seg[0] < begin] or self._segments[:1]
+        if keep[-1][0] == begin and len(keep) > 1:
+            keep.pop()
+        self._segments = keep + [(begin, float(ramp_time), alpha, float(winding_angle),
+                                  rate, curvature)]
+        self.forget_before(now)
+
+    def forget_before(self, t: float) -> None:
+        """Drop segments that end before time ``t`` (s)."""
+        index = int(self._index(float(t)))
+        if index > 0:
+            del self._segments[:index]
 
     def rebase(self, last: float, now: float, ramp_time: float = 0.0) -> None:
         """Move the schedule from time ``last`` to ``now``, keeping α_o of ``last``."""

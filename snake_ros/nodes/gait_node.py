@@ -20,6 +20,14 @@ and q, q̇ and q̈ (with the ω̇ term of Eq. 18) stay continuous.  ``gait/omega
 ``gait/celerity`` give the ω in use and c = ω/k (Eq. 13); the ``omega`` parameter
 holds the ω the gait is at or ramping to.
 
+The winding angle α_o is live too (parameter ``winding_angle`` or a
+``gait/winding_angle_cmd`` message, rad, in (0, π/2)): the amplitude ramps (a
+smootherstep, so q̈ stays continuous too) over
+``amplitude_ramp_time`` from ``omega_lead_time`` after the command
+(``gait.WindingSchedule``), so q and q̇ stay continuous, and ``gait/winding_angle`` gives
+the α_o in use.  An α_o whose motion the simulator's default joint limits (position,
+velocity, acceleration) would refuse at the ω in use is refused.
+
 With ``time_grid`` true, every trajectory is a function of the clock alone: the points
 lie on a fixed grid of clock times (multiples of the point spacing, which is rounded to
 whole microseconds), ``header.stamp`` is the last grid time at or before now, and the
@@ -53,6 +61,7 @@ from .ros_common import spin_node
 
 from ..model.gait import OmegaSchedule
 from ..model.gait import SerpenoidGait
+from ..model.gait import WindingSchedule
 from ..model.params import GAIT_NUM_MODULES_MAX
 from ..model.params import GaitNodeParams
 from ..model.params import GaitParams
@@ -66,6 +75,9 @@ from ..model.params import RAMP_TIME_MAX
 from ..model.params import robot_params_from
 from ..model.params import RobotParams
 from ..model.params import WAVE_NUMBER_MAX
+from ..model.trajectory import DEFAULT_ACCELERATION_LIMIT
+from ..model.trajectory import DEFAULT_JOINT_LIMIT
+from ..model.trajectory import DEFAULT_VELOCITY_LIMIT
 
 MAX_POINTS = 5000                          # hard cap on points per message
 # Every default and range of the parameters comes from the model's dataclasses and limits.
@@ -86,8 +98,35 @@ def point_spacing(schedule: OmegaSchedule, omega_now: float, settings: GaitNodeP
     return min(settings.horizon / (settings.num_points - 1), settings.max_phase_step / fastest)
 
 
+def winding_reason(serpenoid: SerpenoidGait, alpha_from: float, alpha: float, omega: float,
+                   ramp_time: float) -> str | None:
+    """
+    Say why the simulator's default joint limits would refuse α_o = ``alpha``, or None.
+
+    Bounds of the motion of a ramp from ``alpha_from`` over ``ramp_time`` at ``omega``
+    (rad/s): |q| <= A, |q̇| <= A ω + |Ȧ|, |q̈| <= A ω² + 2 |Ȧ| ω + |Ä| (smootherstep:
+    |Ȧ| <= 1.875 ΔA / T, |Ä| <= 5.78 ΔA / T²).
+    """
+    if not (isinstance(alpha, float) and 0.0 < alpha < math.pi / 2):
+        return f'winding_angle = {alpha!r} is not allowed: must be in (0, pi/2) rad'
+    amplitude = float(serpenoid.amplitude_of(max(alpha, alpha_from)))
+    delta = abs(float(serpenoid.amplitude_of(alpha - alpha_from)))
+    rate = 1.875 * delta / ramp_time if ramp_time > 0.0 else 0.0
+    curvature = 5.78 * delta / ramp_time ** 2 if ramp_time > 0.0 else 0.0
+    bounds = (('joint angle', amplitude, DEFAULT_JOINT_LIMIT, 'rad'),
+              ('joint velocity', amplitude * omega + rate, DEFAULT_VELOCITY_LIMIT, 'rad/s'),
+              ('joint acceleration', amplitude * omega ** 2 + 2.0 * rate * omega + curvature,
+               DEFAULT_ACCELERATION_LIMIT, 'rad/s^2'))
+    for what, value, limit, units in bounds:
+        if value > limit:
+            return (f'winding_angle = {alpha!r} is not allowed: its {what} reaches '
+                    f'{value:.4g} {units} at omega = {omega:.4g} rad/s, above the '
+                    f"simulator's limit {limit:g} {units}")
+    return None
+
+
 def horizon_times(schedule: OmegaSchedule, now: float, horizon: float,
-                  spacing: float) -> np.ndarray:
+                  spacing: float, windings: WindingSchedule | None = None) -> np.ndarray:
     """
     Return the offsets from ``now`` (s) of the trajectory points over the horizon.
 
@@ -99,6 +138,8 @@ def horizon_times(schedule: OmegaSchedule, now: float, horizon: float,
     count = MAX_POINTS - 1 if not wanted < MAX_POINTS - 1 else max(1, math.ceil(wanted))
     grid = np.linspace(0.0, horizon, count + 1)
     ramps = schedule.boundaries(now, now + horizon) - now
+    if windings is not None:
+        ramps = np.union1d(ramps, windings.boundaries(now, now + horizon) - now)
     if ramps.size == 0:
         return grid
     times = np.union1d(grid, ramps)
@@ -132,7 +173,11 @@ def grid_times(now_ns: int, horizon: float, spacing: float):
 
 
 class GaitNode(SnakeNode):
-    """Publishes joint_trajectory, gait/omega and gait/celerity; listens to gait/omega_cmd."""
+    """
+    Publishes joint_trajectory, gait/omega, gait/celerity and gait/winding_angle.
+
+    Listens to gait/omega_cmd and gait/winding_angle_cmd.
+    """
 
     def __init__(self, **kwargs):
         super().__init__('snake_gait', **kwargs)
@@ -152,17 +197,26 @@ class GaitNode(SnakeNode):
             wave_number=value('wave_number'), direction=value('direction'))
         self._serpenoid = SerpenoidGait(robot, gait)
         self._joint_names = robot.joint_names
+        reason = winding_reason(self._serpenoid, gait.winding_angle, gait.winding_angle,
+                                gait.omega, 0.0)
+        if reason:
+            raise ValueError(reason)
 
         # φ(t), ω(t) on the node clock; created at the first clock reading.
         self._initial_omega = gait.omega
+        self._initial_winding = gait.winding_angle
         self._schedule = None
+        self._windings = None
         self._t_last = None
 
         self._trajectory_pub = self.create_publisher(
             JointTrajectory, 'joint_trajectory', TRAJECTORY_QOS)
         self._omega_pub = self.create_publisher(Float64, 'gait/omega', COMMAND_QOS)
         self._celerity_pub = self.create_publisher(Float64, 'gait/celerity', COMMAND_QOS)
+        self._winding_pub = self.create_publisher(Float64, 'gait/winding_angle', COMMAND_QOS)
         self.create_subscription(Float64, 'gait/omega_cmd', self._on_omega_cmd, COMMAND_QOS)
+        self.create_subscription(Float64, 'gait/winding_angle_cmd', self._on_winding_cmd,
+                                 COMMAND_QOS)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._timer = self.create_timer(value('publish_period'), self._publish)
@@ -201,8 +255,13 @@ class GaitNode(SnakeNode):
             'already published stays valid until then', 's', from_value=0.0,
             to_value=RAMP_TIME_MAX))
         self.declare_parameter('winding_angle', GAIT.winding_angle, float_descriptor(
-            'Winding angle alpha_o of the serpenoid', 'rad',
-            from_value=0.0, to_value=math.pi / 2, read_only=True, constraints='> 0'))
+            'Winding angle alpha_o of the serpenoid, live; read back: the angle the gait is '
+            'at or ramping to', 'rad', from_value=0.0, to_value=math.pi / 2,
+            constraints="> 0, < pi/2, and within the simulator's joint limits"))
+        self.declare_parameter('amplitude_ramp_time', SETTINGS.amplitude_ramp_time,
+                               float_descriptor(
+                                   'Time of the smootherstep ramp to a new winding angle, live; '
+                                   '0 steps it', 's', from_value=0.0, to_value=RAMP_TIME_MAX))
         self.declare_parameter('wave_number', GAIT.wave_number, float_descriptor(
             'Number of waves K_n along the body', '1',
             from_value=0.0, to_value=WAVE_NUMBER_MAX, read_only=True, constraints='> 0'))
@@ -245,7 +304,22 @@ class GaitNode(SnakeNode):
                 self._settings.check_omega(changed['omega'])
         except ValueError as error:
             return reject(str(error))
+        if 'winding_angle' in changed:
+            reason = self._winding_reason(changed['winding_angle'], changed.get(
+                'amplitude_ramp_time', self._settings.amplitude_ramp_time))
+            if reason:
+                return reject(reason)
         return accept()
+
+    def _winding_reason(self, alpha, ramp_time):
+        """Say why ``alpha`` is refused at the ω in use and the ω pending, or None."""
+        if self._windings is None:
+            now_alpha, omega = self._initial_winding, self._initial_omega
+        else:
+            now_alpha = self._windings.target
+            omega = self._schedule.fastest
+        omega = max(omega, float(self._value('omega')))
+        return winding_reason(self._serpenoid, now_alpha, alpha, omega, ramp_time)
 
     def _apply_parameters(self, parameters) -> None:
         for parameter in parameters:        # in order: an omega ramps by the settings so far
@@ -253,6 +327,8 @@ class GaitNode(SnakeNode):
                 self._settings = self._settings.replace(**{parameter.name: parameter.value})
             elif parameter.name == 'omega':
                 self._command_omega(float(parameter.value))
+            elif parameter.name == 'winding_angle':
+                self._command_winding(float(parameter.value))
 
     # ------------------------------------------------------------ ω commands
 
@@ -273,6 +349,35 @@ class GaitNode(SnakeNode):
             self.rejected_commands += 1
             self.get_logger().warning(f'gait/omega_cmd ignored: {result.reason}',
                                       throttle_duration_sec=2.0)
+
+    def _on_winding_cmd(self, msg: Float64) -> None:
+        reason = self._winding_reason(msg.data, self._settings.amplitude_ramp_time)
+        if reason is None and msg.data == self._value('winding_angle'):
+            return
+        result = None
+        if reason is None:
+            # Through the parameter, so that the angle read back is the angle in use.
+            result = self.set_parameters([Parameter('winding_angle', Parameter.Type.DOUBLE,
+                                                    msg.data)])[0]
+            reason = None if result.successful else result.reason
+        if reason:
+            self.rejected_commands += 1
+            self.get_logger().warning(
+                f'gait/winding_angle_cmd ignored: {reason} ({self.rejected_commands} ignored)',
+                throttle_duration_sec=2.0)
+
+    def _command_winding(self, alpha: float) -> None:
+        """Ramp the amplitude to ``alpha`` from ``omega_lead_time`` after now, and publish."""
+        now = self._now()
+        if self._windings is None or now is None:
+            self._initial_winding = alpha
+            return
+        if alpha == self._windings.target:
+            return
+        settings = self._settings
+        self._windings.command(now, alpha, settings.amplitude_ramp_time,
+                               settings.omega_lead_time)
+        self._publish()
 
     def _command_omega(self, omega: float) -> None:
         """Ramp to ``omega`` from ``omega_lead_time`` after now, and publish at once."""
@@ -302,9 +407,11 @@ class GaitNode(SnakeNode):
             if self._settings.time_grid:
                 origin = math.floor(now / TIME_GRID_ANCHOR_S) * TIME_GRID_ANCHOR_S
             self._schedule = OmegaSchedule(self._initial_omega, origin)
+            self._windings = WindingSchedule(self._initial_winding, origin)
         elif now < self._t_last:
             # The clock went back (simulator restarted): keep φ and ω, re-anchor.
             self._schedule.rebase(self._t_last, now, self._settings.omega_ramp_time)
+            self._windings.rebase(self._t_last, now, self._settings.amplitude_ramp_time)
         self._t_last = now
 
     def _spacing(self, omega_now: float) -> float:
@@ -321,6 +428,7 @@ class GaitNode(SnakeNode):
         now = self.get_clock().now().nanoseconds * 1e-9     # 0 after a reset to time 0
         before = now - jump.delta.nanoseconds * 1e-9
         self._schedule.rebase(before, now, self._settings.omega_ramp_time)
+        self._windings.rebase(before, now, self._settings.amplitude_ramp_time)
         self._t_last = now
         self._publish()
 
@@ -333,6 +441,7 @@ class GaitNode(SnakeNode):
         now = now_time.nanoseconds * 1e-9
         self._sync_clock(now)
         self._schedule.forget_before(now)
+        self._windings.forget_before(now)
         _, omega, _ = self._schedule.sample(now)
         msg = JointTrajectory()
         if self._settings.time_grid:
@@ -342,12 +451,14 @@ class GaitNode(SnakeNode):
             durations = [divmod(int(offset), 1_000_000_000) for offset in offsets_ns]
         else:
             times = horizon_times(self._schedule, now, self._settings.horizon,
-                                  self._spacing(float(omega)))
+                                  self._spacing(float(omega)), self._windings)
             absolute = now + times
             msg.header.stamp = now_time.to_msg()
             durations = None
         phases, omegas, omega_dots = self._schedule.sample(absolute)
-        q, qd, qdd = self._serpenoid.joint_motion(phases, omegas, omega_dots)  # Eqs. 16-18
+        windings = self._windings.sample(absolute)
+        q, qd, qdd = self._serpenoid.joint_motion(phases, omegas, omega_dots,  # Eqs. 16-18
+                                                  winding=windings)
 
         msg.joint_names = self._joint_names
         points = []
@@ -367,6 +478,7 @@ class GaitNode(SnakeNode):
         omega = float(omegas[0])
         self._omega_pub.publish(Float64(data=omega))
         self._celerity_pub.publish(Float64(data=self._serpenoid.celerity(omega)))   # Eq. 13
+        self._winding_pub.publish(Float64(data=float(windings[0][0])))
 
 
 def main(args=None):
