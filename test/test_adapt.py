@@ -158,7 +158,7 @@ def test_cli_writes_csv_and_figure(tmp_path, capsys):
         lines = list(csv.reader(stream))
     assert lines[0] == CSV_COLUMNS
     assert ','.join(lines[0]) == 'time_s,omega_rad_s,celerity_m_s,v1x_m_s,slip_percent,' \
-        'mu_s_head,state'
+        'mu_s_head,state,winding_angle_rad,com_speed_m_s'
     assert len(lines) == 26
     rows = adapt_report.read_csv(str(out / 'adapt.csv'))
     assert {r.state for r in rows} <= STATES

@@ -42,7 +42,7 @@ def test_model_run_rebuilds_from_its_bag(tmp_path, capsys):
     assert len(a) == len(b) == 30
     for row_a, row_b in zip(a, b):
         assert row_a['state'] == row_b['state']
-        for column in CSV_COLUMNS[:-1]:
+        for column in CSV_COLUMNS[:6]:     # the measured columns (state compared above)
             assert format_float(float(row_a[column])) == format_float(float(row_b[column])), (
                 column, row_a, row_b)
     states = {r['state'] for r in a}

@@ -13,12 +13,20 @@ With ``enabled`` true, every such cycle goes to the strategy
 it trusts), and its ω goes out on ``gait/omega_cmd``; the node also re-sends its ω
 whenever ``gait/omega`` shows a different one (a restarted gait).  With ``enabled``
 false it only measures.
+
+The strategy is also told the CoM speed of each cycle (|CoM(t_end) − CoM(t_start)| / T
+from ``com``) and the winding angle in use (``gait/winding_angle``); a strategy that
+tunes the winding angle (``fastest_gait``) has it sent on ``gait/winding_angle_cmd``.  A
+change of the winding angle in use starts a fresh cycle too.
 """
+
+from collections import deque
 
 import copy
 import math
 import struct
 
+from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock
@@ -55,6 +63,7 @@ DEFAULTS = AdaptationParams()
 # 100 Hz samples): the cycle mean needs every sample, and at real_time_factor 0 the
 # simulator publishes up to 1 s of sim time in one go (pacing.MAX_TICK_SIM_S).
 ODOM_MEASURE_QOS = copy.copy(STATE_QOS)
+COM_SAMPLES = 20000     # com samples kept (200 s at 100 Hz): more than any cycle measured
 STRATEGY_PARAMETERS = ('strategy', 'omega_start', 'omega_min', 'omega_max')
 CHECKED_PARAMETERS = STRATEGY_PARAMETERS + ('gait_timeout',)
 # odom is taken from its queue every ODOM_POLL_S of wall time, at most ODOM_BATCH
@@ -88,9 +97,13 @@ class AdaptationNode(ros_common.SnakeNode):
         self.rejected_samples = 0
         self._last_odom = None      # stamp of the last odom sample (s)
         self._largest_gap = 0.0     # largest odom gap in the cycle (s), for the debug log
+        self._winding = math.nan    # α_o in use, from gait/winding_angle (rad)
+        self._com = deque(maxlen=COM_SAMPLES)   # (t, x, y) of the CoM
 
         self._slip_pub = self.create_publisher(Float64, 'slip_factor', COMMAND_QOS)
         self._cmd_pub = self.create_publisher(Float64, 'gait/omega_cmd', COMMAND_QOS)
+        self._winding_pub = self.create_publisher(Float64, 'gait/winding_angle_cmd',
+                                                  COMMAND_QOS)
         # odom is taken serialized (raw), only its stamp and twist.linear.x are read,
         # and in batches, by a wall timer (PolledCallbackGroup).
         self._read_odom = (odometry_time_and_forward_speed if odometry_reader_works()
@@ -103,6 +116,8 @@ class AdaptationNode(ros_common.SnakeNode):
             ODOM_POLL_S, self._poll_odom, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_subscription(Float64, 'gait/omega', self._on_omega, COMMAND_QOS)
         self.create_subscription(Float64, 'gait/celerity', self._on_celerity, COMMAND_QOS)
+        self.create_subscription(Float64, 'gait/winding_angle', self._on_winding, COMMAND_QOS)
+        self.create_subscription(PointStamped, 'com', self._on_com, STATE_QOS)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         if self._enabled:
@@ -190,6 +205,8 @@ class AdaptationNode(ros_common.SnakeNode):
         omega_start = self.get_parameter('omega_start').value
         self._strategy.reset(omega_start)
         self._command(omega_start)
+        if self._strategy.winding_angle is not None:
+            self._winding_pub.publish(Float64(data=float(self._strategy.winding_angle)))
 
     def _command(self, omega):
         self._commanded = float(omega)
@@ -230,6 +247,51 @@ class AdaptationNode(ros_common.SnakeNode):
         self._monitor.reset()
         self._measure_omega = omega
         self._pending.clear()
+
+    def _on_winding(self, msg: Float64) -> None:
+        alpha = msg.data
+        if not (math.isfinite(alpha) and 0.0 < alpha < 0.5 * math.pi):
+            self._warn_sample(f'gait/winding_angle = {alpha!r} ignored: must be in (0, pi/2) '
+                              'rad')
+            return
+        if alpha != self._winding and self._measure_omega is not None:
+            # The amplitude changes: the cycle in progress mixes two gaits; start afresh.
+            if self.get_clock().ros_time_is_active:
+                self._pending.append((self._now(), self._pending[-1][1] if self._pending
+                                      else self._measure_omega))
+            else:
+                self._use_omega(self._measure_omega)
+        self._winding = alpha
+
+    def _on_com(self, msg: PointStamped) -> None:
+        t = ros_common.to_seconds(msg.header.stamp)
+        x, y = msg.point.x, msg.point.y
+        if not all(math.isfinite(v) for v in (t, x, y)):
+            self._warn_sample('com ignored: not finite')
+            return
+        if self._com and t < self._com[-1][0]:
+            self._com.clear()          # time went back (a simulator restart)
+        self._com.append((t, x, y))
+
+    def com_speed(self, t0: float, t1: float) -> float:
+        """Return |CoM(t1) − CoM(t0)| / (t1 − t0) from ``com`` (nan where it has no samples)."""
+        samples = self._com
+        if len(samples) < 2 or samples[0][0] > t0 or samples[-1][0] < t1 - 0.02 or t1 <= t0:
+            return math.nan
+
+        def at(t):
+            previous = samples[0]
+            for sample in samples:      # newest last; a cycle is near the end
+                if sample[0] >= t:
+                    if sample[0] == previous[0]:
+                        return sample[1], sample[2]
+                    w = (t - previous[0]) / (sample[0] - previous[0])
+                    return (previous[1] + w * (sample[1] - previous[1]),
+                            previous[2] + w * (sample[2] - previous[2]))
+                previous = sample
+            return previous[1], previous[2]
+        (x0, y0), (x1, y1) = at(t0), at(t1)
+        return math.hypot(x1 - x0, y1 - y0) / (t1 - t0)
 
     def _on_celerity(self, msg: Float64) -> None:
         if not (math.isfinite(msg.data) and msg.data > 0.0):
@@ -306,11 +368,14 @@ class AdaptationNode(ros_common.SnakeNode):
             return
         decision = self._strategy.update(CycleMeasurement(
             time=cycle.t_end, omega=omega, celerity=celerity,
-            v1x=cycle.mean_forward_speed))
+            v1x=cycle.mean_forward_speed, com_speed=self.com_speed(cycle.t_start, cycle.t_end),
+            winding_angle=self._winding))
         self.get_logger().debug(
             f'cycle at omega={omega:.4g} rad/s: slip={slip:.3g} % (odom gap up to '
             f'{gap * 1e3:.0f} ms) -> omega={decision.omega:.4g} rad/s ({decision.state})')
         self._command(decision.omega)
+        if decision.winding_angle is not None and decision.winding_angle != self._winding:
+            self._winding_pub.publish(Float64(data=float(decision.winding_angle)))
 
 
 def main(args=None):

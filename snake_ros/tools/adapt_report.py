@@ -88,7 +88,12 @@ def write_csv(path: str, rows: Sequence[CycleRow]) -> None:
 
 def read_csv(path: str) -> list[CycleRow]:
     """Rows of an adapt.csv (the CSV columns only)."""
-    return [CycleRow(*(float(row[c]) for c in CSV_COLUMNS[:-1]), state=row['state'])
+    def number(row, column):
+        text = row.get(column)
+        return float(text) if text not in (None, '') else math.nan
+    return [CycleRow(*(float(row[c]) for c in CSV_COLUMNS[:6]), state=row['state'],
+                     winding_angle_rad=number(row, 'winding_angle_rad'),
+                     com_speed=number(row, 'com_speed_m_s'))
             for row in read_rows(path)]
 
 
@@ -96,6 +101,9 @@ def plot(rows: Sequence[CycleRow], scenario: Scenario, path: str,
          separations: Optional[dict] = None, title: str = '') -> str:
     """
     Draw ω (and c on the right-hand scale), speeds and slip against time to ``path``.
+
+    A run whose winding angle is known (column ``winding_angle_rad``) gets a fourth
+    panel with α_o.
 
     The friction under the head is shown as shaded bands; ``separations`` (μ_s -> ω_sep
     in rad/s) are drawn as dashed lines.  Returns ``path``.
@@ -106,7 +114,10 @@ def plot(rows: Sequence[CycleRow], scenario: Scenario, path: str,
     t0 = np.array([r.t_start if math.isfinite(r.t_start) else r.time_s for r in rows])
     omega_deg = np.degrees([r.omega_rad_s for r in rows])
     wavenumber = rows[0].omega_rad_s / rows[0].celerity_m_s
-    with saved_figure(path, 3, 1, figsize=(9, 8.4), dpi=110, sharex=True) as (plt, fig, axes):
+    alphas = np.degrees([r.winding_angle_rad for r in rows])
+    panels = 4 if np.any(np.isfinite(alphas)) else 3
+    with saved_figure(path, panels, 1, figsize=(9, 2.8 * panels), dpi=110,
+                      sharex=True) as (plt, fig, axes):
         mus = sorted({r.mu_s_head for r in rows})
         palette = plt.cm.YlOrBr(np.linspace(0.12, 0.62, max(len(mus), 2)))
         shade = {mu: palette[i] for i, mu in enumerate(mus)}
@@ -161,7 +172,13 @@ def plot(rows: Sequence[CycleRow], scenario: Scenario, path: str,
                        label=f'plateau + 1 pp ({plateau + 1.0:.2f} %)')
         ax.set_ylim(min(0.0, min(slips)) - 1.0, max(12.0, min(60.0, max(slips))) + 2.0)
         ax.set_ylabel('slip factor $\\varepsilon$ (%)')
-        ax.set_xlabel('sim time (s)')
+        if panels == 4:
+            axes[3].step(t, alphas, where='pre', color='tab:brown', lw=1.6,
+                         label='winding angle $\\alpha_o$ in use')
+            axes[3].set_ylim(0.0, np.nanmax(alphas) * 1.15)
+            axes[3].set_ylabel('$\\alpha_o$ (deg)')
+            axes[3].legend(loc='upper right', fontsize=8)
+        axes[-1].set_xlabel('sim time (s)')
         handles, _ = ax.get_legend_handles_labels()
         handles += [Patch(color=shade[mu], alpha=0.5, label=f'ground $\\mu_s$ = {mu:g}')
                     for mu in mus]

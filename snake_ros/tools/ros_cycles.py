@@ -113,7 +113,11 @@ class CycleLog:
         slip = float(msg.data)
         v1x = celerity * (1.0 - slip / 100.0)                           # Eq. 21 inverted
         state = self.twin.state
-        decision = self.twin.update(CycleMeasurement(self.t, omega, celerity, v1x))
+        alpha = self.twin.winding_angle
+        t_start = self.t - 2.0 * math.pi / omega
+        decision = self.twin.update(CycleMeasurement(
+            self.t, omega, celerity, v1x, com_speed=com_speed_between(self.com, t_start, self.t),
+            winding_angle=math.nan if alpha is None else alpha))
         if decision.omega != omega:
             self.seen = set()
         zones = self.scenario.zones
@@ -121,8 +125,9 @@ class CycleLog:
         self.rows.append(CycleRow(
             time_s=self.t, omega_rad_s=omega, celerity_m_s=celerity, v1x_m_s=v1x,
             slip_percent=slip, mu_s_head=mu_head, state=state,
-            t_start=self.t - 2.0 * math.pi / omega, com_speed=math.nan,
-            head_x=self.head_x, next_omega=decision.omega, next_state=decision.state))
+            t_start=t_start, com_speed=math.nan,
+            head_x=self.head_x, next_omega=decision.omega, next_state=decision.state,
+            winding_angle_rad=math.nan if alpha is None else alpha))
         self.bar.update(1)
 
     def on_omega(self, msg) -> None:
