@@ -48,7 +48,8 @@ def main():
         plateau = min(r.slip_percent for r in rows if r.winding_angle_rad == alpha)
         hold = [r.slip_percent for r in rows[-20:] if r.state == 'holding']
         first = next((i for i, r in enumerate(rows) if r.com_speed >= 0.9 * best), None)
-        reach = 'never' if first is None else f'cycle {first} (sim time {rows[first].time_s:.1f} s)'
+        reach = ('never' if first is None else
+                 f'cycle {first} (sim time {rows[first].time_s:.1f} s)')
         print(f'mu_s {mu}: alpha_o {math.degrees(alpha):.2f} deg, omega '
               f'{math.degrees(rows[-1].omega_rad_s):.0f} deg/s, CoM speed {speed:.3f} m/s = '
               f'{100 * speed / best:.0f} % of the map best {best}; slip at hold '

@@ -24,7 +24,7 @@ STUDIES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 def map_best(mu_s: float, wave_number: int = 1) -> float:
-    """The efficiency map's fastest CoM speed (m/s) for ``mu_s``, read from its table."""
+    """Return the efficiency map's fastest CoM speed (m/s) for ``mu_s``, from its table."""
     with open(STUDIES, encoding='utf-8') as stream:
         for line in stream:
             cells = [c.strip() for c in line.strip().strip('|').split('|')]

@@ -234,7 +234,7 @@ class FastestGait(Strategy):
         return self._found(speed)
 
     def _found(self, speed):
-        """The ω at this α_o is found and settled: record it and choose what to try next."""
+        """Record the settled ω found at this α_o and choose what to try next."""
         self._results[self._alpha] = (speed, self._omega, self._plateau)
         if self._search == 'done':
             return self._hold()

@@ -30,7 +30,8 @@ from .strategy_base import CycleMeasurement, Decision, LOGGER, Strategy
 from ..model.separation import SEPARATION_THRESHOLD_PP
 from ..model.validation import check_count, check_positive, choice_reason
 
-__all__ = ['CycleMeasurement', 'Decision', 'FastestGait', 'FixedOmega', 'GroundAdaptiveController', 'LOGGER',
+__all__ = ['CycleMeasurement', 'Decision', 'FastestGait', 'FixedOmega',
+           'GroundAdaptiveController', 'LOGGER',
            'RampAndHold', 'STRATEGIES', 'Strategy', 'make_strategy']
 
 

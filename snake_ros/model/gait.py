@@ -252,7 +252,6 @@ class OmegaSchedule:
             self.command(now, target, ramp_time)
 
 
-
 def _quintic_ramp(tau, duration, value_from, value_to, rate, curvature):
     """
     Value, first and second derivative of a quintic ramp over ``duration``.

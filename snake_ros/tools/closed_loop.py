@@ -6,7 +6,8 @@ The closed loop on the model: ``SnakeSimulation`` and a strategy, one cycle at a
 ``omega_ramp_time`` that starts ``omega_lead_time`` after the command, and a cycle (2π
 of phase at the new ω) starts when the ramp ends; the strategy sees every cycle and
 judges the settle cycles itself.  A strategy that also sets the winding angle has it
-reached by the gait node's ramp of ``amplitude_ramp_time`` (``gait.WindingSchedule``, a smootherstep).  ``CycleRow`` is one row of adapt.csv, for either
+reached by the gait node's ramp of ``amplitude_ramp_time`` (``gait.WindingSchedule``,
+a smootherstep).  ``CycleRow`` is one row of adapt.csv, for either
 engine.  No rclpy.
 """
 
