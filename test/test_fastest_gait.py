@@ -16,6 +16,8 @@ import pytest
 
 from snake_ros.control.fastest_gait import FastestGait
 from snake_ros.control.strategy import CycleMeasurement, make_strategy
+from snake_ros.model.params import GaitParams, RobotParams
+from snake_ros.model.protocols import run_cell
 from snake_ros.tools.closed_loop import run_model
 from snake_ros.tools.scenario import load_scenario
 
@@ -46,10 +48,13 @@ def test_held_gait_reaches_90_percent_of_the_map_best(mu_s):
     assert speed >= 0.9 * map_best(mu_s)
     # it got there by a smaller winding angle, not by ω alone
     assert tail[-1].winding_angle_rad < math.radians(20.0)
-    # slip at hold: within 1 pp of the lowest settled slip at that angle (its plateau)
+    # slip at hold: within 1 pp of the plateau, the map's rule: the steady slip at the
+    # lowest ω of its grid (20 deg/s), at the angle held
     alpha = tail[-1].winding_angle_rad
-    same = [r.slip_percent for r in rows if r.winding_angle_rad == alpha]
-    plateau = min(same)
+    robot = replace(RobotParams(), mu_s=mu_s, mu_k=scenario.mu_k(mu_s))
+    plateau = run_cell(robot, replace(GaitParams(), winding_angle=alpha), 'steady',
+                       20.0).slip_percent
+    assert 3.0 < plateau < 4.0
     assert all(r.slip_percent <= plateau + 1.0 for r in tail if r.state == 'holding')
     assert sum(r.state == 'holding' for r in tail) >= 10
     # reaches 90 % within 250 cycles

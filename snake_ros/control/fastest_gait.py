@@ -31,6 +31,7 @@ Units: ω in rad/s, α_o in rad, speeds in m/s, slip in percent (pp: percentage 
 
 from __future__ import annotations
 
+from collections import deque
 import math
 from typing import Optional
 
@@ -49,7 +50,7 @@ class FastestGait(Strategy):
     handles_settling = True
 
     def __init__(self, *, winding_angle_start: float = GaitParams.winding_angle,
-                 alpha_min: float = math.radians(5.0), alpha_max: float = math.radians(45.0),
+                 alpha_min: float = math.radians(3.0), alpha_max: float = math.radians(45.0),
                  alpha_step: float = 0.7, alpha_tolerance: float = 0.25,
                  target_pp: float = 0.5, ramp_pp: float = 3.0,
                  band_pp: float = SEPARATION_THRESHOLD_PP, jump_pp: float = 5.0,
@@ -57,7 +58,7 @@ class FastestGait(Strategy):
                  max_settle_cycles: int = 60, tolerance: float = 0.03,
                  start_growth: float = 2.0, max_step: float = 1.5, margin: float = 0.85,
                  probe_interval: int = 40, probe_interval_max: int = 160,
-                 no_grip_slip: float = NO_PLATEAU_SLIP, **kwargs):
+                 ground_drop: float = 0.1, no_grip_slip: float = NO_PLATEAU_SLIP, **kwargs):
         half_pi = 0.5 * math.pi
         self.alpha_max = check_range('alpha_max', alpha_max, 0.0, half_pi, low_open=True,
                                      high_open=True, units='rad, in (0, pi/2)')
@@ -94,6 +95,8 @@ class FastestGait(Strategy):
         self.probe_interval = check_count('probe_interval', probe_interval, 1, 100000)
         self.probe_interval_max = check_count('probe_interval_max', probe_interval_max,
                                               self.probe_interval, 100000)
+        self.ground_drop = check_range('ground_drop', ground_drop, 0.0, 1.0, low_open=True,
+                                       high_open=True, units='1')
         self.no_grip_slip = check_range('no_grip_slip', no_grip_slip, 0.0, 100.0,
                                         low_open=True, units='%')
         super().__init__(**kwargs)
@@ -117,6 +120,11 @@ class FastestGait(Strategy):
         self._hold_ref = None           # excess slip held at, pp
         self._hold_cycles = 0
         self._probe_wait = self.probe_interval
+        self._good = None               # (ω, speed) of the last cycle within band_pp of P
+        self._creep = 0                 # cycles in a row of slip creeping up, speed falling
+        self._from_rest = True          # the first ramp, from rest
+        self._recent = deque(maxlen=10)  # CoM speeds of the last cycles, m/s
+        self._spike_ref = 0.0           # fastest of them before a spike, m/s
         self.cycles = 0
 
     @property
@@ -183,7 +191,68 @@ class FastestGait(Strategy):
         speed = m.com_speed if math.isfinite(m.com_speed) else abs(m.v1x)
         self._slips.append(slip)
         self._speeds.append(speed)
+        reference = self._plateau if self._plateau is not None else self._previous_plateau
+        if reference is not None and self._mode != 'starting':
+            excess = slip - reference
+            falling = len(self._recent) > 0 and speed < self._recent[-1]
+            if self._mode != 'learning' and excess > self.jump_pp and (
+                    falling or self._mode in ('recovering', 'returning', 'holding')):
+                return self._spike(slip, speed)
+            rising = bool(self._slips[-2:-1]) and slip > self._slips[-2]
+            creeping = excess > self.band_pp and falling and rising
+            self._creep = self._creep + 1 if creeping else 0
+            if self._creep >= 3 and self._mode not in ('ramping', 'recovering'):
+                return self._spike(slip, speed)     # slower ground, slowly: the slip creeps
+            if excess <= self.band_pp:
+                self._good = (self._omega, speed)
+        self._recent.append(speed)
         return getattr(self, '_on_' + self._mode)(slip, speed)
+
+    def _spike(self, slip, speed):
+        """
+        Slip ``jump_pp`` above P: slipperier ground (or a ramp past separation).
+
+        ω drops at once to the last ω within target, scaled by the speed made now
+        against the speed then, and no higher than the ω whose no-slip speed is the
+        speed made now (less the ``margin``: the robot is still slowing down); once
+        the slip is back within ``band_pp``, the α_o search starts again from the angle
+        in use (the angles tried so far were judged on the old ground).
+        """
+        if self._plateau is None:
+            self._plateau = self._previous_plateau
+        self._from_rest = False
+        if self._mode != 'recovering':
+            self._spike_ref = max(self._recent, default=speed)
+            if self._mode != 'ramping':
+                self._spike_ref = math.inf      # not a ramp past separation: new ground
+        self._recent.append(speed)
+        omega = self._matched(slip, 0.0)
+        if len(self._recent) >= 2:
+            omega *= min(1.0, self._recent[-1] / self._recent[-2])
+        if self._good is not None:
+            good_omega, good_speed = self._good
+            omega = min(omega, good_omega * min(1.0, speed / max(good_speed, 1e-9)))
+        return self._go(min(omega, self._omega), 'recovering')
+
+    def _on_recovering(self, slip, speed):
+        """After a spike: ω tracks the speed down until it stops falling, then ramps."""
+        recent = self._recent
+        falling = len(recent) >= 2 and recent[-1] < recent[-2] * (1.0 - self.settle_rel)
+        excess = slip - self._plateau
+        if excess > self.target_pp:
+            omega = self._matched(slip, 0.5 * self.target_pp)
+            if falling and excess > self.band_pp:
+                # the speed still falls by about as much in the next cycle
+                omega *= recent[-1] / recent[-2]
+            omega = min(max(omega, self._omega / self.max_step), self._omega * self.max_step)
+            return self._go(omega, 'recovering')
+        if speed < (1.0 - self.ground_drop) * self._spike_ref:
+            # much slower than before the spike: new ground, whose best α_o is unknown
+            self._results = {}
+            self._search = 'bracket'
+            self._direction = -1
+        self._probe_wait = self.probe_interval
+        return self._ramp(slip)
 
     def _on_starting(self, slip, speed):
         # The first cycle from rest: it gives the plateau unless there is no grip.
@@ -200,10 +269,11 @@ class FastestGait(Strategy):
         # The speed stops growing: the ramp has reached separation.
         self._stalls = self._stalls + 1 if gained <= self.settle_rel * speed else 0
         if self._stalls >= 2 or self._omega >= self.omega_max * (1.0 - 1e-9):
+            self._from_rest = False
             return self._go(self._matched(slip, 0.5 * self.target_pp), 'settling')
         if slip - self._plateau > self.jump_pp:
             return self._go(self._matched(slip, self.target_pp), 'ramping')
-        if not self._results and slip - self._plateau <= self.target_pp:
+        if self._from_rest and slip - self._plateau <= self.target_pp:
             # the first ramp from rest, still on the plateau: no slip to regulate yet
             return self._go(self._omega * self.start_growth, 'ramping')
         return self._regulate(slip)
@@ -310,12 +380,8 @@ class FastestGait(Strategy):
         self._hold_cycles += 1
         if excess > self.band_pp:
             self._high += 1
-            if excess > self.jump_pp or self._high >= 2:      # slipperier ground
-                self._probe_wait = self.probe_interval
-                self._ramp_peak = 0.0
-                self._stalls = 0
-                return self._go(self._matched(slip, self.target_pp), 'ramping',
-                                label='recovering')
+            if self._high >= 2:                   # slipperier ground
+                return self._spike(slip, speed)
             return self._stay()
         self._high = 0
         if self._hold_ref is None or self._hold_cycles <= 2:
