@@ -30,8 +30,8 @@ from snake_ros.tools.adapt_report import change_indices  # noqa: E402
 from snake_ros.tools.closed_loop import run_model  # noqa: E402
 from snake_ros.tools.reporting import saved_figure  # noqa: E402
 from snake_ros.tools.scenario import load_scenario  # noqa: E402
-from test_fastest_gait import map_best  # noqa: E402
 from steady_best import separation  # noqa: E402
+from test_fastest_gait import map_best  # noqa: E402
 
 
 def tail_speed(rows, n=20):
