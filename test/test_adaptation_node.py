@@ -9,6 +9,7 @@ LOCALHOST discovery, and polls spin_once until a deadline.
 import math
 import time
 
+from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 import pytest
 import rclpy
@@ -208,3 +209,75 @@ def test_slip_after_a_drop_of_omega_uses_the_odom_timeline(harness):
     assert harness.run_until(lambda: len(harness.slips) == harness.node.cycles)
     assert harness.slips[cycles:] == pytest.approx([SLIP] * (harness.node.cycles - cycles),
                                                    abs=0.05)
+
+
+class FastestHarness(Harness):
+    """The harness as the gait of fastest_gait: follows omega_cmd, publishes com and α_o."""
+
+    def __init__(self, context, com_growth):
+        super().__init__(context)
+        self.com_growth = com_growth     # 1/s: relative growth of the CoM speed with time
+        self.com_pub = self.tester.create_publisher(PointStamped, 'com', STATE_QOS)
+        self.winding_pub = self.tester.create_publisher(Float64, 'gait/winding_angle',
+                                                        COMMAND_QOS)
+        self.windings = []
+        self.tester.create_subscription(
+            Float64, 'gait/winding_angle_cmd', lambda m: self.windings.append(m.data),
+            COMMAND_QOS)
+        self.x = 0.0
+        self.samples = []                # (t, x, y) of the com published
+
+    def com_speed(self, t):
+        return self.mean() * (1.0 + self.com_growth * t)
+
+    def mean(self):
+        return self.celerity * (1.0 - SLIP / 100.0)
+
+    def follow(self, seconds, dt=0.01):
+        """Play ``seconds``, taking each ω command at once (c = ω / 2π, slip SLIP)."""
+        for _ in range(int(round(seconds / 0.1))):
+            if self.commands and self.commands[-1] != self.omega:
+                self.omega = self.commands[-1]
+                self.celerity = self.omega / (2.0 * math.pi)
+                self.speed_offset = self.mean() - MEAN_SPEED
+            t = self.t
+            for _ in range(10):     # the com of the next 0.1 s, then its clock and odom
+                self.x += self.com_speed(t) * dt
+                t = round(t + dt, 9)
+                y = 0.01 * math.sin(self.omega * t)
+                self.samples.append((t, self.x, y))
+                com = PointStamped()
+                com.header.stamp = time_msg(t)
+                com.point.x, com.point.y = self.x, y
+                self.com_pub.publish(com)
+            self.play(0.1)
+            self.winding_pub.publish(Float64(data=math.radians(30.0)))
+
+
+@pytest.mark.parametrize('growth, searches', [(0.0, True), (0.5, False)])
+def test_fastest_gait_gets_the_com_speed_and_sends_the_winding_angle(context, growth,
+                                                                     searches):
+    # CoM speed steady: the ramp stalls, the ω found at 30° settles, and the next α_o of the
+    # search (30° x 0.7) goes out on gait/winding_angle_cmd.  CoM speed still growing
+    # (the forward speed V1x is the same): nothing has settled, no new angle is sent.
+    h = FastestHarness(context, growth)
+    try:
+        ok = h.node.set_parameters([Parameter('strategy', value='fastest_gait'),
+                                    Parameter('omega_start', value=OMEGA),
+                                    Parameter('enabled', value=True)])
+        assert all(r.successful for r in ok)
+        assert h.run_until(lambda: h.windings == [pytest.approx(math.radians(30.0))])
+        h.follow(8.0)
+        (t0, x0, y0), (t1, x1, y1) = h.samples[-100], h.samples[-50]
+        # |CoM(t1) - CoM(t0)| / (t1 - t0) at two of the samples published
+        assert h.node.com_speed(t0, t1) == pytest.approx(
+            math.hypot(x1 - x0, y1 - y0) / (t1 - t0), rel=1e-9)
+        assert math.isnan(h.node.com_speed(-5.0, -4.0))
+        assert h.node.cycles >= 6
+        sent = [a for a in h.windings[1:]]
+        if searches:
+            assert sent and sent[0] == pytest.approx(math.radians(21.0))
+        else:
+            assert sent == []
+    finally:
+        h.close()
