@@ -80,8 +80,11 @@ class CycleLog:
     What the engine's node receives, turned into CycleRows as the adaptation node judges.
 
     One row per ``slip_factor``: ω is the one in use (``gait/omega``), c = ω/k,
-    v1x = c (1 − ε/100), time and head position from the latest ``odom``.  The state
-    column comes from a twin of the node's strategy fed the same cycles.
+    v1x = c (1 − ε/100), time and head position from the latest ``odom``, the winding
+    angle from the latest ``gait/winding_angle``.  The state column comes from a twin of
+    the node's strategy fed the same cycles (its CoM speed over the period that ends at
+    the latest odom, not the node's exact cycle, so a twin that tunes the winding angle
+    can drift from the node; ``winding_mismatches`` counts the rows where it had).
     """
 
     def __init__(self, scenario: Scenario, robot: RobotParams, serpenoid: SerpenoidGait,
@@ -101,6 +104,8 @@ class CycleLog:
         self.mu_s = scenario.mu_s      # the simulator's uniform μ_s
         self.com = []                  # (t, x, y) of the robot CoM
         self.commands = []             # gait/omega_cmd data, in order
+        self.winding = None            # latest gait/winding_angle (rad)
+        self.winding_mismatches = 0    # rows whose twin's winding angle was not the gait's
 
     def on_slip(self, msg) -> None:
         """One judged cycle."""
@@ -114,6 +119,10 @@ class CycleLog:
         v1x = celerity * (1.0 - slip / 100.0)                           # Eq. 21 inverted
         state = self.twin.state
         alpha = self.twin.winding_angle
+        if self.winding is not None:
+            if alpha is not None and abs(alpha - self.winding) > 1e-9:
+                self.winding_mismatches += 1
+            alpha = self.winding
         t_start = self.t - 2.0 * math.pi / omega
         decision = self.twin.update(CycleMeasurement(
             self.t, omega, celerity, v1x, com_speed=com_speed_between(self.com, t_start, self.t),
@@ -129,6 +138,9 @@ class CycleLog:
             head_x=self.head_x, next_omega=decision.omega, next_state=decision.state,
             winding_angle_rad=math.nan if alpha is None else alpha))
         self.bar.update(1)
+
+    def on_winding(self, msg) -> None:
+        self.winding = msg.data
 
     def on_omega(self, msg) -> None:
         self.omega = msg.data

@@ -79,6 +79,7 @@ class RosEngine:
     Each cycle is appended to ``rows`` (a new list by default) as it is recorded.
     ``info`` (a dict) gets the domain, the log directory, the μ changes made
     (``param_sets``), the node's commands and ``command_mismatches`` against the twin's,
+    ``winding_mismatches`` (rows whose twin's winding angle was not the gait's),
     and the nodes' ``exit_codes``.  ``environ`` (default: a copy of os.environ) is the
     base of the children's environment; the nodes also get SIGTERM if this process dies
     (``stop_signals.child_environment``).  ``bag``: a directory (must not exist) that
@@ -220,6 +221,7 @@ class RosEngine:
         # slip_factor first: the executor serves it before a gait/omega that came later
         node.create_subscription(Float64, 'slip_factor', log.on_slip, keep_all)
         node.create_subscription(Float64, 'gait/omega', log.on_omega, keep_all)
+        node.create_subscription(Float64, 'gait/winding_angle', log.on_winding, keep_all)
         node.create_subscription(Float64, 'gait/omega_cmd',
                                  lambda m: log.commands.append(m.data), keep_all)
         node.create_subscription(Odometry, 'odom', lambda m: log.on_odom(m, to_seconds),
@@ -290,6 +292,7 @@ class RosEngine:
                     changes = None
         self._compare_commands()
         log.finish()
+        self.info['winding_mismatches'] = log.winding_mismatches
         return self.rows
 
     def _set_next(self, parameters, changes: list, future):
