@@ -274,7 +274,7 @@ def test_fastest_gait_gets_the_com_speed_and_sends_the_winding_angle(context, gr
             math.hypot(x1 - x0, y1 - y0) / (t1 - t0), rel=1e-9)
         assert math.isnan(h.node.com_speed(-5.0, -4.0))
         assert h.node.cycles >= 6
-        sent = [a for a in h.windings[1:]]
+        sent = h.windings[1:]
         if searches:
             assert sent and sent[0] == pytest.approx(math.radians(21.0))
         else:

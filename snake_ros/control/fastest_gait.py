@@ -58,7 +58,8 @@ class FastestGait(Strategy):
                  max_settle_cycles: int = 60, tolerance: float = 0.03,
                  start_growth: float = 2.0, max_step: float = 1.5, margin: float = 0.85,
                  probe_interval: int = 40, probe_interval_max: int = 160,
-                 ground_drop: float = 0.1, no_grip_slip: float = NO_PLATEAU_SLIP, **kwargs):
+                 ground_drop: float = 0.1, omega_tolerance: float = 0.02,
+                 no_grip_slip: float = NO_PLATEAU_SLIP, **kwargs):
         half_pi = 0.5 * math.pi
         self.alpha_max = check_range('alpha_max', alpha_max, 0.0, half_pi, low_open=True,
                                      high_open=True, units='rad, in (0, pi/2)')
@@ -95,6 +96,8 @@ class FastestGait(Strategy):
         self.probe_interval = check_count('probe_interval', probe_interval, 1, 100000)
         self.probe_interval_max = check_count('probe_interval_max', probe_interval_max,
                                               self.probe_interval, 100000)
+        self.omega_tolerance = check_range('omega_tolerance', omega_tolerance, 0.0, 1.0,
+                                           low_open=True, units='1')
         self.ground_drop = check_range('ground_drop', ground_drop, 0.0, 1.0, low_open=True,
                                        high_open=True, units='1')
         self.no_grip_slip = check_range('no_grip_slip', no_grip_slip, 0.0, 100.0,
@@ -121,6 +124,7 @@ class FastestGait(Strategy):
         self._hold_cycles = 0
         self._probe_wait = self.probe_interval
         self._good = None               # (ω, speed) of the last cycle within band_pp of P
+        self._mismatches = 0            # cycles in a row of another gait than ours
         self._creep = 0                 # cycles in a row of slip creeping up, speed falling
         self._from_rest = True          # the first ramp, from rest
         self._recent = deque(maxlen=10)  # CoM speeds of the last cycles, m/s
@@ -187,6 +191,21 @@ class FastestGait(Strategy):
     # ------------------------------------------------------------ decision
 
     def _decide(self, m, slip):
+        alpha = m.winding_angle
+        other_alpha = math.isfinite(alpha) and abs(alpha - self._alpha) > 1e-6 * self._alpha
+        if other_alpha or abs(m.omega - self._omega) > self.omega_tolerance * self._omega:
+            # A cycle of another gait (the gait has not taken ours yet): not ours to judge.
+            self._mismatches += 1
+            if self._mismatches < 3:
+                return self._stay()
+            self._warn(f'{self.name}: the gait stays at omega = {m.omega:.4g} rad/s, '
+                       f'winding angle {alpha:.4g} rad, not {self._omega:.4g} rad/s, '
+                       f'{self._alpha:.4g} rad; going on from there')
+            self._omega = m.omega
+            if math.isfinite(alpha):
+                self._alpha = alpha
+            self._slips, self._speeds = [], []
+        self._mismatches = 0
         self.cycles += 1
         speed = m.com_speed if math.isfinite(m.com_speed) else abs(m.v1x)
         self._slips.append(slip)
