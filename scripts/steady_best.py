@@ -21,7 +21,7 @@ import sys
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
 
 from snake_ros.model.params import GaitParams, RobotParams  # noqa: E402
-from snake_ros.model.protocols import CycleRun, is_steady  # noqa: E402
+from snake_ros.model.protocols import run_cell  # noqa: E402
 from snake_ros.model.separation import SEPARATION_THRESHOLD_PP  # noqa: E402
 
 GRID = [20.0 * k for k in range(1, 251)]      # deg/s, the map's grid
@@ -29,15 +29,8 @@ GRID = [20.0 * k for k in range(1, 251)]      # deg/s, the map's grid
 
 def steady_cell(robot, gait, omega_deg, max_cycles):
     """Return (slip %, CoM speed m/s, cycles, converged) of one steady cell from rest."""
-    run = CycleRun(robot, gait)
-    run.hold(math.radians(omega_deg))
-    previous = run.cycle()
-    for count in range(2, max_cycles + 1):
-        measure = run.cycle()
-        if is_steady(previous.mean_v1x, measure.mean_v1x):
-            return measure.slip_percent, measure.com_speed, count, True
-        previous = measure
-    return previous.slip_percent, previous.com_speed, max_cycles, False
+    cell = run_cell(robot, gait, 'steady', omega_deg, max_cycles=max_cycles)
+    return cell.slip_percent, cell.com_speed_m_s, cell.cycles, cell.converged
 
 
 def separation(mu_s, alpha_deg, max_cycles, mu_k_ratio=0.8):
