@@ -102,3 +102,37 @@ def test_strategy_on_a_toy_ground_goes_to_the_smallest_angle_and_holds_below_sep
 def test_bad_settings_are_refused_naming_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         make_strategy('fastest_gait', **{field: value})
+
+
+def test_on_slipperier_ground_omega_drops_at_once_and_the_search_runs_again():
+    strategy = make_strategy('fastest_gait', omega_start=math.radians(20.0),
+                             omega_min=0.1, omega_max=100.0)
+    ground = Ground()
+    decision = strategy.reset()
+    t = 0.0
+
+    def run(cycles):
+        nonlocal decision, t
+        slips = []
+        for _ in range(cycles):
+            t += 2.0 * math.pi / decision.omega
+            m = ground.cycle(t, decision.omega, decision.winding_angle)
+            slips.append((m.celerity - m.v1x) / m.celerity * 100.0)
+            decision = strategy.update(m)
+        return slips
+
+    run(400)
+    assert decision.state == 'holding'
+    alpha = decision.winding_angle
+    assert len(strategy.results) >= 3          # angles tried on the first ground
+    ground.omega_sep_10deg *= 0.6              # slipperier: separation at 0.6 of the ω
+    slips = run(150)
+    # ω drops at once: one cycle far above the plateau, then none above plateau + 5 pp
+    assert slips[0] > ground.plateau + 5.0
+    assert all(s <= ground.plateau + 5.0 for s in slips[1:])
+    # the search ran again on the new ground (the old angles were forgotten), and it
+    # holds below the new separation
+    assert strategy.results and len(strategy.results) < 3
+    assert decision.state == 'holding' and decision.winding_angle == pytest.approx(alpha)
+    sep = ground.omega_sep_10deg * math.sqrt(math.radians(10.0) / decision.winding_angle)
+    assert 0.9 * sep <= decision.omega <= sep * 1.005

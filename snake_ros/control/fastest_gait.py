@@ -19,12 +19,19 @@ V1x (so the slip factor ε) and the CoM speed over the cycle; never μ.
   held ω falls, then golden-section steps (in log α_o) until the bracket is within
   ``alpha_tolerance``.  At a new α_o the ω search starts from ω_held (α_prev/α)^½ less a
   margin: the lateral load at separation grows like α_o ω², friction stays.
-- holding: the fastest (α_o, ω) found.  A cycle ``jump_pp`` above P, or two ``band_pp``
-  above it, mean slipperier ground: ω comes down to the speed made and the ramp
-  re-finds it.  A slip that falls ``drop_pp`` below the slip held at, or every
-  ``probe_interval`` cycles (doubling up to ``probe_interval_max`` while nothing is
-  found), the ramp runs again: grippier ground.  The α_o held stays: the efficiency map
-  finds the fastest α_o the same at every μ_s, only ω moves.
+- holding: the fastest (α_o, ω) found.  A slip that falls ``drop_pp`` below the slip
+  held at, or every ``probe_interval`` cycles (doubling up to ``probe_interval_max``
+  while nothing is found), the ramp runs again: grippier ground.
+- a change of ground: a cycle ``jump_pp`` above P while the speed falls (or while
+  holding, returning or recovering), two ``band_pp`` above it while holding, or three
+  cycles of slip creeping up past ``band_pp`` while the speed falls: ω drops at once to
+  the ω whose no-slip speed is the speed made, scaled by the last cycle's fall of speed
+  and no higher than the last ω within ``band_pp`` scaled by the speed since; it then
+  tracks the slowing robot until the slip is within ``target_pp``.  Unless the spike
+  came from a ramp past separation and the robot is less than ``ground_drop`` slower
+  than before it, the ground is new: the α_o search starts again from the angle in use.
+- a cycle of another ω (beyond ``omega_tolerance``) or winding angle than the one
+  commanded is not judged, up to two in a row (the gait has not taken the command yet).
 
 Units: ω in rad/s, α_o in rad, speeds in m/s, slip in percent (pp: percentage points).
 """
@@ -231,11 +238,10 @@ class FastestGait(Strategy):
         """
         Slip ``jump_pp`` above P: slipperier ground (or a ramp past separation).
 
-        ω drops at once to the last ω within target, scaled by the speed made now
-        against the speed then, and no higher than the ω whose no-slip speed is the
-        speed made now (less the ``margin``: the robot is still slowing down); once
-        the slip is back within ``band_pp``, the α_o search starts again from the angle
-        in use (the angles tried so far were judged on the old ground).
+        ω drops at once to the ω whose no-slip speed is the speed made now, times the
+        last cycle's fall of speed (the robot is still slowing down), and no higher than
+        the last ω within ``band_pp`` scaled by the speed made now against the speed
+        then (see ``_on_recovering`` for what follows).
         """
         if self._plateau is None:
             self._plateau = self._previous_plateau

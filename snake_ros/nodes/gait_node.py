@@ -221,7 +221,7 @@ class GaitNode(SnakeNode):
         return self.get_parameter(name).value
 
     def _check_parameters(self, changes, current):
-        """The node's own reason to refuse a set: a winding angle past the joint limits."""
+        """Return the node's own reason to refuse a set (a winding angle past the joint limits)."""
         if 'winding_angle' not in changes:
             return None
         return self._winding_reason(changes['winding_angle'], changes.get(

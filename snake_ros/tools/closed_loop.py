@@ -60,7 +60,7 @@ class CycleRow:
 
     @property
     def com_speed_m_s(self) -> float:
-        """The CoM speed of the cycle (column ``com_speed_m_s``), m/s."""
+        """Return the CoM speed of the cycle (column ``com_speed_m_s``), m/s."""
         return self.com_speed
 
 
