@@ -196,7 +196,7 @@ def test_slip_after_a_drop_of_omega_uses_the_odom_timeline(harness):
                                                    abs=0.05)
 
 
-class FastestHarness(Harness):
+class FastestHarness(AdaptationHarness):
     """The harness as the gait of fastest_gait: follows omega_cmd, publishes com and α_o."""
 
     def __init__(self, context, com_growth):
