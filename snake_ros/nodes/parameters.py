@@ -198,7 +198,12 @@ GAIT = Table('snake_gait', (
           'delay from an omega command to the start of its ramp: the trajectory already '
           'published stays valid until then', 's', 0.0, 10.0, live=True),
     Param('winding_angle', 'double', SERPENOID.winding_angle,
-          'winding angle alpha_o of the serpenoid', 'rad', 0.0, math.pi / 2, low_open=True),
+          'winding angle alpha_o of the serpenoid (also gait/winding_angle_cmd); read back: '
+          'the angle the gait is at or ramping to', 'rad', 0.0, math.pi / 2, low_open=True,
+          live=True, note="below pi/2 and within the simulator's joint limits"),
+    Param('amplitude_ramp_time', 'double', 0.5,
+          'time of the smootherstep ramp to a new winding angle; 0 steps it', 's', 0.0,
+          10.0, live=True),
     Param('wave_number', 'double', SERPENOID.wave_number,
           'number of waves K_n along the body', '',
           0.0, 100.0, low_open=True),
