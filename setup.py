@@ -31,7 +31,9 @@ EXECUTABLES = {
     'snake-adapt': 'snake_ros.tools.adapt:main',
     'study': 'snake_ros.tools.study:main',
     'snake-study': 'snake_ros.tools.study:main',
-    'snake-urdf': 'snake_ros.model.urdf:main',
+    'snake-urdf': 'snake_ros.tools.urdf_cli:main',
+    'console': 'snake_ros.nodes.console_node:main',
+    'snake-console': 'snake_ros.nodes.console_node:main',
 }
 
 # Not a console_scripts wrapper: that one looks the package up in the environment first
@@ -73,6 +75,7 @@ setup(
     name=package_name,
     version=_version(),
     packages=find_packages(exclude=['test', 'test.*']),
+    package_data={package_name: ['nodes/console.html']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

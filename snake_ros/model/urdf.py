@@ -1,7 +1,7 @@
 """
-URDF of the snake robot, from the same RobotParams the simulator uses; ``snake-urdf``.
+URDF of the snake robot, from the same RobotParams the simulator uses.
 
-    snake-urdf [--params FILE.yaml] [--joint-limit RAD]
+``snake-urdf`` (snake_ros.tools.urdf_cli) prints it for a parameter file.
 
 One link per module: the root ``head_link`` is module 1's frame F_1 turned by π about z
 (x forward out of the nose, z up), the frame of odom's child; ``module_j_link`` (j = 2..p)
@@ -17,9 +17,7 @@ No rclpy: the simulator publishes this text on ``robot_description``.
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 from xml.sax.saxutils import quoteattr
 
 from .params import RobotParams
@@ -46,8 +44,14 @@ def _num(value: float) -> str:
 
 
 def robot_urdf(robot: RobotParams | None = None, joint_limit: float = math.pi / 2,
-               name: str = 'snake') -> str:
-    """URDF text (XML) of ``robot``; joint limits ±``joint_limit`` rad."""
+               name: str = 'snake', frame_prefix: str = '') -> str:
+    """
+    URDF text (XML) of ``robot``; joint limits ±``joint_limit`` rad.
+
+    ``frame_prefix`` is prepended to every link name (``a/head_link``), as the
+    simulator's frame_prefix parameter prepends it to the frames it publishes; the
+    joint names stay as joint_states gives them.
+    """
     robot = robot or RobotParams()
     if not (math.isfinite(joint_limit) and 0.0 < joint_limit <= math.pi):
         raise ValueError(f'joint_limit = {joint_limit!r} is not allowed: must be in (0, pi] rad')
@@ -63,7 +67,8 @@ def robot_urdf(robot: RobotParams | None = None, joint_limit: float = math.pi / 
              '  <material name="body"><color rgba="0.1 0.6 0.2 1"/></material>',
              '  <material name="wheel"><color rgba="0.2 0.2 0.2 1"/></material>']
     for j in range(1, robot.num_modules + 1):
-        link = module_link(j)
+        link = frame_prefix + module_link(j)
+        wheel = frame_prefix + wheel_link(j)
         lines += [
             f'  <link name="{link}">',
             '    <visual>',
@@ -79,7 +84,7 @@ def robot_urdf(robot: RobotParams | None = None, joint_limit: float = math.pi / 
             f'izz="{_num(izz)}"/>',
             '    </inertial>',
             '  </link>',
-            f'  <link name="{wheel_link(j)}">',
+            f'  <link name="{wheel}">',
             '    <visual>',
             f'      <origin xyz="0 0 0" rpy="{_num(math.pi / 2)} 0 0"/>',
             f'      <geometry><cylinder radius="{_num(wheel_radius)}" '
@@ -89,14 +94,14 @@ def robot_urdf(robot: RobotParams | None = None, joint_limit: float = math.pi / 
             '  </link>',
             f'  <joint name="wheel_{j}_joint" type="fixed">',
             f'    <parent link="{link}"/>',
-            f'    <child link="{wheel_link(j)}"/>',
+            f'    <child link="{wheel}"/>',
             f'    <origin xyz="{_num(-offset)} 0 0" rpy="0 0 0"/>',
             '  </joint>',
         ]
         if j >= 2:
             lines += [
                 f'  <joint name="joint_{j}" type="revolute">',
-                f'    <parent link="{module_link(j - 1)}"/>',
+                f'    <parent link="{frame_prefix + module_link(j - 1)}"/>',
                 f'    <child link="{link}"/>',
                 f'    <origin xyz="{_num(-length)} 0 0" rpy="0 0 0"/>',
                 '    <axis xyz="0 0 1"/>',
@@ -106,34 +111,3 @@ def robot_urdf(robot: RobotParams | None = None, joint_limit: float = math.pi / 
             ]
     lines.append('</robot>')
     return '\n'.join(lines) + '\n'
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog='snake-urdf', description='Print the URDF of the snake robot (root link '
-        'head_link, revolute z joints joint_2..joint_p) for a ROS 2 parameter file.')
-    parser.add_argument('--params', default=None,
-                        help="ROS 2 parameter file (default: the package's config/snake.yaml)")
-    parser.add_argument('--joint-limit', type=float, default=None,
-                        help="joint limit, rad (default: the file's joint_limit, else pi/2)")
-    return parser
-
-
-def main(argv=None) -> int:
-    from .params import default_config_path, load_param_file, robot_params_from
-    from .trajectory import DEFAULT_JOINT_LIMIT
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        values = load_param_file(args.params or default_config_path())
-        limit = args.joint_limit if args.joint_limit is not None else float(
-            values.get('joint_limit', DEFAULT_JOINT_LIMIT))
-        text = robot_urdf(robot_params_from(values), limit)
-    except ValueError as error:
-        parser.error(str(error))
-    sys.stdout.write(text)
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

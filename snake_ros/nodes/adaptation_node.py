@@ -13,44 +13,43 @@ With ``enabled`` true, every such cycle goes to the strategy
 it trusts), and its ω goes out on ``gait/omega_cmd``; the node also re-sends its ω
 whenever ``gait/omega`` shows a different one (a restarted gait).  With ``enabled``
 false it only measures.
+
+The strategy is also told the CoM speed of each cycle (|CoM(t_end) − CoM(t_start)| / T
+from ``com``) and the winding angle in use (``gait/winding_angle``); a strategy that
+tunes the winding angle (``fastest_gait``) has it sent on ``gait/winding_angle_cmd``.  A
+change of the winding angle in use starts a fresh cycle too.
 """
+
+from collections import deque
 
 import copy
 import math
 
+from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.serialization import deserialize_message
 from snake_ros.nodes import ros_common
 from std_msgs.msg import Float64
 
+from . import diagnostics
 from .messages import odometry_stamp_and_forward_speed
 from .messages import to_seconds
+from .param_table import NodeParameters
+from .parameters import ADAPTATION as TABLE
 from .qos import COMMAND_QOS
 from .qos import STATE_QOS
-from .ros_common import accept
-from .ros_common import bool_descriptor
-from .ros_common import float_descriptor
-from .ros_common import reject
-from .ros_common import string_descriptor
 
 from ..control.cycle_monitor import CycleMonitor
 from ..control.strategy import CycleMeasurement
 from ..control.strategy import make_strategy
-from ..model.params import AdaptationParams
-from ..model.params import GAIT_TIMEOUT_MAX
-from ..model.params import OMEGA_LIMIT
 from ..model.separation import slip_factor
-
-# Every default and range of the parameters comes from the model's dataclass and limits.
-DEFAULTS = AdaptationParams()
 
 # odom as STATE_QOS, with as deep a queue as the publisher's history (100 s of
 # 100 Hz samples): the cycle mean needs every sample, and at real_time_factor 0 the
 # simulator publishes up to 1 s of sim time in one go (pacing.MAX_TICK_SIM_S).
 ODOM_MEASURE_QOS = copy.copy(STATE_QOS)
+COM_SAMPLES = 20000     # com samples kept (200 s at 100 Hz): more than any cycle measured
 STRATEGY_PARAMETERS = ('strategy', 'omega_start', 'omega_min', 'omega_max')
-CHECKED_PARAMETERS = STRATEGY_PARAMETERS + ('gait_timeout',)
 
 
 class AdaptationNode(ros_common.SnakeNode):
@@ -58,11 +57,8 @@ class AdaptationNode(ros_common.SnakeNode):
 
     def __init__(self, **kwargs):
         super().__init__('snake_adaptation', **kwargs)
-        self._declare_parameters()
-        values = {name: self.get_parameter(name).value for name in CHECKED_PARAMETERS}
-        reason = self._settings_reason(values)
-        if reason:
-            raise ValueError(reason)
+        self.parameters = NodeParameters(self, TABLE, check=self._strategy_reason)
+        values = self.parameters.values
         self._strategy = self._make_strategy(values)
         self._enabled = self.get_parameter('enabled').value
         self._gait_timeout = values['gait_timeout']
@@ -75,55 +71,39 @@ class AdaptationNode(ros_common.SnakeNode):
         self._gait_seen = None      # node clock (s) of the last gait/omega
         self._commanded = None      # ω this node wants, while enabled
         self.cycles = 0
+        self.last_slip = None       # slip factor (%) of the last complete cycle
+        self.last_speed = None      # its mean forward speed (m/s)
         self.rejected_samples = 0
         self._last_odom = None      # stamp of the last odom sample (s)
         self._largest_gap = 0.0     # largest odom gap in the cycle (s), for the debug log
+        self._winding = math.nan    # α_o in use, from gait/winding_angle (rad)
+        self._com = deque(maxlen=COM_SAMPLES)   # (t, x, y) of the CoM
 
         self._slip_pub = self.create_publisher(Float64, 'slip_factor', COMMAND_QOS)
         self._cmd_pub = self.create_publisher(Float64, 'gait/omega_cmd', COMMAND_QOS)
+        self._winding_pub = self.create_publisher(Float64, 'gait/winding_angle_cmd',
+                                                  COMMAND_QOS)
         # odom is taken serialized (raw): only its stamp and twist.linear.x are read.
         self.create_subscription(Odometry, 'odom', self._on_odom, ODOM_MEASURE_QOS, raw=True)
         self.create_subscription(Float64, 'gait/omega', self._on_omega, COMMAND_QOS)
         self.create_subscription(Float64, 'gait/celerity', self._on_celerity, COMMAND_QOS)
-        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.create_subscription(Float64, 'gait/winding_angle', self._on_winding, COMMAND_QOS)
+        self.create_subscription(PointStamped, 'com', self._on_com, STATE_QOS)
         self.add_post_set_parameters_callback(self._apply_parameters)
         if self._enabled:
             self._start_adapting()
+        self.diagnostics = diagnostics.Updater(self, diagnostics.AdaptationStatus(self))
         self.get_logger().info(
             f'slip factor per cycle; adaptation {"enabled" if self._enabled else "disabled"} '
             f'(strategy {values["strategy"]!r}, omega_start={values["omega_start"]:.4g} rad/s)')
 
     # ------------------------------------------------------------ parameters
 
-    def _declare_parameters(self):
-        self.declare_parameter('enabled', DEFAULTS.enabled, bool_descriptor(
-            "Live. true: send the strategy's omega on gait/omega_cmd; false: only measure"))
-        self.declare_parameter('strategy', DEFAULTS.strategy, string_descriptor(
-            'Live. Adaptation strategy (snake_ros.control.strategy.make_strategy); a change '
-            'restarts it from omega_start', constraints='a name make_strategy knows'))
-        self.declare_parameter('omega_max', DEFAULTS.omega_max, float_descriptor(
-            'Live. Largest omega the strategy may command', 'rad/s',
-            from_value=0.0, to_value=OMEGA_LIMIT, constraints='> 0, >= omega_start'))
-        self.declare_parameter('omega_start', DEFAULTS.omega_start, float_descriptor(
-            'Live. omega the strategy starts from when enabled', 'rad/s',
-            from_value=0.0, to_value=OMEGA_LIMIT,
-            constraints='omega_min <= omega_start <= omega_max'))
-        self.declare_parameter('omega_min', DEFAULTS.omega_min, float_descriptor(
-            'Live. Smallest omega the strategy may command', 'rad/s',
-            from_value=0.0, to_value=OMEGA_LIMIT, constraints='> 0, <= omega_start'))
-        self.declare_parameter('gait_timeout', DEFAULTS.gait_timeout, float_descriptor(
-            'Live. Without gait/omega for this long (node clock), the cycle in progress is '
-            'dropped and measuring pauses; keep it above the sim time between two '
-            "gait/omega: the gait's publish_period, and at real_time_factor 0 one "
-            "simulator tick (up to 1 s) plus the gait's reaction", 's',
-            from_value=0.0, to_value=GAIT_TIMEOUT_MAX, constraints='> 0'))
-
-    def _settings_reason(self, values):
-        """Say why ``values`` (CHECKED_PARAMETERS) cannot be used, or return None."""
-        try:
-            DEFAULTS.replace(**values)
-        except ValueError as error:
-            return str(error)
+    def _strategy_reason(self, changes, current):
+        """Say why the strategy cannot be made with the values changed, or return None."""
+        if not set(changes) & set(STRATEGY_PARAMETERS):
+            return None
+        values = {**current, **changes}
         try:
             self._make_strategy(values)
         except ValueError as error:
@@ -139,16 +119,6 @@ class AdaptationNode(ros_common.SnakeNode):
 
     def _strategy_warning(self, text):
         self.get_logger().warning(text, throttle_duration_sec=2.0)
-
-    def _validate_parameters(self, parameters) -> SetParametersResult:
-        changed = {p.name: p.value for p in parameters}
-        if any(name in changed for name in CHECKED_PARAMETERS):
-            values = {name: changed.get(name, self.get_parameter(name).value)
-                      for name in CHECKED_PARAMETERS}
-            reason = self._settings_reason(values)
-            if reason:
-                return reject(reason)
-        return accept()
 
     def _apply_parameters(self, parameters) -> None:
         names = {p.name for p in parameters}
@@ -172,6 +142,8 @@ class AdaptationNode(ros_common.SnakeNode):
         omega_start = self.get_parameter('omega_start').value
         self._strategy.reset(omega_start)
         self._command(omega_start)
+        if self._strategy.winding_angle is not None:
+            self._winding_pub.publish(Float64(data=float(self._strategy.winding_angle)))
 
     def _command(self, omega):
         self._commanded = float(omega)
@@ -186,6 +158,25 @@ class AdaptationNode(ros_common.SnakeNode):
     def gait_omega(self):
         """Return the ω in use (rad/s), from the last valid gait/omega; None before the first."""
         return self._omega
+
+    @property
+    def enabled(self) -> bool:
+        return self._enabled
+
+    @property
+    def state(self) -> str:
+        """Return the strategy's state while enabled; 'measuring' while it only measures."""
+        return self._strategy.state if self._enabled else 'measuring'
+
+    @property
+    def plateau(self):
+        """Return the slip plateau of the strategy in %, or None without one."""
+        return getattr(self._strategy, 'plateau', None)
+
+    @property
+    def gait_alive(self) -> bool:
+        """Tell whether gait/omega and gait/celerity came within gait_timeout."""
+        return self._gait_alive()
 
     def _on_omega(self, msg: Float64) -> None:
         omega = msg.data
@@ -212,6 +203,51 @@ class AdaptationNode(ros_common.SnakeNode):
         self._monitor.reset()
         self._measure_omega = omega
         self._pending.clear()
+
+    def _on_winding(self, msg: Float64) -> None:
+        alpha = msg.data
+        if not (math.isfinite(alpha) and 0.0 < alpha < 0.5 * math.pi):
+            self._warn_sample(f'gait/winding_angle = {alpha!r} ignored: must be in (0, pi/2) '
+                              'rad')
+            return
+        if alpha != self._winding and self._measure_omega is not None:
+            # The amplitude changes: the cycle in progress mixes two gaits; start afresh.
+            if self.get_clock().ros_time_is_active:
+                self._pending.append((self._now(), self._pending[-1][1] if self._pending
+                                      else self._measure_omega))
+            else:
+                self._use_omega(self._measure_omega)
+        self._winding = alpha
+
+    def _on_com(self, msg: PointStamped) -> None:
+        t = to_seconds(msg.header.stamp)
+        x, y = msg.point.x, msg.point.y
+        if not all(math.isfinite(v) for v in (t, x, y)):
+            self._warn_sample('com ignored: not finite')
+            return
+        if self._com and t < self._com[-1][0]:
+            self._com.clear()          # time went back (a simulator restart)
+        self._com.append((t, x, y))
+
+    def com_speed(self, t0: float, t1: float) -> float:
+        """Return |CoM(t1) − CoM(t0)| / (t1 − t0) from ``com`` (nan where it has no samples)."""
+        samples = self._com
+        if len(samples) < 2 or samples[0][0] > t0 or samples[-1][0] < t1 - 0.02 or t1 <= t0:
+            return math.nan
+
+        def at(t):
+            previous = samples[0]
+            for sample in samples:      # newest last; a cycle is near the end
+                if sample[0] >= t:
+                    if sample[0] == previous[0]:
+                        return sample[1], sample[2]
+                    w = (t - previous[0]) / (sample[0] - previous[0])
+                    return (previous[1] + w * (sample[1] - previous[1]),
+                            previous[2] + w * (sample[2] - previous[2]))
+                previous = sample
+            return previous[1], previous[2]
+        (x0, y0), (x1, y1) = at(t0), at(t1)
+        return math.hypot(x1 - x0, y1 - y0) / (t1 - t0)
 
     def _on_celerity(self, msg: Float64) -> None:
         if not (math.isfinite(msg.data) and msg.data > 0.0):
@@ -264,17 +300,21 @@ class AdaptationNode(ros_common.SnakeNode):
         celerity = self._celerity * omega / self._omega
         slip = slip_factor(celerity, cycle.mean_forward_speed)                 # Eq. 21
         self.cycles += 1
+        self.last_slip, self.last_speed = slip, cycle.mean_forward_speed
         self._slip_pub.publish(Float64(data=slip))
         gap, self._largest_gap = self._largest_gap, 0.0
         if not self._enabled:
             return
         decision = self._strategy.update(CycleMeasurement(
             time=cycle.t_end, omega=omega, celerity=celerity,
-            v1x=cycle.mean_forward_speed))
+            v1x=cycle.mean_forward_speed, com_speed=self.com_speed(cycle.t_start, cycle.t_end),
+            winding_angle=self._winding))
         self.get_logger().debug(
             f'cycle at omega={omega:.4g} rad/s: slip={slip:.3g} % (odom gap up to '
             f'{gap * 1e3:.0f} ms) -> omega={decision.omega:.4g} rad/s ({decision.state})')
         self._command(decision.omega)
+        if decision.winding_angle is not None and decision.winding_angle != self._winding:
+            self._winding_pub.publish(Float64(data=float(decision.winding_angle)))
 
 
 def main(args=None):

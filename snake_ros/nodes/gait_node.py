@@ -20,6 +20,14 @@ and q, q̇ and q̈ (with the ω̇ term of Eq. 18) stay continuous.  ``gait/omega
 ``gait/celerity`` give the ω in use and c = ω/k (Eq. 13); the ``omega`` parameter
 holds the ω the gait is at or ramping to.
 
+The winding angle α_o is live too (parameter ``winding_angle`` or a
+``gait/winding_angle_cmd`` message, rad, in (0, π/2)): the amplitude ramps (a
+smootherstep, so q̈ stays continuous too) over
+``amplitude_ramp_time`` from ``omega_lead_time`` after the command
+(``gait.WindingSchedule``), so q and q̇ stay continuous, and ``gait/winding_angle`` gives
+the α_o in use.  An α_o whose motion the simulator's default joint limits (position,
+velocity, acceleration) would refuse at the ω in use is refused.
+
 With ``time_grid`` true, every trajectory is a function of the clock alone: the points
 lie on a fixed grid of clock times (multiples of the point spacing, which is rounded to
 whole microseconds), ``header.stamp`` is the last grid time at or before now, and the
@@ -30,9 +38,9 @@ arrives: a lockstep run (StepSimulation) and a free run give bit-identical state
 """
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import JumpThreshold
 from rclpy.duration import Duration
 from rclpy.parameter import Parameter
@@ -40,53 +48,70 @@ from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
 
+from . import diagnostics
 from .messages import duration_msg
+from .param_table import NodeParameters
+from .parameters import GAIT as TABLE
 from .qos import COMMAND_QOS
 from .qos import TRAJECTORY_QOS
-from .ros_common import accept
-from .ros_common import bool_descriptor
-from .ros_common import float_descriptor
-from .ros_common import int_descriptor
-from .ros_common import reject
 from .ros_common import SnakeNode
 
 from ..model.gait import OmegaSchedule
 from ..model.gait import SerpenoidGait
-from ..model.params import GAIT_NUM_MODULES_MAX
-from ..model.params import GaitNodeParams
+from ..model.gait import WindingSchedule
 from ..model.params import GaitParams
-from ..model.params import HORIZON_MAX
-from ..model.params import MIN_PHASE_STEP
-from ..model.params import MODULE_LENGTH_MAX
-from ..model.params import NUM_POINTS_MAX
-from ..model.params import OMEGA_LIMIT
-from ..model.params import PUBLISH_PERIOD_MAX
-from ..model.params import RAMP_TIME_MAX
 from ..model.params import robot_params_from
-from ..model.params import RobotParams
-from ..model.params import WAVE_NUMBER_MAX
+from ..model.trajectory import DEFAULT_ACCELERATION_LIMIT
+from ..model.trajectory import DEFAULT_JOINT_LIMIT
+from ..model.trajectory import DEFAULT_VELOCITY_LIMIT
 
 MAX_POINTS = 5000                          # hard cap on points per message
-# Every default and range of the parameters comes from the model's dataclasses and limits.
-SETTINGS = GaitNodeParams()
-SETTING_NAMES = frozenset(SETTINGS.__dataclass_fields__)
-GAIT = GaitParams()
-ROBOT = RobotParams()
+# The node's own settings (the rest of its table is the serpenoid and the geometry).
+SETTING_NAMES = ('omega_min', 'omega_max', 'omega_ramp_time', 'omega_lead_time',
+                 'amplitude_ramp_time', 'horizon', 'num_points', 'max_phase_step',
+                 'time_grid', 'publish_period')
 
 # time_grid: the phase origin is the last multiple of this many seconds of the clock
 # before its first reading (0 in sim time; bounded phases on a wall clock).
 TIME_GRID_ANCHOR_S = 1000.0
 
 
-def point_spacing(schedule: OmegaSchedule, omega_now: float, settings: GaitNodeParams) -> float:
+def point_spacing(schedule: OmegaSchedule, omega_now: float, settings) -> float:
     """Return the largest spacing (s) of the points that num_points and max_phase_step allow."""
     # Pending ramps may go faster than where the schedule ends (a command stream).
     fastest = max(omega_now, schedule.fastest)
     return min(settings.horizon / (settings.num_points - 1), settings.max_phase_step / fastest)
 
 
+def winding_reason(serpenoid: SerpenoidGait, alpha_from: float, alpha: float, omega: float,
+                   ramp_time: float) -> str | None:
+    """
+    Say why the simulator's default joint limits would refuse α_o = ``alpha``, or None.
+
+    Bounds of the motion of a ramp from ``alpha_from`` over ``ramp_time`` at ``omega``
+    (rad/s): |q| <= A, |q̇| <= A ω + |Ȧ|, |q̈| <= A ω² + 2 |Ȧ| ω + |Ä| (smootherstep:
+    |Ȧ| <= 1.875 ΔA / T, |Ä| <= 5.78 ΔA / T²).
+    """
+    if not (isinstance(alpha, float) and 0.0 < alpha < math.pi / 2):
+        return f'winding_angle = {alpha!r} is not allowed: must be in (0, pi/2) rad'
+    amplitude = float(serpenoid.amplitude_of(max(alpha, alpha_from)))
+    delta = abs(float(serpenoid.amplitude_of(alpha - alpha_from)))
+    rate = 1.875 * delta / ramp_time if ramp_time > 0.0 else 0.0
+    curvature = 5.78 * delta / ramp_time ** 2 if ramp_time > 0.0 else 0.0
+    bounds = (('joint angle', amplitude, DEFAULT_JOINT_LIMIT, 'rad'),
+              ('joint velocity', amplitude * omega + rate, DEFAULT_VELOCITY_LIMIT, 'rad/s'),
+              ('joint acceleration', amplitude * omega ** 2 + 2.0 * rate * omega + curvature,
+               DEFAULT_ACCELERATION_LIMIT, 'rad/s^2'))
+    for what, value, limit, units in bounds:
+        if value > limit:
+            return (f'winding_angle = {alpha!r} is not allowed: its {what} reaches '
+                    f'{value:.4g} {units} at omega = {omega:.4g} rad/s, above the '
+                    f"simulator's limit {limit:g} {units}")
+    return None
+
+
 def horizon_times(schedule: OmegaSchedule, now: float, horizon: float,
-                  spacing: float) -> np.ndarray:
+                  spacing: float, windings: WindingSchedule | None = None) -> np.ndarray:
     """
     Return the offsets from ``now`` (s) of the trajectory points over the horizon.
 
@@ -98,6 +123,8 @@ def horizon_times(schedule: OmegaSchedule, now: float, horizon: float,
     count = MAX_POINTS - 1 if not wanted < MAX_POINTS - 1 else max(1, math.ceil(wanted))
     grid = np.linspace(0.0, horizon, count + 1)
     ramps = schedule.boundaries(now, now + horizon) - now
+    if windings is not None:
+        ramps = np.union1d(ramps, windings.boundaries(now, now + horizon) - now)
     if ramps.size == 0:
         return grid
     times = np.union1d(grid, ramps)
@@ -131,15 +158,17 @@ def grid_times(now_ns: int, horizon: float, spacing: float):
 
 
 class GaitNode(SnakeNode):
-    """Publishes joint_trajectory, gait/omega and gait/celerity; listens to gait/omega_cmd."""
+    """
+    Publishes joint_trajectory, gait/omega, gait/celerity and gait/winding_angle.
+
+    Listens to gait/omega_cmd and gait/winding_angle_cmd.
+    """
 
     def __init__(self, **kwargs):
         super().__init__('snake_gait', **kwargs)
-        self._declare_parameters()
+        self.parameters = NodeParameters(self, TABLE, check=self._check_parameters)
         value = self._value
-        # Ranges a descriptor cannot express (open bounds, cross-checks): ValueError.
-        self._settings = GaitNodeParams(**{name: value(name) for name in SETTING_NAMES})
-        self._settings.check_omega(value('omega'))
+        self._settings = SimpleNamespace(**{name: value(name) for name in SETTING_NAMES})
         robot = robot_params_from({
             'num_modules': value('num_modules'),
             'module_length': value('module_length'),
@@ -151,18 +180,26 @@ class GaitNode(SnakeNode):
             wave_number=value('wave_number'), direction=value('direction'))
         self._serpenoid = SerpenoidGait(robot, gait)
         self._joint_names = robot.joint_names
+        reason = winding_reason(self._serpenoid, gait.winding_angle, gait.winding_angle,
+                                gait.omega, 0.0)
+        if reason:
+            raise ValueError(reason)
 
         # φ(t), ω(t) on the node clock; created at the first clock reading.
         self._initial_omega = gait.omega
+        self._initial_winding = gait.winding_angle
         self._schedule = None
+        self._windings = None
         self._t_last = None
 
         self._trajectory_pub = self.create_publisher(
             JointTrajectory, 'joint_trajectory', TRAJECTORY_QOS)
         self._omega_pub = self.create_publisher(Float64, 'gait/omega', COMMAND_QOS)
         self._celerity_pub = self.create_publisher(Float64, 'gait/celerity', COMMAND_QOS)
+        self._winding_pub = self.create_publisher(Float64, 'gait/winding_angle', COMMAND_QOS)
         self.create_subscription(Float64, 'gait/omega_cmd', self._on_omega_cmd, COMMAND_QOS)
-        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.create_subscription(Float64, 'gait/winding_angle_cmd', self._on_winding_cmd,
+                                 COMMAND_QOS)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._timer = self.create_timer(value('publish_period'), self._publish)
         # Sim time set back (e.g. a ResetSimulation of its time): continue φ and ω from the
@@ -172,6 +209,8 @@ class GaitNode(SnakeNode):
                           on_clock_change=False),
             post_callback=self._on_time_jump)
         self.rejected_commands = 0
+        self.omega_published = None         # ω of the last gait/omega (rad/s)
+        self.diagnostics = diagnostics.Updater(self, diagnostics.GaitStatus(self))
         self.get_logger().info(
             f'serpenoid gait: omega={gait.omega:.4g} rad/s, A={self._serpenoid.amplitude:.4g} '
             f'rad, k={self._serpenoid.spatial_wavenumber:.4g} 1/m, '
@@ -180,98 +219,87 @@ class GaitNode(SnakeNode):
 
     # ------------------------------------------------------------ parameters
 
-    def _declare_parameters(self):
-        omega_max = self.declare_parameter('omega_max', SETTINGS.omega_max, float_descriptor(
-            'Largest omega accepted by parameter or gait/omega_cmd', 'rad/s',
-            from_value=0.0, to_value=OMEGA_LIMIT, read_only=True, constraints='> 0')).value
-        omega_min = self.declare_parameter('omega_min', SETTINGS.omega_min, float_descriptor(
-            'Smallest omega accepted by parameter or gait/omega_cmd (one cycle then takes '
-            '2 pi / omega_min of time)', 'rad/s', from_value=0.0, to_value=omega_max,
-            read_only=True, constraints='> 0')).value
-        self.declare_parameter('omega', GAIT.omega, float_descriptor(
-            'Temporal frequency of the serpenoid wave, live; read back: the omega the gait '
-            'is at or ramping to', 'rad/s', from_value=min(omega_min, omega_max),
-            to_value=omega_max))
-        self.declare_parameter('omega_ramp_time', SETTINGS.omega_ramp_time, float_descriptor(
-            'Time of the smoothstep ramp to a new omega, live; 0 steps omega', 's',
-            from_value=0.0, to_value=RAMP_TIME_MAX))
-        self.declare_parameter('omega_lead_time', SETTINGS.omega_lead_time, float_descriptor(
-            'Delay from an omega command to the start of its ramp, live: the trajectory '
-            'already published stays valid until then', 's', from_value=0.0,
-            to_value=RAMP_TIME_MAX))
-        self.declare_parameter('winding_angle', GAIT.winding_angle, float_descriptor(
-            'Winding angle alpha_o of the serpenoid', 'rad',
-            from_value=0.0, to_value=math.pi / 2, read_only=True, constraints='> 0'))
-        self.declare_parameter('wave_number', GAIT.wave_number, float_descriptor(
-            'Number of waves K_n along the body', '1',
-            from_value=0.0, to_value=WAVE_NUMBER_MAX, read_only=True, constraints='> 0'))
-        self.declare_parameter('direction', GAIT.direction, int_descriptor(
-            '+1: wave head to tail, robot head-first; -1: literal Eq. 16', '1',
-            from_value=-1, to_value=1, step=2, read_only=True))
-        self.declare_parameter('num_modules', ROBOT.num_modules, int_descriptor(
-            'Number of modules p (joints joint_2..joint_p)', '1',
-            from_value=2, to_value=GAIT_NUM_MODULES_MAX, read_only=True))
-        self.declare_parameter('module_length', ROBOT.module_length, float_descriptor(
-            'Module length L (k = 2 pi K_n / (p L))', 'm',
-            from_value=0.0, to_value=MODULE_LENGTH_MAX, read_only=True, constraints='> 0'))
-        self.declare_parameter('horizon', SETTINGS.horizon, float_descriptor(
-            'Time span covered by each joint_trajectory message, live', 's',
-            from_value=0.0, to_value=HORIZON_MAX, constraints='> publish_period'))
-        self.declare_parameter('num_points', SETTINGS.num_points, int_descriptor(
-            'Least number of points per joint_trajectory message, live', '1',
-            from_value=2, to_value=NUM_POINTS_MAX))
-        self.declare_parameter('max_phase_step', SETTINGS.max_phase_step, float_descriptor(
-            'Largest phase advance between two trajectory points, live', 'rad',
-            from_value=MIN_PHASE_STEP, to_value=math.pi))
-        self.declare_parameter('time_grid', SETTINGS.time_grid, bool_descriptor(
-            'points on a fixed grid of clock times and the phase origin at clock time 0, so '
-            'that every trajectory agrees with every other where they overlap (the '
-            'simulated motion does not depend on when a trajectory arrives)', read_only=True))
-        self.declare_parameter('publish_period', SETTINGS.publish_period, float_descriptor(
-            'Period of joint_trajectory, gait/omega and gait/celerity, in the node clock',
-            's', from_value=0.0, to_value=PUBLISH_PERIOD_MAX, read_only=True,
-            constraints='> 0'))
-
     def _value(self, name):
         return self.get_parameter(name).value
 
-    def _validate_parameters(self, parameters) -> SetParametersResult:
-        changed = {p.name: p.value for p in parameters}
-        try:
-            self._settings.replace(**{name: value for name, value in changed.items()
-                                      if name in SETTING_NAMES})
-            if 'omega' in changed:
-                self._settings.check_omega(changed['omega'])
-        except ValueError as error:
-            return reject(str(error))
-        return accept()
+    def _check_parameters(self, changes, current):
+        """Return the node's own reason to refuse a set (a winding angle past the joint limits)."""
+        if 'winding_angle' not in changes:
+            return None
+        return self._winding_reason(changes['winding_angle'], changes.get(
+            'amplitude_ramp_time', current['amplitude_ramp_time']))
+
+    def _winding_reason(self, alpha, ramp_time):
+        """Say why ``alpha`` is refused at the ω in use and the ω pending, or None."""
+        if self._windings is None:
+            now_alpha, omega = self._initial_winding, self._initial_omega
+        else:
+            now_alpha = self._windings.target
+            omega = self._schedule.fastest
+        omega = max(omega, float(self._value('omega')))
+        return winding_reason(self._serpenoid, now_alpha, alpha, omega, ramp_time)
 
     def _apply_parameters(self, parameters) -> None:
         for parameter in parameters:        # in order: an omega ramps by the settings so far
             if parameter.name in SETTING_NAMES:
-                self._settings = self._settings.replace(**{parameter.name: parameter.value})
+                setattr(self._settings, parameter.name, parameter.value)
             elif parameter.name == 'omega':
                 self._command_omega(float(parameter.value))
+            elif parameter.name == 'winding_angle':
+                self._command_winding(float(parameter.value))
 
     # ------------------------------------------------------------ ω commands
 
     def _on_omega_cmd(self, msg: Float64) -> None:
-        try:
-            self._settings.check_omega(msg.data)
-        except ValueError as error:
+        reason = TABLE.reason({'omega': msg.data}, self.parameters.current())
+        if reason:
             self.rejected_commands += 1
             self.get_logger().warning(
-                f'gait/omega_cmd ignored: {error} ({self.rejected_commands} ignored)',
+                f'gait/omega_cmd ignored: {reason} ({self.rejected_commands} ignored)',
                 throttle_duration_sec=2.0)
             return
         if msg.data == self._value('omega'):
             return
-        # Through the parameter, so that the omega read back is the omega in use.
-        result = self.set_parameters([Parameter('omega', Parameter.Type.DOUBLE, msg.data)])[0]
+        # Through the parameter, so that the omega read back is the omega in use (a
+        # command, not a change of the parameter by a user: not logged).
+        with self.parameters.quiet():
+            result = self.set_parameters(
+                [Parameter('omega', Parameter.Type.DOUBLE, msg.data)])[0]
         if not result.successful:
             self.rejected_commands += 1
             self.get_logger().warning(f'gait/omega_cmd ignored: {result.reason}',
                                       throttle_duration_sec=2.0)
+
+    def _on_winding_cmd(self, msg: Float64) -> None:
+        reason = (TABLE.reason({'winding_angle': msg.data}, self.parameters.current())
+                  or self._winding_reason(msg.data, self._settings.amplitude_ramp_time))
+        if reason is None and msg.data == self._value('winding_angle'):
+            return
+        if reason is None:
+            # Through the parameter, so that the angle read back is the angle in use (a
+            # command: not logged).
+            with self.parameters.quiet():
+                result = self.set_parameters([Parameter('winding_angle', Parameter.Type.DOUBLE,
+                                                        msg.data)])[0]
+            reason = None if result.successful else result.reason
+        if reason:
+            self.rejected_commands += 1
+            self.get_logger().warning(
+                f'gait/winding_angle_cmd ignored: {reason} ({self.rejected_commands} ignored)',
+                throttle_duration_sec=2.0)
+
+    def _command_winding(self, alpha: float) -> None:
+        """Ramp the amplitude to ``alpha`` from ``omega_lead_time`` after now, and publish."""
+        now = self._now()
+        if self._windings is None or now is None:
+            self._initial_winding = alpha
+            return
+        if alpha == self._windings.target:
+            return
+        settings = self._settings
+        self._windings.command(now, alpha, settings.amplitude_ramp_time,
+                               settings.omega_lead_time)
+        self._publish()
 
     def _command_omega(self, omega: float) -> None:
         """Ramp to ``omega`` from ``omega_lead_time`` after now, and publish at once."""
@@ -294,6 +322,14 @@ class GaitNode(SnakeNode):
             return None
         return now * 1e-9
 
+    @property
+    def pending_ramps(self) -> int:
+        """Return the ω ramps still running or to come (0 before the first clock reading)."""
+        now = self._now()
+        if self._schedule is None or now is None:
+            return 0
+        return self._schedule.pending_ramps(now)
+
     def _sync_clock(self, now: float) -> None:
         """Create the schedule at the first reading; follow the clock back on a restart."""
         if self._schedule is None:
@@ -301,9 +337,11 @@ class GaitNode(SnakeNode):
             if self._settings.time_grid:
                 origin = math.floor(now / TIME_GRID_ANCHOR_S) * TIME_GRID_ANCHOR_S
             self._schedule = OmegaSchedule(self._initial_omega, origin)
+            self._windings = WindingSchedule(self._initial_winding, origin)
         elif now < self._t_last:
             # The clock went back (simulator restarted): keep φ and ω, re-anchor.
             self._schedule.rebase(self._t_last, now, self._settings.omega_ramp_time)
+            self._windings.rebase(self._t_last, now, self._settings.amplitude_ramp_time)
         self._t_last = now
 
     def _spacing(self, omega_now: float) -> float:
@@ -320,6 +358,7 @@ class GaitNode(SnakeNode):
         now = self.get_clock().now().nanoseconds * 1e-9     # 0 after a reset to time 0
         before = now - jump.delta.nanoseconds * 1e-9
         self._schedule.rebase(before, now, self._settings.omega_ramp_time)
+        self._windings.rebase(before, now, self._settings.amplitude_ramp_time)
         self._t_last = now
         self._publish()
 
@@ -332,6 +371,7 @@ class GaitNode(SnakeNode):
         now = now_time.nanoseconds * 1e-9
         self._sync_clock(now)
         self._schedule.forget_before(now)
+        self._windings.forget_before(now)
         _, omega, _ = self._schedule.sample(now)
         msg = JointTrajectory()
         if self._settings.time_grid:
@@ -341,12 +381,14 @@ class GaitNode(SnakeNode):
             durations = [divmod(int(offset), 1_000_000_000) for offset in offsets_ns]
         else:
             times = horizon_times(self._schedule, now, self._settings.horizon,
-                                  self._spacing(float(omega)))
+                                  self._spacing(float(omega)), self._windings)
             absolute = now + times
             msg.header.stamp = now_time.to_msg()
             durations = None
         phases, omegas, omega_dots = self._schedule.sample(absolute)
-        q, qd, qdd = self._serpenoid.joint_motion(phases, omegas, omega_dots)  # Eqs. 16-18
+        windings = self._windings.sample(absolute)
+        q, qd, qdd = self._serpenoid.joint_motion(phases, omegas, omega_dots,  # Eqs. 16-18
+                                                  winding=windings)
 
         msg.joint_names = self._joint_names
         points = []
@@ -363,9 +405,10 @@ class GaitNode(SnakeNode):
         msg.points = points
         self._trajectory_pub.publish(msg)
 
-        omega = float(omegas[0])
+        omega = self.omega_published = float(omegas[0])
         self._omega_pub.publish(Float64(data=omega))
         self._celerity_pub.publish(Float64(data=self._serpenoid.celerity(omega)))   # Eq. 13
+        self._winding_pub.publish(Float64(data=float(windings[0][0])))
 
 
 def main(args=None):

@@ -22,14 +22,14 @@ at start-up. SIGINT and SIGTERM close the bag (MCAP summary and metadata.yaml).
 
 import importlib
 
-from rcl_interfaces.msg import ParameterDescriptor
-from rcl_interfaces.msg import ParameterType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy
 from rclpy.qos import HistoryPolicy
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
+from snake_ros.nodes.param_table import NodeParameters
+from snake_ros.nodes.parameters import RECORDER
 from snake_ros.nodes.qos import STATE_HISTORY_DEPTH
 from snake_ros.runtime.bag import BagWriter
 from snake_ros.runtime.bag import check_new_bag_dir
@@ -68,26 +68,19 @@ class RecorderNode(Node):
     """
     Subscribes to ``topics`` and writes every message into the bag at ``output``.
 
-    Topics in ``tapped`` (resolved names) are not subscribed to: their messages come
+    Topics in ``tapped`` (names as their publisher gives them, in this node's namespace
+    and remappings) are not subscribed to: their messages come
     through :meth:`record`, from a publisher in this process (bringup --record: the
     simulator's outputs hand over the bytes they publish).
     """
 
     def __init__(self, tapped=(), **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        self.declare_parameter('output', '', ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING, read_only=True,
-            description='bag directory to create (must not exist)'))
-        self.declare_parameter('topics', list(PACKAGE_TOPICS), ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description='topics to record, relative to the namespace (default: all of the '
-                        'package)'))
-        self.declare_parameter('custom_data', [''], ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description='KEY=VALUE entries for custom_data of metadata.yaml'))
+        self.parameters = NodeParameters(self, RECORDER)
+        tapped = {self.resolve_topic_name(name) for name in tapped}
         output = self.get_parameter('output').value
         custom = {}
-        for entry in self.get_parameter('custom_data').value:
+        for entry in self.get_parameter('custom_data').value or ():
             if entry:
                 key, sep, value = entry.partition('=')
                 if not sep or not key:
@@ -104,7 +97,7 @@ class RecorderNode(Node):
         self._subscriptions_by_topic = {}
         self._unknown = []              # resolved names whose type discovery must give
         self._refused = set()           # topics whose type the bag cannot describe
-        for name in self.get_parameter('topics').value:
+        for name in self.get_parameter('topics').value or sorted(PACKAGE_TOPICS):
             resolved = self.resolve_topic_name(name)
             msgtype = PACKAGE_TOPICS.get(name) or PACKAGE_TOPICS.get(resolved.lstrip('/'))
             if name == '/clock' or resolved == '/clock':

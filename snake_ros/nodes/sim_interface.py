@@ -31,7 +31,6 @@ says so in one warning (/tf is one of the outputs, snake_ros.nodes.sim_outputs).
 import numpy as np
 
 from snake_ros.nodes import sim_entity
-from snake_ros.nodes import sim_parameters
 from snake_ros.nodes.qos import FEEDBACK_QOS
 from snake_ros.nodes.sim_entity import ENTITY
 from snake_ros.nodes.sim_outputs import stamp_of
@@ -65,7 +64,6 @@ class SimInterface:
         self._stopped_at = None          # sim time at which STOPPED was entered, or None
         self.available = False
         logger = node.get_logger()
-        sim_parameters.declare_start_paused(node)
 
         types, reason = _import_interfaces()
         if types is None:

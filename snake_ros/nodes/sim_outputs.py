@@ -125,8 +125,9 @@ class SimOutputs:
     """
 
     def __init__(self, node, sim, odom_frame, head_frame, *, visualization_every,
-                 publish_clock):
+                 publish_clock, frame_prefix=''):
         self._node = node
+        self._frame_prefix = frame_prefix
         self._sim = sim
         self._odom_frame = odom_frame
         self._head_frame = head_frame
@@ -168,7 +169,8 @@ class SimOutputs:
     def publish_description(self, joint_limit: float) -> None:
         """robot_description: the URDF of the robot in force, joint limits ±joint_limit rad."""
         out = self._description
-        out.msg = String(data=robot_urdf(self._sim.robot, joint_limit))
+        out.msg = String(data=robot_urdf(self._sim.robot, joint_limit,
+                                         frame_prefix=self._frame_prefix))
         out.refresh(self.record is not None)
         out.subscribed = True           # latched: for subscribers that come later too
         out.send((0, 0), self.record)

@@ -55,6 +55,7 @@ class StopFlag:
     def __init__(self, at_once: bool = True):
         self.signal = None          # the first stop signal received, or None
         self._at_once = at_once     # a second signal raises KeyboardInterrupt
+        self.interrupt = False      # the first signal raises KeyboardInterrupt too
         self._previous = {}
 
     @property
@@ -75,11 +76,13 @@ class StopFlag:
             raise Stopped(self.signal)
 
     def _handle(self, signum, frame):
-        if self.signal is not None:
-            if self._at_once:
-                raise KeyboardInterrupt     # a second signal: stop at once
-            return
-        self.signal = signum
+        again = self.signal is not None
+        if not again:
+            self.signal = signum
+        # A second signal stops at once; so does the first one while ``interrupt`` is
+        # true (a blocking call that cannot look at the flag, e.g. connecting).
+        if self.interrupt or (again and self._at_once):
+            raise KeyboardInterrupt
 
     def install(self) -> 'StopFlag':
         """Put the handlers in (main thread only); ``restore`` puts the old ones back."""
