@@ -30,6 +30,7 @@ holds the joints as docs/model.md §8 says. Before the first trajectory it never
 (the joints hold q = 0, straight).
 """
 
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock
 from rclpy.clock import ClockType
 from snake_ros.model.dynamics import SnakeSimulation
@@ -120,8 +121,12 @@ class SimulatorNode(ros_common.SnakeNode):
                 get('visualization_rate'), self.pacer.period), frame_prefix=prefix)
         self.outputs.record = record      # bringup --record: the bag writer's record
         self.outputs.publish_description(get('joint_limit'))
+        # The trajectories have a callback group of their own: a stepping service in
+        # progress (a coroutine, which keeps the node's default group busy until it
+        # returns) lets the executor hand them over between its blocks of steps.
         self.create_subscription(
-            JointTrajectory, 'joint_trajectory', self.receive_trajectory, TRAJECTORY_QOS)
+            JointTrajectory, 'joint_trajectory', self.receive_trajectory, TRAJECTORY_QOS,
+            callback_group=MutuallyExclusiveCallbackGroup())
         self.create_service(Empty, 'reset_simulation', self._on_reset)
         self.create_service(Empty, 'pause_physics', self._on_pause)
         self.create_service(Empty, 'unpause_physics', self._on_unpause)
