@@ -222,7 +222,8 @@ def test_snake_adapt_stop_signal_keeps_the_finished_cycles(tmp_path):
     lines = text.strip().splitlines()
     assert len(lines) == 1 and 'stopped by SIGTERM while running' in lines[0], text
     rows = (out / 'adapt.csv').read_text().strip().splitlines()
-    assert rows[0] == 'time_s,omega_rad_s,celerity_m_s,v1x_m_s,slip_percent,mu_s_head,state'
+    assert rows[0] == ('time_s,omega_rad_s,celerity_m_s,v1x_m_s,slip_percent,mu_s_head,state,'
+                       'winding_angle_rad,com_speed_m_s')
     assert 1 < len(rows) < 100001
     assert f'the {len(rows) - 1} cycles that finished' in lines[0]
     assert (out / 'adapt.png').stat().st_size > 10000

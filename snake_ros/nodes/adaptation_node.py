@@ -55,7 +55,7 @@ STRATEGY_PARAMETERS = ('strategy', 'omega_start', 'omega_min', 'omega_max')
 class AdaptationNode(ros_common.SnakeNode):
     """Publishes slip_factor once per cycle and, when enabled, gait/omega_cmd."""
 
-    def __init__(self, **kwargs):
+    def __init__(self, *, state_in_process=False, **kwargs):
         super().__init__('snake_adaptation', **kwargs)
         self.parameters = NodeParameters(self, TABLE, check=self._strategy_reason)
         values = self.parameters.values
@@ -83,12 +83,14 @@ class AdaptationNode(ros_common.SnakeNode):
         self._cmd_pub = self.create_publisher(Float64, 'gait/omega_cmd', COMMAND_QOS)
         self._winding_pub = self.create_publisher(Float64, 'gait/winding_angle_cmd',
                                                   COMMAND_QOS)
-        # odom is taken serialized (raw): only its stamp and twist.linear.x are read.
-        self.create_subscription(Odometry, 'odom', self._on_odom, ODOM_MEASURE_QOS, raw=True)
+        if not state_in_process:
+            # odom is taken serialized (raw): only its stamp and twist.linear.x are read.
+            self.create_subscription(Odometry, 'odom', self._on_odom, ODOM_MEASURE_QOS,
+                                     raw=True)
+            self.create_subscription(PointStamped, 'com', self._on_com, STATE_QOS)
         self.create_subscription(Float64, 'gait/omega', self._on_omega, COMMAND_QOS)
         self.create_subscription(Float64, 'gait/celerity', self._on_celerity, COMMAND_QOS)
         self.create_subscription(Float64, 'gait/winding_angle', self._on_winding, COMMAND_QOS)
-        self.create_subscription(PointStamped, 'com', self._on_com, STATE_QOS)
         self.add_post_set_parameters_callback(self._apply_parameters)
         if self._enabled:
             self._start_adapting()
@@ -259,6 +261,19 @@ class AdaptationNode(ros_common.SnakeNode):
         if self._omega is None or self._celerity is None or self._gait_seen is None:
             return False
         return self._now() - self._gait_seen <= self._gait_timeout
+
+    def take_state(self, simulator_outputs) -> None:
+        """
+        Take odom and com from ``simulator_outputs`` (SimOutputs) in this process.
+
+        bringup does so (with ``state_in_process``): one executor serves all its nodes and
+        takes one message per subscription per turn, while the simulator publishes many
+        periods per turn at real_time_factor 0, so odom over the graph would fall behind.
+        """
+        simulator_outputs.deliver(odom=self._on_odom_message, com=self._on_com)
+
+    def _on_odom_message(self, msg: Odometry) -> None:
+        self._on_odom_samples(((to_seconds(msg.header.stamp), msg.twist.twist.linear.x),))
 
     def _on_odom(self, data: bytes) -> None:
         sample = odometry_stamp_and_forward_speed(data)

@@ -20,7 +20,10 @@ namespaces run side by side on one domain.
 ``--record DIR`` writes a rosbag2 bag (MCAP) of all of the package's topics into DIR,
 which must not exist. The bag writer is in this process: the simulator hands it the
 bytes of each message it publishes (from the first period on), and a recorder node,
-snake_recorder, subscribes to the other nodes' topics. ``--console`` serves the live
+snake_recorder, subscribes to the other nodes' topics. The adaptation takes odom and com
+from the simulator in-process too (SimOutputs.deliver): one executor serves the nodes,
+and it takes one message per subscription per turn while the simulator publishes many
+periods per turn at real_time_factor 0. ``--console`` serves the live
 page of snake-console (snake_ros.nodes.console_node) from this process, on 127.0.0.1
 and ``--port``.
 
@@ -83,9 +86,17 @@ def node_factories(config_path: str, record=None):
 
     def simulator():
         recorder = built.get('recorder')
-        return SimulatorNode(defaults=defaults('snake_simulator'),
-                             parameter_overrides=forced('publish_clock', True),
-                             record=recorder.record if recorder is not None else None)
+        built['simulator'] = SimulatorNode(
+            defaults=defaults('snake_simulator'),
+            parameter_overrides=forced('publish_clock', True),
+            record=recorder.record if recorder is not None else None)
+        return built['simulator']
+
+    def adaptation():
+        node = AdaptationNode(defaults=defaults('snake_adaptation'), state_in_process=True,
+                              parameter_overrides=forced('use_sim_time', True))
+        node.take_state(built['simulator'].outputs)
+        return node
 
     def recorder():
         from .recorder_node import RecorderNode
@@ -96,8 +107,7 @@ def node_factories(config_path: str, record=None):
     factories = [simulator,
                  lambda: GaitNode(defaults=defaults('snake_gait'),
                                   parameter_overrides=forced('use_sim_time', True)),
-                 lambda: AdaptationNode(defaults=defaults('snake_adaptation'),
-                                        parameter_overrides=forced('use_sim_time', True))]
+                 adaptation]
     return ([recorder] if record is not None else []) + factories
 
 

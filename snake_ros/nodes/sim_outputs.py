@@ -4,8 +4,10 @@ What ``snake_simulator`` publishes: robot state, /clock, /tf and robot_descripti
 Each output is a message built once, whose numbers are set each period; it is
 serialized once (``rclpy.serialization.serialize_message``), published as bytes and,
 when the simulator records (``bringup --record``), handed to the bag writer as the
-same bytes. A topic that has no subscribers and is not recorded costs nothing: its
-message is not even filled. joint_states, odom, com, /tf and /clock follow every
+same bytes. In bringup the adaptation node takes odom and com from here, in-process
+(``deliver``: the message itself, each period, before anything else sees it). A topic
+that has no subscribers, is not recorded and not delivered costs nothing: its message is
+not even filled. joint_states, odom, com, /tf and /clock follow every
 publish period; module_poses and markers, ten times bigger than odom and meant for
 eyes, every ``visualization_every`` periods only. /clock goes out at most every
 CLOCK_MIN_WALL_S of wall time between forced ones.
@@ -77,9 +79,10 @@ class Output:
     """
     One topic of the simulator: its publisher and the message it sends.
 
-    ``wanted`` (set by ``SimOutputs.refresh``): it has a subscriber or is recorded.
-    ``send()`` serializes the message, publishes the bytes to the subscribers and gives
-    them to ``record(topic, msgtype, data, stamp_ns)`` when the simulator records.
+    ``wanted`` (set by ``SimOutputs.refresh``): it has a subscriber, is recorded or is
+    delivered. ``send()`` hands the message to ``local`` (a callback in this process, or
+    None), serializes it, publishes the bytes to the subscribers and gives them to
+    ``record(topic, msgtype, data, stamp_ns)`` when the simulator records.
     """
 
     def __init__(self, node, msg_type, topic, qos, msg=None):
@@ -89,13 +92,18 @@ class Output:
         self.msg = msg
         self.subscribed = False
         self.wanted = False
+        self.local = None
 
     def refresh(self, recording: bool) -> bool:
         self.subscribed = self.publisher.get_subscription_count() > 0
-        self.wanted = self.subscribed or recording
+        self.wanted = self.subscribed or recording or self.local is not None
         return self.wanted
 
     def send(self, stamp, record=None) -> None:
+        if self.local is not None:
+            self.local(self.msg)
+        if not self.subscribed and record is None:
+            return
         data = serialize_message(self.msg)
         if self.subscribed:
             self.publisher.publish(data)
@@ -165,6 +173,11 @@ class SimOutputs:
         return [o for o in (self._description, self._clock, self._joints, self._odom,
                             self._com, self._tf, self._poses, self._markers)
                 if o is not None]
+
+    def deliver(self, odom=None, com=None) -> None:
+        """Hand each odom and com message to these callbacks, in this process (None: stop)."""
+        self._odom.local, self._com.local = odom, com
+        self.refresh()
 
     def publish_description(self, joint_limit: float) -> None:
         """robot_description: the URDF of the robot in force, joint limits ±joint_limit rad."""
