@@ -25,7 +25,7 @@ CHECK_PERIOD_S = 1.0
 
 
 def ros_arguments(argv) -> list:
-    """The ROS arguments of ``argv[1:]``: ``--ros-args`` opens a section, ``--`` closes it."""
+    """Return the ROS arguments of ``argv[1:]`` (from ``--ros-args`` to ``--``)."""
     ros, inside = [], False
     for token in list(argv)[1:]:
         if token == '--ros-args':
@@ -38,7 +38,7 @@ def ros_arguments(argv) -> list:
 
 
 def namespace_of(argv) -> str:
-    """The namespace that ``-r __ns:=NS`` (or ``-r NODE:__ns:=NS``) in ``argv`` gives, or /."""
+    """Return the namespace that ``-r [NODE:]__ns:=NS`` in ``argv`` gives, or /."""
     namespace = '/'
     ros = ros_arguments(argv)
     for flag, value in zip(ros, ros[1:]):
