@@ -49,7 +49,10 @@ except ImportError as error:
     sys.exit(f"{name}: {{error}}; source the workspace first: . install/setup.bash (in a "
              "snake_ros checkout: . scripts/ros_env.sh)")
 sys.argv[0] = "{name}"
-sys.exit(main())' "$@"
+code = main()
+for stop in (signal.SIGINT, signal.SIGTERM):    # done: a signal now changes nothing
+    signal.signal(stop, signal.SIG_IGN)
+sys.exit(code)' "$@"
 """
 
 
