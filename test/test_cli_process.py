@@ -242,11 +242,11 @@ def test_snake_adapt_stop_signal_during_the_reference_sweep(tmp_path, signum):
             env=node_environment(domain), stdout=log, stderr=subprocess.STDOUT)
         try:
             # adapt.csv is written just before the reference sweep (three μ of about 180
-            # steady cells: about 20 s here)
+            # steady cells in a batch: about 4 s here, lightly loaded)
             wait_until(lambda: (out / 'adapt.csv').exists() or process.poll() is not None,
                        120.0, 'adapt.csv')
             assert process.poll() is None, (tmp_path / 'log').read_text()
-            time.sleep(4.0)        # past the kernels' warm-up, into the cells
+            time.sleep(1.5)        # into the sweep (its warm-up or its cells)
             assert process.poll() is None, (tmp_path / 'log').read_text()
             process.send_signal(signum)
             code = process.wait(timeout=60.0)
