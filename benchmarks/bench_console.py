@@ -16,6 +16,7 @@ round in turn (``--rounds``) so that the machine's load falls on both alike.
 - the console's ratios: with the console over without it, in one run.
 
 Usage:  .venv/bin/python benchmarks/bench_console.py [--duration 15] [--warmup 5] [--rounds 2]
+                                                     [--rtf 0 1]
 """
 
 import argparse
@@ -111,20 +112,22 @@ def main():
     parser.add_argument('--duration', type=float, default=15.0, help='measured wall s per run')
     parser.add_argument('--warmup', type=float, default=5.0, help='wall s before measuring')
     parser.add_argument('--rounds', type=int, default=2, help='runs of each mode')
+    parser.add_argument('--rtf', type=float, nargs='+', default=[0.0, 1.0],
+                        help='real_time_factor values to run (default 0 1)')
     options = parser.parse_args()
     print(f'load average before: {os.getloadavg()[0]:.2f}; {options.rounds} rounds of '
           f'{options.duration:g} s (after {options.warmup:g} s)', flush=True)
     results = {}
     with reserved_domain() as domain:
         for _ in range(options.rounds):
-            for rtf in (0.0, 1.0):
+            for rtf in options.rtf:
                 for console in (False, True):
                     figures = run(domain, rtf, console, options.duration, options.warmup)
                     results.setdefault((rtf, console), []).append(figures)
                     print(f'  real_time_factor {rtf:g} {"with console" if console else "alone":12}'
                           f' achieved {figures[0]:8.2f}x  CPU {figures[1]:5.1f} %'
                           + (f'  page fetches {figures[2]}' if console else ''), flush=True)
-    for rtf in (0.0, 1.0):
+    for rtf in options.rtf:
         def median(console, pick):
             return statistics.median(pick(f) for f in results[(rtf, console)])
         alone, joined = (median(c, lambda f: f[0]) for c in (False, True))

@@ -9,8 +9,8 @@ The node joins the robot of its namespace over the ROS graph (``snake_simulator`
 with no outside asset) from the standard library's HTTP server. Everything it shows and
 changes goes through the interfaces any ROS client uses:
 
-- shown: ``markers`` (modules, wheels, head) and the head's trail, ``/clock`` (sim time
-  and the real-time factor achieved over the last seconds of wall time), the simulation
+- shown: the robot (modules, wheels, head) and the head's trail, sim time and the
+  real-time factor achieved over the last seconds of wall time, the simulation
   state (``~/get_simulation_state``), ``slip_factor`` with ``gait/omega`` and
   ``gait/celerity`` per completed cycle, the parameters in force (``mu_s``, ``mu_k``,
   ``real_time_factor``, ``friction_zones.*``, ``omega``, ``enabled``, ``strategy``,
@@ -22,11 +22,18 @@ changes goes through the interfaces any ROS client uses:
   interface types are not built (no step then).
 
 It is cheap by construction: the node has an executor of its own on a thread that
-wakes WAKE_PERIOD_S of wall time apart (sooner while a request of the page waits),
-its state subscriptions keep one sample, so the robot's rate of publishing does not
-set the console's work, and it subscribes to ``markers`` (which the simulator computes
-only for a subscriber) only while a page is open. In ``bringup --console`` that thread runs beside
-bringup's executor in the same process and context.
+wakes WAKE_PERIOD_S of wall time apart (sooner while a request of the page waits), and
+its state subscriptions keep one sample, so the robot's rate of publishing does not set
+the console's work. Where the robot and sim time come from depends on how it runs:
+
+- ``snake-console`` (its own process): ``markers`` and ``/clock``; it subscribes to
+  ``markers``, which the simulator computes only for a subscriber, only while a page is
+  open;
+- ``bringup --console`` (the robot's process and context): a SimulatorTap reads the
+  simulator's sim time, pose and joint angles in place at each wake of the console's
+  thread, so the simulator publishes nothing more for the console (no ``markers``, no
+  other ``/clock`` reader); the parameters, services and the other topics go over the
+  graph as from another process.
 """
 
 import argparse
@@ -52,6 +59,7 @@ from visualization_msgs.msg import MarkerArray
 
 from . import console_server
 from ..control.strategy import STRATEGIES
+from ..model.dynamics import module_frames
 from ..model.separation import SEPARATION_THRESHOLD_PP
 
 NODE_NAME = 'snake_console'
@@ -95,6 +103,46 @@ def _value(msg):
     }.get(kind, lambda: None)()
 
 
+class SimulatorTap:
+    """
+    The simulator's sim time and shape, read in its own process (``bringup --console``).
+
+    A read takes the simulator's lock (held by its tick for at most one tick budget)
+    only to copy t, the pose and the joint angles; the shape is computed outside it.
+    The simulator does nothing for the console: nothing to publish, nothing to fill.
+    """
+
+    def __init__(self, simulator):
+        self._pacer = simulator.pacer
+
+    def read(self, shape=True):
+        """(sim time s, body points, wheel centres); the points are None unless ``shape``."""
+        pacer = self._pacer
+        with pacer.lock:
+            sim = pacer.sim
+            t = sim.t
+            if not shape:
+                return t, None, None
+            pose, q, robot = sim.pose, sim.q.copy(), sim.robot
+        return (t, *shape_points(pose, q, robot.module_length, robot.contact_offset))
+
+
+def shape_points(pose, q, module_length, contact_offset):
+    """
+    The robot as the ``markers`` topic draws it: body and wheels, lists of [x, y] (m).
+
+    The body runs through the module frames' origins P_1..P_p (P_1 is the nose) and ends
+    one module length behind P_p; the wheels are the module centres G_j.
+    """
+    origins, headings, centres = module_frames(pose, q, module_length, contact_offset)
+    x, y = origins[-1].tolist()
+    heading = float(headings[-1])
+    tail = [x + module_length * math.cos(heading), y + module_length * math.sin(heading)]
+    body = [[round(x, 4), round(y, 4)] for x, y in [*origins.tolist(), tail]]
+    wheels = [[round(x, 4), round(y, 4)] for x, y in centres.tolist()]
+    return body, wheels
+
+
 def _interfaces():
     """simulation_interfaces' msg and srv modules, or None where they are not built."""
     try:
@@ -107,8 +155,9 @@ def _interfaces():
 class ConsoleNode(Node):
     """The ROS side of the console: what the page shows, and the requests it makes."""
 
-    def __init__(self, **kwargs):
+    def __init__(self, tap=None, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
+        self.tap = tap                   # a SimulatorTap in the simulator's process
         self.lock = threading.Lock()
         self.progress = 0                # new work done (the wake loop stops when idle)
         self.taken = set()               # LATEST topics taken in this wake
@@ -146,7 +195,8 @@ class ConsoleNode(Node):
             self._std = {action: self.create_client(Empty, name) for action, name in (
                 ('pause', 'pause_physics'), ('play', 'unpause_physics'),
                 ('reset', 'reset_simulation'))}
-        self.create_subscription(Clock, '/clock', self._on_clock, LATEST)
+        if tap is None:
+            self.create_subscription(Clock, '/clock', self._on_clock, LATEST)
         self._markers = None             # subscribed only while a page is open
         self.last_view = -math.inf       # wall time the page last asked for the state
         self.create_subscription(Float64, 'gait/omega', self._on_omega, LATEST)
@@ -177,8 +227,10 @@ class ConsoleNode(Node):
 
     def _on_clock(self, msg):
         self._fresh('clock')
+        self._add_clock(msg.clock.sec + msg.clock.nanosec * 1e-9)
+
+    def _add_clock(self, sim):
         now = time.monotonic()
-        sim = msg.clock.sec + msg.clock.nanosec * 1e-9
         with self.lock:
             if self._clock and sim < self._clock[-1][1]:
                 self._clock = []          # time went back: another run
@@ -195,6 +247,9 @@ class ConsoleNode(Node):
                 body = [[round(p.x, 4), round(p.y, 4)] for p in marker.points]
             elif marker.ns == 'snake' and marker.id == 1:
                 wheels = [[round(p.x, 4), round(p.y, 4)] for p in marker.points]
+        self._add_shape(body, wheels)
+
+    def _add_shape(self, body, wheels):
         with self.lock:
             if wheels:
                 self._wheels = wheels
@@ -242,9 +297,14 @@ class ConsoleNode(Node):
     def tick(self):
         """Look for the robot and read its parameters and state (at most every period)."""
         now = time.monotonic()
-        # The simulator computes markers only for a subscriber: take them while watched.
         watched = now - self.last_view < WATCH_TIMEOUT_S
-        if watched and self._markers is None:
+        if self.tap is not None:
+            t, body, wheels = self.tap.read(shape=watched)
+            self._add_clock(t)
+            if watched:
+                self._add_shape(body, wheels)
+        # The simulator computes markers only for a subscriber: take them while watched.
+        elif watched and self._markers is None:
             self._markers = self.create_subscription(MarkerArray, 'markers',
                                                      self._on_markers, LATEST)
         elif not watched and self._markers is not None:
@@ -458,9 +518,16 @@ class Console:
         self._thread = None
         self._stop = threading.Event()
 
-    def start(self, context=None, namespace=None):
-        """Build the node in ``context`` and start its thread and the HTTP server's."""
+    def start(self, context=None, namespace=None, simulator=None):
+        """
+        Build the node in ``context`` and start its thread and the HTTP server's.
+
+        ``simulator``: the SimulatorNode of this process (``bringup --console``), which the
+        console then reads in place rather than over ``markers`` and ``/clock``.
+        """
         kwargs = {'context': context}
+        if simulator is not None:
+            kwargs['tap'] = SimulatorTap(simulator)
         if namespace is not None:
             kwargs['namespace'] = namespace
         self.node = ConsoleNode(**kwargs)
