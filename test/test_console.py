@@ -7,6 +7,7 @@ how to install it.
 """
 
 import json
+import math
 import os
 import shutil
 import signal
@@ -170,6 +171,34 @@ def test_bringup_console_joins_and_sets_through_the_parameter_service(domain):
         assert answer['ok'] is False and 'DOUBLE' in answer['reason']   # rclpy's own reason
         status, answer = _request(_base(url) + '/api/action', {'action': 'step', 'steps': 0})
         assert answer['ok'] is False and 'steps' in answer['reason']
+
+        # The robot drawn in bringup's process (read in place, not from markers) is the
+        # one odom reports: nose at odom's position, modules module_length apart.
+        from nav_msgs.msg import Odometry
+        odom = test.subscribe('odom', Odometry, keep=4)
+        test.spin_until(lambda: odom.count > 0, START_TIMEOUT, 'odom')
+        status, answer = _request(_base(url) + '/api/action', {'action': 'pause'})
+        assert answer['ok'] is True, answer
+        test.spin_for(1.0)
+        pose = odom.last.pose.pose.position
+        state = _wait_state(url, lambda s: s['state'] == 'paused', 'paused')
+        at = state['sim_time']
+        state = _wait_state(url, lambda s: s['sim_time'] == at and len(s['body']) == 11 and
+                            len(s['wheels']) == 10, 'the robot drawn while paused')
+        assert abs(at - (odom.last.header.stamp.sec + odom.last.header.stamp.nanosec * 1e-9)) \
+            < 1e-6
+        assert math.dist(state['body'][0], (pose.x, pose.y)) < 1e-4
+        assert state['trail'][-1] == state['body'][0]
+        length = sim.get_one('module_length')
+        for a, b, wheel in zip(state['body'], state['body'][1:], state['wheels']):
+            assert abs(math.dist(a, b) - length) < 2e-4
+            # each module's wheel pair sits on it, between its two ends
+            assert math.dist(a, wheel) + math.dist(wheel, b) - length < 3e-4
+        status, answer = _request(_base(url) + '/api/action', {'action': 'play'})
+        assert answer['ok'] is True, answer
+        moving = _wait_state(url, lambda s: s['sim_time'] > at + 0.5 and
+                             s['rtf'] is not None and s['rtf'] > 0.0, 'sim time going on')
+        assert moving['body'][0] != state['body'][0]
     finally:
         test.close()
         assert bringup.stop() == 0, bringup.stderr()
