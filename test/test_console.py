@@ -416,3 +416,33 @@ def test_console_page_in_a_browser(domain, tmp_path):
         test.close()
         codes = [console.stop()] + ([bringup.stop()] if bringup is not None else [])
     assert codes == [0] * len(codes), console.stderr()
+
+
+# ----------------------------------------------------------------- in process
+
+def test_adaptation_status_is_taken_from_its_own_robot_only(context):
+    """/diagnostics: the status named after this namespace's snake_adaptation, no other."""
+    diagnostic_msgs = pytest.importorskip('diagnostic_msgs.msg')
+    from snake_ros.nodes.console_node import ConsoleNode
+
+    def array(name, state, plateau):
+        return diagnostic_msgs.DiagnosticArray(status=[diagnostic_msgs.DiagnosticStatus(
+            name=name, message=f'slip 5 % ({state})', values=[
+                diagnostic_msgs.KeyValue(key='state', value=state),
+                diagnostic_msgs.KeyValue(key='plateau', value=plateau)])])
+
+    node = ConsoleNode(context=context, namespace='/a')
+    try:
+        node._on_diagnostics(array('snake_adaptation', 'bisect', '4.5'))
+        node._on_diagnostics(array('b/snake_adaptation', 'bisect', '4.5'))
+        assert node.snapshot()['adaptation'] == {}
+        node._on_diagnostics(array('a/snake_adaptation', 'hold', '3.25'))
+        state = node.snapshot()
+        assert state['adaptation']['state'] == 'hold'
+        assert state['adaptation']['message'] == 'slip 5 % (hold)'
+        assert state['plateau'] == 3.25
+        node._on_diagnostics(array('/a/snake_adaptation', 'no_grip', '-'))
+        state = node.snapshot()
+        assert state['adaptation']['state'] == 'no_grip' and state['plateau'] is None
+    finally:
+        node.destroy_node()

@@ -281,9 +281,10 @@ class ConsoleNode(Node):
 
     def _on_diagnostics(self, msg):
         self.progress += 1
+        # Named after the node: its full name, with or without the leading slash.
+        wanted = self.robot['snake_adaptation'].lstrip('/')
         for status in msg.status:
-            if status.name.rstrip('/').split('/')[-1].split(':')[-1].strip() == \
-                    'snake_adaptation' or status.name == self.robot['snake_adaptation']:
+            if status.name.lstrip('/') == wanted:
                 with self.lock:
                     self._adaptation_status = {v.key: v.value for v in status.values}
                     self._adaptation_status['message'] = status.message
