@@ -29,7 +29,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
 
-from install_env import source_install_setup  # noqa: E402
+from conftest import source_install_setup  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter, parameter_value_to_python  # noqa: E402
@@ -178,6 +178,41 @@ def _endpoint_qos(infos, depth):
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=(DurabilityPolicy.TRANSIENT_LOCAL if transient
                     else DurabilityPolicy.VOLATILE))
+
+
+class Harness:
+    """
+    A node under test in this process, a tester node beside it, one executor.
+
+    ``node`` (made in ``context`` by the test) and ``self.tester`` spin together;
+    ``clock_pub`` publishes /clock for a node on sim time.  A test adds its publishers and
+    recorders on ``self.tester``.  Waits poll ``spin_once`` until a deadline.
+    """
+
+    def __init__(self, context, node, tester_name, spin_step=0.01):
+        from rosgraph_msgs.msg import Clock
+        from snake_ros.nodes.qos import CLOCK_QOS
+        self.node = node
+        self.spin_step = spin_step
+        self.tester = rclpy.create_node(tester_name, context=context)
+        self.clock_pub = self.tester.create_publisher(Clock, '/clock', CLOCK_QOS)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.tester)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.tester.destroy_node()
+
+    def run_until(self, condition, timeout=10.0):
+        """Spin until ``condition()`` holds or ``timeout`` s pass; return ``condition()``."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if condition():
+                return True
+            self.executor.spin_once(timeout_sec=self.spin_step)
+        return condition()
 
 
 class TestNode:

@@ -213,8 +213,12 @@ def main(argv=None) -> int:
                      f'{MAX_CELLS_UNASKED:,}: add --yes to run them (or --dry-run to see '
                      'the estimate only)')
     stop = StopRequest()
+    connecting = []        # [True] while connecting to --scheduler: a stop signal stops at once
 
     def request_stop(signum, frame):
+        if connecting:
+            stop.signal = signum
+            raise KeyboardInterrupt
         if stop.requested:               # a second Ctrl-C: stop now, the journal is whole
             raise KeyboardInterrupt
         stop.signal = signum
@@ -230,14 +234,29 @@ def main(argv=None) -> int:
             if done_before:
                 print(f'{parser.prog}: resuming, {done_before} of {study.grid.num_cells} cells '
                       'already done', flush=True)
+            where = args.scheduler or 'the local cluster'
+            if args.scheduler:
+                connecting.append(True)
             try:
+                if connecting and stop.requested:     # a stop signal before this block
+                    raise KeyboardInterrupt
                 runner = _runner(args)
                 runner.wait_for_workers()
             except (OSError, TimeoutError) as error:
-                where = args.scheduler or 'the local cluster'
                 print(f'{parser.prog}: {where}: cannot run tasks there: {type(error).__name__}: '
                       f"{str(error).splitlines()[0] if str(error) else ''}", file=sys.stderr)
                 return 1
+            except ImportError as error:
+                print(f"{parser.prog}: {where}: needs Dask's distributed package "
+                      f'(requirements-test.txt installs it): {error}', file=sys.stderr)
+                return 1
+            except KeyboardInterrupt:
+                signum = stop.signal or signal.SIGINT
+                print(f'{parser.prog}: stopped by {signal.Signals(signum).name} while '
+                      f'connecting to {where}; nothing was run', file=sys.stderr)
+                return 128 + signum
+            finally:
+                connecting.clear()
             try:
                 stats = study.run(runner, journal, stop, progress=not args.no_progress,
                                   batch=args.batch)
