@@ -172,6 +172,15 @@ def test_bringup_console_joins_and_sets_through_the_parameter_service(domain):
         status, answer = _request(_base(url) + '/api/action', {'action': 'step', 'steps': 0})
         assert answer['ok'] is False and 'steps' in answer['reason']
 
+        # Values set from outside show within a second (read in place in bringup's process).
+        sim.set('mu_s', 0.55)
+        ParameterClient(test, '/snake_gait').set('omega', 2.5)
+        ParameterClient(test, '/snake_adaptation').set('enabled', False)
+        latest = _wait_state(url, lambda s: s['params']['mu_s'] == 0.55 and
+                             s['params']['omega'] == 2.5 and s['params']['enabled'] is False,
+                             'values set from outside', timeout=1.5)
+        assert latest['ranges']['mu_k'][1] > latest['ranges']['mu_k'][0]
+
         # The robot drawn in bringup's process (read in place, not from markers) is the
         # one odom reports: nose at odom's position, modules module_length apart.
         from nav_msgs.msg import Odometry

@@ -171,7 +171,7 @@ def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None,
         _wait_for_recorder(nodes, context)
         if console is not None:
             from .console_node import Console
-            console = Console(console).start(context, namespace, simulator=nodes[0])
+            console = Console(console).start(context, namespace, nodes=nodes)
         if executor_kind == 'threads':
             executors = [SingleThreadedExecutor(context=context) for _ in nodes]
             for executor, node in zip(executors, nodes):

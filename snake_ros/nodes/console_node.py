@@ -30,10 +30,12 @@ the console's work. Where the robot and sim time come from depends on how it run
   ``markers``, which the simulator computes only for a subscriber, only while a page is
   open;
 - ``bringup --console`` (the robot's process and context): a SimulatorTap reads the
-  simulator's sim time, pose and joint angles in place at each wake of the console's
-  thread, so the simulator publishes nothing more for the console (no ``markers``, no
-  other ``/clock`` reader); the parameters, services and the other topics go over the
-  graph as from another process.
+  simulator's sim time, pose and joint angles at each wake of the console's thread,
+  and the three nodes' parameters in force and the simulation state every
+  POLL_PERIOD_S, in place: the simulator publishes nothing more for the console (no
+  ``markers``, no other ``/clock`` reader) and bringup's executor answers no service
+  call but the page's own requests, which go through the services as from another
+  process; so do the cycle topics and ``/diagnostics``.
 """
 
 import argparse
@@ -105,15 +107,18 @@ def _value(msg):
 
 class SimulatorTap:
     """
-    The simulator's sim time and shape, read in its own process (``bringup --console``).
+    The robot's state read in its own process (``bringup --console``), from its nodes.
 
     A read takes the simulator's lock (held by its tick for at most one tick budget)
     only to copy t, the pose and the joint angles; the shape is computed outside it.
     The simulator does nothing for the console: nothing to publish, nothing to fill.
     """
 
-    def __init__(self, simulator):
+    def __init__(self, nodes):
+        self.nodes = {node.get_name(): node for node in nodes}
+        simulator = self.nodes['snake_simulator']
         self._pacer = simulator.pacer
+        self._sim_interface = simulator.sim_interface
 
     def read(self, shape=True):
         """(sim time s, body points, wheel centres); the points are None unless ``shape``."""
@@ -125,6 +130,25 @@ class SimulatorTap:
                 return t, None, None
             pose, q, robot = sim.pose, sim.q.copy(), sim.robot
         return (t, *shape_points(pose, q, robot.module_length, robot.contact_offset))
+
+    def parameters(self):
+        """{name: value} of READ from the nodes of this process, as their services give."""
+        values = {}
+        for node_name, names in READ.items():
+            node = self.nodes.get(node_name)
+            if node is not None:
+                for parameter in node.get_parameters(names):
+                    values[parameter.name] = _value(parameter.get_parameter_value())
+        return values
+
+    def ranges(self):
+        """{name: [from, to]} of the READ parameters that have a range, per node."""
+        return {node_name: _ranges(self.nodes[node_name].describe_parameters(names))
+                for node_name, names in READ.items() if node_name in self.nodes}
+
+    def state(self):
+        """The simulator's SimulationState value now."""
+        return self._sim_interface.state()
 
 
 def shape_points(pose, q, module_length, contact_offset):
@@ -141,6 +165,14 @@ def shape_points(pose, q, module_length, contact_offset):
     body = [[round(x, 4), round(y, 4)] for x, y in [*origins.tolist(), tail]]
     wheels = [[round(x, 4), round(y, 4)] for x, y in centres.tolist()]
     return body, wheels
+
+
+def _ranges(descriptors):
+    ranges = {}
+    for descriptor in descriptors:
+        for span in list(descriptor.floating_point_range) + list(descriptor.integer_range):
+            ranges[descriptor.name] = [span.from_value, span.to_value]
+    return ranges
 
 
 def _interfaces():
@@ -324,6 +356,15 @@ class ConsoleNode(Node):
         if not self._joined or now - self._last_poll < POLL_PERIOD_S:
             return
         self._last_poll = now
+        if self.tap is not None:        # in place: no service call for the robot to answer
+            params = self.tap.parameters()
+            state = self._state_name(self.tap.state()) if self._interfaces else None
+            with self.lock:
+                self._params.update(params)
+                if not self._ranges:
+                    self._ranges = self.tap.ranges()
+                self._state = state
+            return
         for node, names in READ.items():
             client = self._param_clients[node]
             if not client.services_are_ready():
@@ -352,10 +393,7 @@ class ConsoleNode(Node):
         response = future.result()
         if response is None:
             return
-        ranges = {}
-        for descriptor in response.descriptors:
-            for span in list(descriptor.floating_point_range) + list(descriptor.integer_range):
-                ranges[descriptor.name] = [span.from_value, span.to_value]
+        ranges = _ranges(response.descriptors)
         with self.lock:
             self._ranges[node] = ranges
 
@@ -364,12 +402,15 @@ class ConsoleNode(Node):
         response = future.result()
         if response is None:
             return
+        with self.lock:
+            self._state = self._state_name(response.state.state)
+
+    def _state_name(self, value):
         msg, _ = self._interfaces
         names = {msg.SimulationState.STATE_STOPPED: 'stopped',
                  msg.SimulationState.STATE_PLAYING: 'playing',
                  msg.SimulationState.STATE_PAUSED: 'paused'}
-        with self.lock:
-            self._state = names.get(response.state.state, str(response.state.state))
+        return names.get(value, str(value))
 
     # ---------------------------------------------------------------- the page's view
 
@@ -519,16 +560,16 @@ class Console:
         self._thread = None
         self._stop = threading.Event()
 
-    def start(self, context=None, namespace=None, simulator=None):
+    def start(self, context=None, namespace=None, nodes=None):
         """
         Build the node in ``context`` and start its thread and the HTTP server's.
 
-        ``simulator``: the SimulatorNode of this process (``bringup --console``), which the
-        console then reads in place rather than over ``markers`` and ``/clock``.
+        ``nodes``: the robot's nodes in this process (``bringup --console``), which the
+        console then reads in place (see SimulatorTap) rather than over the graph.
         """
         kwargs = {'context': context}
-        if simulator is not None:
-            kwargs['tap'] = SimulatorTap(simulator)
+        if nodes is not None:
+            kwargs['tap'] = SimulatorTap(nodes)
         if namespace is not None:
             kwargs['namespace'] = namespace
         self.node = ConsoleNode(**kwargs)
