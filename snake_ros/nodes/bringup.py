@@ -181,6 +181,8 @@ def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None,
                          else SingleThreadedExecutor(context=context)]
             for node in nodes:
                 executors[0].add_node(node)
+        if console is not None:     # its timer and callbacks between the simulator's ticks
+            executors[0].add_node(console.node)
         for executor, node in zip(executors[1:], nodes[1:]):
             thread = threading.Thread(target=_spin_thread, args=(executor, context, errors),
                                       name=f'spin_{node.get_name()}', daemon=True)

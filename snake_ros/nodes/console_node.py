@@ -21,8 +21,9 @@ changes goes through the interfaces any ROS client uses:
   simulator's simulation_interfaces services, or its std_srvs services where the
   interface types are not built (no step then).
 
-It is cheap by construction: the node has an executor of its own on a thread that
-wakes WAKE_PERIOD_S of wall time apart (sooner while a request of the page waits), and
+It is cheap by construction: the node does its work WAKE_PERIOD_S of wall time apart
+(on an executor thread of its own, sooner while a request of the page waits; in
+``bringup --console`` on a timer of bringup's executor, see Console), and
 its state subscriptions keep one sample, so the robot's rate of publishing does not set
 the console's work. Where the robot and sim time come from depends on how it runs:
 
@@ -46,6 +47,8 @@ import time
 
 from rcl_interfaces.msg import ParameterType
 import rclpy
+from rclpy.clock import Clock as SteadyClock
+from rclpy.clock import ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -121,7 +124,7 @@ class SimulatorTap:
         self._sim_interface = simulator.sim_interface
 
     def read(self, shape=True):
-        """(sim time s, body points, wheel centres); the points are None unless ``shape``."""
+        """Return (sim time s, body points, wheel centres); no points unless ``shape``."""
         pacer = self._pacer
         with pacer.lock:
             sim = pacer.sim
@@ -147,13 +150,13 @@ class SimulatorTap:
                 for node_name, names in READ.items() if node_name in self.nodes}
 
     def state(self):
-        """The simulator's SimulationState value now."""
+        """Return the simulator's SimulationState value now."""
         return self._sim_interface.state()
 
 
 def shape_points(pose, q, module_length, contact_offset):
     """
-    The robot as the ``markers`` topic draws it: body and wheels, lists of [x, y] (m).
+    Return the robot as the ``markers`` topic draws it: body and wheels, [x, y] lists (m).
 
     The body runs through the module frames' origins P_1..P_p (P_1 is the nose) and ends
     one module length behind P_p; the wheels are the module centres G_j.
@@ -551,7 +554,16 @@ def _lowest_omega_slip(cycles):
 
 
 class Console:
-    """The console node on its own executor thread, and the page's HTTP server."""
+    """
+    The console node and the page's HTTP server.
+
+    On its own (snake-console) the node spins on an executor thread of its own; in the
+    robot's process (``nodes`` given to start, bringup --console) it has a timer instead
+    and the caller adds it to the robot's executor, so that its work runs between the
+    simulator's ticks on the same thread: a second thread taking Python's lock (GIL)
+    ten times a second stalls the simulator far more than the work itself costs when
+    the machine is busy (the thread can lose its core while it holds the lock).
+    """
 
     def __init__(self, server):
         self.server = server
@@ -565,7 +577,8 @@ class Console:
         Build the node in ``context`` and start its thread and the HTTP server's.
 
         ``nodes``: the robot's nodes in this process (``bringup --console``), which the
-        console then reads in place (see SimulatorTap) rather than over the graph.
+        console then reads in place (see SimulatorTap) rather than over the graph; the
+        caller then spins ``self.node`` on the executor of the simulator.
         """
         kwargs = {'context': context}
         if nodes is not None:
@@ -573,11 +586,16 @@ class Console:
         if namespace is not None:
             kwargs['namespace'] = namespace
         self.node = ConsoleNode(**kwargs)
-        self._executor = SingleThreadedExecutor(context=self.node.context)
-        self._executor.add_node(self.node)
         self.server.attach(self.node)
-        self._thread = threading.Thread(target=self._spin, name='snake_console', daemon=True)
-        self._thread.start()
+        if nodes is not None:       # the caller spins self.node with the robot's nodes
+            self.node.create_timer(WAKE_PERIOD_S, self.node.tick,
+                                   clock=SteadyClock(clock_type=ClockType.STEADY_TIME))
+        else:
+            self._executor = SingleThreadedExecutor(context=self.node.context)
+            self._executor.add_node(self.node)
+            self._thread = threading.Thread(target=self._spin, name='snake_console',
+                                            daemon=True)
+            self._thread.start()
         self.server.start()
         return self
 
