@@ -24,6 +24,8 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from ros_harness import executable_path  # noqa: E402
 
+pytestmark = pytest.mark.ros
+
 DEADLINE = 120.0         # s, generous: the machine is shared
 
 
@@ -299,8 +301,6 @@ def test_signals_at_many_moments_never_leave_a_traceback_or_a_partial_file(tmp_p
 WRITE_SLOWLY = """
 import sys, time
 import snake_ros.tools.sweep as sweep
-
-pytestmark = pytest.mark.ros
 original = sweep.write_csv_atomic
 def slow(path, columns, rows):
     rows = list(rows)
