@@ -22,6 +22,7 @@ import time
 
 from . import study_search
 from ..model import protocols as _protocols
+from ..model.batch import run_steady_cells
 from ..model.params import GaitParams, RobotParams
 from ..model.protocols import PROTOCOLS
 from ..nodes import stop_signals
@@ -87,6 +88,10 @@ def simulate(robot: RobotParams, gait: GaitParams, protocol: str, omega_deg, set
         until = None if find is None else _past_separation
         cells = _protocols.run_ramp(robot, gait, list(omega_deg),
                                     settle_cycles=settle_cycles or 0, until=until)
+    elif protocol == 'steady':
+        # Each cell's whole protocol in one numba call: the same bits as run_cell.
+        cells = run_steady_cells([(robot, gait, w) for w in omega_deg],
+                                 max_cycles=max_cycles, workers=1)
     else:
         cells = [_protocols.run_cell(robot, gait, protocol, w, settle_cycles=settle_cycles,
                                      max_cycles=max_cycles) for w in omega_deg]
