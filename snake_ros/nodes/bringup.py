@@ -2,7 +2,13 @@
 Executable ``bringup``: snake_simulator, snake_gait and snake_adaptation in one process.
 
     bringup [--executor {single,threads,multi}] [--record DIR] [--console [--port N]]
+            [--status-period S]
             [--ros-args --params-file other.yaml -p snake_gait:omega:=3.0 ...]
+
+``--status-period S`` prints a status line every S s of wall time (default 10, 0 = off)
+and a summary on stop (snake_ros.nodes.status_line). In a namespace (``-r __ns:=/a``)
+/clock goes into the namespace too (snake_ros.nodes.sharing), so that robots in two
+namespaces run side by side on one domain.
 
 ``--record DIR`` adds the recorder node (snake_recorder, all of the package's topics) to
 the process and writes a rosbag2 bag (MCAP) into DIR, which must not exist; the physics
@@ -42,6 +48,7 @@ start-up parameters ends it with one line naming the parameter, the value and th
 allowed range, and exit code 1.
 """
 
+import math
 import sys
 import threading
 
@@ -51,7 +58,9 @@ from rclpy.parameter import Parameter
 
 from snake_ros.nodes import ros_common
 
+from . import sharing
 from . import startup
+from . import status_line
 from .parameters import default_config_path
 from .rclpy_compat import MultiThreadedExecutor
 from .ros_process import declared_parameters
@@ -60,10 +69,15 @@ EXECUTORS = ('single', 'threads', 'multi')
 DEFAULT_EXECUTOR = 'single'
 
 
-def bringup_args(argv, config_path):
-    """Return the rclpy arguments: the config file first, so that the user's own --ros-args win."""
+def bringup_args(argv, config_path, namespace='/'):
+    """
+    Return the rclpy arguments: the config file first, so that the user's own --ros-args win.
+
+    In a namespace other than /, /clock goes into it last (sharing.clock_args), so that
+    two robots on one domain keep their clocks apart and a user's /clock rule wins.
+    """
     return [argv[0] if argv else 'bringup', '--ros-args', '--params-file', config_path, '--',
-            *argv[1:]]
+            *argv[1:], *sharing.clock_args(argv, namespace)]
 
 
 def node_factories(overrides=None, record=None):
@@ -140,7 +154,7 @@ def _spin_thread(executor, context, errors):
 
 
 def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None,
-        console=None):
+        console=None, status_period=0.0):
     """
     Start the three nodes (and the recorder into ``record``); spin until SIGINT/SIGTERM/SIGHUP.
 
@@ -149,6 +163,8 @@ def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None,
     parameters to check against what the nodes declare. A node that refuses its
     start-up parameters ends the process with one line and exit code 1. ``console``
     (a bound console_server.ConsoleServer) serves the live page from this process.
+    Every ``status_period`` s of wall time (0 = never) a status line goes to standard
+    output, and a summary on stop (status_line).
     """
     if executor_kind not in EXECUTORS:
         raise ValueError(f'executor={executor_kind!r} is not allowed: must be one of '
@@ -161,6 +177,7 @@ def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None,
     # ends every executor's spin.
     context = ros_common.start_ros_or_exit(ros_args, prog)
     nodes, executors, threads, errors = [], [], [], []
+    status = None
     try:
         for factory in node_factories(overrides, record):
             node = ros_common.build_or_exit(factory, prog, context)
@@ -168,6 +185,7 @@ def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None,
                 return
             nodes.append(node)
         _report_start_up(nodes, assignments, namespace)
+        status = status_line.StatusLine(nodes, status_period, prog)
         _wait_for_recorder(nodes, context)
         if console is not None:
             from .console_node import Console
@@ -202,6 +220,8 @@ def run(executor_kind, ros_args, command_line=None, prog='bringup', record=None,
         ros_common.try_shutdown(context)     # wakes the other threads' executors
         for thread in threads:
             thread.join(timeout=10.0)
+        if status is not None:
+            status.finish()
         for executor in executors:
             ros_common.tear_down(executor.shutdown, context)
         for node in reversed(nodes):
@@ -245,6 +265,10 @@ def main(args=None):
                         help='single: one SingleThreadedExecutor for all three (default); '
                         'threads: one executor thread per node; multi: a '
                         'MultiThreadedExecutor (2 worker threads)')
+    parser.add_argument('--status-period', metavar='S', type=float,
+                        default=status_line.DEFAULT_PERIOD_S,
+                        help='print a status line every S s of wall time and a summary on '
+                        f'stop (default {status_line.DEFAULT_PERIOD_S:g}; 0 = off)')
     parser.add_argument('--record', metavar='DIR', default=None,
                         help='also record all topics into a rosbag2 bag (MCAP) in DIR, '
                         'which must not exist')
@@ -253,6 +277,9 @@ def main(args=None):
     parser.add_argument('--port', type=int, default=None,
                         help='port of the --console page (default 8080)')
     options = parser.parse_args(line.user_args)
+    if not (math.isfinite(options.status_period) and options.status_period >= 0.0):
+        parser.error(f'--status-period {options.status_period:g} is not allowed: must be a '
+                     'number of seconds >= 0 (0 = off)')
     if options.port is not None and not options.console:
         parser.error('--port needs --console')
     for text in line.warnings:
@@ -270,8 +297,8 @@ def main(args=None):
         console = console_server.open_or_exit(
             console_server.DEFAULT_HOST, console_server.DEFAULT_PORT
             if options.port is None else options.port, False, prog)
-    run(options.executor, bringup_args(argv, default_config_path()), line, prog, record,
-        console)
+    run(options.executor, bringup_args(argv, default_config_path(), line.namespace), line, prog,
+        record, console, options.status_period)
 
 
 if __name__ == '__main__':

@@ -62,6 +62,8 @@ REAL_TIME_FACTOR_MIN = 1.0e-3
 REAL_TIME_FACTOR_MAX = 1000.0
 
 ROBOT = RobotParams()
+FRAME_PREFIX_ALLOWED = ("letters, digits and _ . / - only, not starting with '/' "
+                        "(e.g. 'a/'), or '' for none")
 SERPENOID = GaitParams()
 
 # The geometry the simulator and the gait both read from the `/**` section.
@@ -152,6 +154,11 @@ SIMULATOR = Table('snake_simulator', (
     Param('start_paused', 'bool', False,
           'start with the physics paused (PAUSED: nothing moves until play, '
           'unpause_physics or a step)'),
+    Param('frame_prefix', 'string', '',
+          'prepended to the frame ids odom and head_link (odom, com, module_poses, markers, '
+          '/tf, entity states) and to the link names of robot_description, as '
+          "robot_state_publisher's frame_prefix; e.g. a/ for two robots in one RViz",
+          note=FRAME_PREFIX_ALLOWED),
 ))
 
 # The simulator's module_inertia defaults to m L^2 / 3 of the mass and length in force.
@@ -191,7 +198,12 @@ GAIT = Table('snake_gait', (
           'delay from an omega command to the start of its ramp: the trajectory already '
           'published stays valid until then', 's', 0.0, 10.0, live=True),
     Param('winding_angle', 'double', SERPENOID.winding_angle,
-          'winding angle alpha_o of the serpenoid', 'rad', 0.0, math.pi / 2, low_open=True),
+          'winding angle alpha_o of the serpenoid (also gait/winding_angle_cmd); read back: '
+          'the angle the gait is at or ramping to', 'rad', 0.0, math.pi / 2, low_open=True,
+          live=True, note="below pi/2 and within the simulator's joint limits"),
+    Param('amplitude_ramp_time', 'double', 0.5,
+          'time of the smootherstep ramp to a new winding angle; 0 steps it', 's', 0.0,
+          10.0, live=True),
     Param('wave_number', 'double', SERPENOID.wave_number,
           'number of waves K_n along the body', '',
           0.0, 100.0, low_open=True),

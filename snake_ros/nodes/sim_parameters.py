@@ -8,6 +8,7 @@ the post-set callback.
 """
 
 import math
+import re
 from typing import NamedTuple
 
 from rclpy.parameter import Parameter
@@ -17,6 +18,7 @@ from snake_ros.model.params import RobotParams
 from snake_ros.model.params import zone_array
 from snake_ros.nodes.pacing import head_pose
 from snake_ros.nodes.param_table import NodeParameters
+from snake_ros.nodes.parameters import FRAME_PREFIX_ALLOWED
 from snake_ros.nodes.parameters import SIMULATOR
 from snake_ros.nodes.parameters import SIMULATOR_DEFAULTS
 
@@ -28,6 +30,7 @@ ROBOT_PARAMETERS = {
 }
 ZONE_PARAMETERS = ('friction_zones.x_bounds', 'friction_zones.mu_s', 'friction_zones.mu_k')
 INITIAL_POSE = ('initial_x', 'initial_y', 'initial_yaw')
+FRAME_PREFIX_PATTERN = re.compile(r'[A-Za-z0-9_./-]*')
 
 
 class JointLimits(NamedTuple):
@@ -79,6 +82,18 @@ def visualization_reason(rate, period: float):
 def declare_parameters(node) -> dict:
     """Declare every parameter of the simulator's table on ``node``; return the values."""
     return SIMULATOR.declare(node, SIMULATOR_DEFAULTS)
+
+
+def frame_prefix_of(node) -> str:
+    """
+    Return the frame_prefix parameter, checked: it must make valid tf frame ids.
+
+    Raises ValueError (one line naming the value and what is allowed).
+    """
+    prefix = node.get_parameter('frame_prefix').value
+    if prefix and (prefix.startswith('/') or not FRAME_PREFIX_PATTERN.fullmatch(prefix)):
+        raise ValueError(f'frame_prefix={prefix!r} is not allowed: {FRAME_PREFIX_ALLOWED}')
+    return prefix
 
 
 def initial_pose_of(node) -> tuple:

@@ -38,7 +38,9 @@ from snake_ros.model.trajectory import check_not_stale
 from snake_ros.model.trajectory import resolve_start_time
 from snake_ros.model.trajectory import Trajectory
 from snake_ros.model.trajectory import validate_trajectory
+from snake_ros.nodes import diagnostics
 from snake_ros.nodes import ros_common
+from snake_ros.nodes import sharing
 from snake_ros.nodes import sim_interface
 from snake_ros.nodes import sim_parameters
 from snake_ros.nodes.pacing import Pacer
@@ -114,10 +116,12 @@ class SimulatorNode(ros_common.SnakeNode):
             real_time_factor=get('real_time_factor'), trajectory_wait=get('trajectory_wait'),
             initial_pose=sim_parameters.initial_pose_of(self),
             max_tick_periods=MAX_TICK_PERIODS)
+        prefix = sim_parameters.frame_prefix_of(self)
+        self.odom_frame, self.head_frame = prefix + ODOM_FRAME, prefix + HEAD_FRAME
         self.outputs = SimOutputs(
-            self, sim, ODOM_FRAME, HEAD_FRAME, publish_clock=get('publish_clock'),
+            self, sim, self.odom_frame, self.head_frame, publish_clock=get('publish_clock'),
             visualization_every=sim_parameters.visualization_every(
-                get('visualization_rate'), self.pacer.period))
+                get('visualization_rate'), self.pacer.period), frame_prefix=prefix)
         self.outputs.publish_description(get('joint_limit'))
         self._trajectory_sub = self.create_subscription(
             JointTrajectory, 'joint_trajectory', self.receive_trajectory, TRAJECTORY_QOS)
@@ -133,9 +137,13 @@ class SimulatorNode(ros_common.SnakeNode):
                                         clock=self._steady)
         self.pacer.restart()
         # The standard simulation services (simulation_interfaces) and /tf.
-        self.sim_interface = sim_interface.attach(self, ODOM_FRAME, HEAD_FRAME)
+        self.sim_interface = sim_interface.attach(self, self.odom_frame, self.head_frame)
         self.outputs.tf = self.sim_interface.tf
         self.outputs.refresh()
+        # Another simulator (or clock source) on this graph: one warning each.
+        self.conflicts = sharing.ConflictWatch(
+            self, ('joint_states', 'odom'), lambda: self.outputs.publish_clock_enabled)
+        self.diagnostics = diagnostics.Updater(self, diagnostics.SimulatorStatus(self))
         if get('use_sim_time'):
             self.get_logger().info(
                 'use_sim_time is true: this node is the clock source; stamps and /clock come '
@@ -173,20 +181,30 @@ class SimulatorNode(ros_common.SnakeNode):
                 self.rejected_trajectories += 1
                 self.get_logger().warning(
                     f'joint_trajectory rejected ({self.rejected_trajectories} so far): {error}; '
-                    'the last valid trajectory stays in force',
+                    f'the last valid trajectory stays in force{self._conflict_hint()}',
                     throttle_duration_sec=WARN_THROTTLE_S)
                 return
             pacer.command(trajectory)
             self.accepted_trajectories += 1
 
+    def _conflict_hint(self):
+        """Name the other clock sources on the graph (sharing.ConflictWatch), if any."""
+        others = sorted(self.conflicts.others)
+        if not others:
+            return ''
+        return (f'. Probable cause: {", ".join(others)} publishes on this graph too '
+                '(see its warning)')
+
     def _warn_if_far_ahead(self, start, duration, now):
         ahead = start - now
         if ahead > max(duration, FUTURE_WARN_MIN_S):
+            cause = self._conflict_hint() or (
+                '. Probable cause: its publisher does not use sim time (set use_sim_time true '
+                'on it; the simulator publishes /clock)')
             self.get_logger().warning(
                 f'joint_trajectory starts {ahead:.6g} s after the simulator clock ({now:.3f} s '
-                f'of sim time), more than its own {duration:g} s: the joints wait until then. '
-                'Probable cause: its publisher does not use sim time (set use_sim_time true '
-                'on it; the simulator publishes /clock)', throttle_duration_sec=WARN_THROTTLE_S)
+                f'of sim time), more than its own {duration:g} s: the joints wait until '
+                f'then{cause}', throttle_duration_sec=WARN_THROTTLE_S)
 
     def _take_trajectories(self):
         """

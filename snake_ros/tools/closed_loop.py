@@ -6,7 +6,9 @@ The closed loop on the model: ``SnakeSimulation`` and a strategy, one cycle at a
 (``OmegaSchedule``) reaches a new ω by the gait node's smoothstep ramp of
 ``omega_ramp_time`` that starts ``omega_lead_time`` after the command, and a cycle (2π
 of phase at the new ω) starts when the ramp ends; the strategy sees every cycle and
-judges the settle cycles itself.  ``CycleRow`` is one row of adapt.csv, for either
+judges the settle cycles itself.  A strategy that also sets the winding angle has it
+reached by the gait node's ramp of ``amplitude_ramp_time`` (``gait.WindingSchedule``,
+a smootherstep).  ``CycleRow`` is one row of adapt.csv, for either
 engine.  No rclpy.
 """
 
@@ -22,7 +24,7 @@ from .reporting import progress_bar
 from .scenario import build_strategy, Scenario
 from ..control.strategy import CycleMeasurement, Strategy
 from ..model.dynamics import module_frames
-from ..model.gait import OmegaSchedule, SerpenoidGait
+from ..model.gait import OmegaSchedule, SerpenoidGait, WindingSchedule
 from ..model.params import GaitParams, RobotParams
 from ..model.runner import GaitRunner
 from ..nodes.parameters import GAIT, SIMULATOR
@@ -30,11 +32,12 @@ from ..nodes.parameters import GAIT, SIMULATOR
 # The nodes' defaults of the loop's timing, from their parameter tables:
 DEFAULT_RAMP_TIME = GAIT.row('omega_ramp_time').default     # s
 DEFAULT_LEAD_TIME = GAIT.row('omega_lead_time').default     # s
+DEFAULT_AMPLITUDE_RAMP_TIME = GAIT.row('amplitude_ramp_time').default   # s
 DEFAULT_GAIT_PERIOD = GAIT.row('publish_period').default    # s
 DEFAULT_DT = SIMULATOR.row('dt').default                    # s
 DEFAULT_PUBLISH_RATE = SIMULATOR.row('publish_rate').default  # Hz
 CSV_COLUMNS = ['time_s', 'omega_rad_s', 'celerity_m_s', 'v1x_m_s', 'slip_percent',
-               'mu_s_head', 'state']
+               'mu_s_head', 'state', 'winding_angle_rad', 'com_speed_m_s']
 
 
 @dataclass(frozen=True)
@@ -53,6 +56,12 @@ class CycleRow:
     head_x: float = math.nan      # world x of the head wheel at the end, m
     next_omega: float = math.nan  # the strategy's ω for the next cycle
     next_state: str = ''          # and its state
+    winding_angle_rad: float = math.nan   # α_o in use during the cycle, rad
+
+    @property
+    def com_speed_m_s(self) -> float:
+        """Return the CoM speed of the cycle (column ``com_speed_m_s``), m/s."""
+        return self.com_speed
 
 
 def crawl_pose(robot: RobotParams, gait: GaitParams, heading: float = 0.0):
@@ -79,7 +88,8 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
               lead_time: float = DEFAULT_LEAD_TIME, cycles: Optional[int] = None,
               progress: bool = False,
               measurement_hook: Optional[Callable] = None,
-              rows: Optional[list] = None, bag=None) -> list[CycleRow]:
+              rows: Optional[list] = None, bag=None,
+              amplitude_ramp_time: float = DEFAULT_AMPLITUDE_RAMP_TIME) -> list[CycleRow]:
     """
     Run the closed loop on the model, one cycle at a time.
 
@@ -96,15 +106,21 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
                                              mu_k=scenario.mu_k(scenario.mu_s))
     gait = gait or GaitParams()
     strategy = strategy or build_strategy(scenario)
+    first = strategy.reset(scenario.omega_start)
+    omega = first.omega
+    if first.winding_angle is not None:
+        gait = gait.replace(winding_angle=first.winding_angle)
     runner = GaitRunner(robot, gait, scenario.zones)
     serpenoid = runner.serpenoid
-    omega = strategy.reset(scenario.omega_start).omega
     sim = runner.start(omega, dt, pose=crawl_pose(robot, gait))
     omegas = OmegaSchedule(omega, sim.t)
+    windings = WindingSchedule(gait.winding_angle, sim.t)
+    alpha = gait.winding_angle
     schedule = list(scenario.schedule)
     state = strategy.state
     # steps from a command to the end of its ramp (not measured)
     change_steps = int(math.ceil((lead_time + ramp_time) / dt - 1e-9))
+    alpha_steps = int(math.ceil((lead_time + amplitude_ramp_time) / dt - 1e-9))
     total = cycles or scenario.cycles
     bar = progress_bar(total, f'adapt {scenario.name}', 'cycle', progress)
     rows = [] if rows is None else rows
@@ -114,7 +130,8 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
         count = end - begin
         times = sim.t + dt * np.arange(1, count + 1)
         phase, omega_now, omega_dot = omegas.sample(times)
-        q, qd, qdd = serpenoid.joint_motion(phase, omega_now, omega_dot)   # Eqs. 16-18
+        q, qd, qdd = serpenoid.joint_motion(phase, omega_now, omega_dot,   # Eqs. 16-18
+                                            winding=windings.sample(times))
         speeds = []
         start = 0
         while start < count:
@@ -136,15 +153,22 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
         return np.concatenate(speeds) if speeds else np.empty(0)
 
     for _ in range(total):
+        steps_to_change = 0
         if omega != omegas.target:
             omegas.command(sim.t, omega, ramp_time, lead_time)
-            advance(0, max(change_steps, 1))
+            steps_to_change = max(change_steps, 1)
+        if alpha != windings.target:
+            windings.command(sim.t, alpha, amplitude_ramp_time, lead_time)
+            steps_to_change = max(steps_to_change, alpha_steps, 1)
+        if steps_to_change:
+            advance(0, steps_to_change)
         steps = max(8, int(round(2.0 * math.pi / (omega * dt))))
         t_start = sim.t
         cycle = runner.measure(steps, omega, steps * dt, advance)
         mean_forward = -cycle.mean_v1x          # head-first positive
         celerity = cycle.celerity
-        measurement = CycleMeasurement(sim.t, omega, celerity, mean_forward)
+        measurement = CycleMeasurement(sim.t, omega, celerity, mean_forward,
+                                       com_speed=cycle.com_speed, winding_angle=alpha)
         seen = measurement_hook(measurement) if measurement_hook else measurement
         decision = strategy.update(seen)
         head_x = float(sim.module_centres()[0, 0])
@@ -154,11 +178,14 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
             time_s=sim.t, omega_rad_s=omega, celerity_m_s=celerity, v1x_m_s=mean_forward,
             slip_percent=cycle.slip_percent, mu_s_head=mu_head,
             state=state, t_start=t_start, com_speed=cycle.com_speed,
-            head_x=head_x, next_omega=decision.omega, next_state=decision.state))
+            head_x=head_x, next_omega=decision.omega, next_state=decision.state,
+            winding_angle_rad=alpha))
         if bag is not None:
             bag.cycle(sim.t, rows[-1].slip_percent)
         bar.update(1)
         omega, state = decision.omega, decision.state
+        if decision.winding_angle is not None:
+            alpha = decision.winding_angle
         if scenario.finished(sim.t, head_x):
             break
     bar.close()
