@@ -180,6 +180,9 @@ def test_bringup_console_joins_and_sets_through_the_parameter_service(domain):
                              s['params']['omega'] == 2.5 and s['params']['enabled'] is False,
                              'values set from outside', timeout=1.5)
         assert latest['ranges']['mu_k'][1] > latest['ranges']['mu_k'][0]
+        # The adaptation's state from its own /diagnostics status.
+        adapting = _wait_state(url, lambda s: s['adaptation'].get('state'), 'its state')
+        assert 'enabled' in adapting['adaptation'] and adapting['adaptation']['message']
 
         # The robot drawn in bringup's process (read in place, not from markers) is the
         # one odom reports: nose at odom's position, modules module_length apart.
