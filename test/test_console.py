@@ -7,6 +7,7 @@ how to install it.
 """
 
 import json
+import math
 import os
 import shutil
 import signal
@@ -170,6 +171,46 @@ def test_bringup_console_joins_and_sets_through_the_parameter_service(domain):
         assert answer['ok'] is False and 'DOUBLE' in answer['reason']   # rclpy's own reason
         status, answer = _request(_base(url) + '/api/action', {'action': 'step', 'steps': 0})
         assert answer['ok'] is False and 'steps' in answer['reason']
+
+        # Values set from outside show within a second (read in place in bringup's process).
+        sim.set('mu_s', 0.55)
+        ParameterClient(test, '/snake_gait').set('omega', 2.5)
+        ParameterClient(test, '/snake_adaptation').set('enabled', False)
+        latest = _wait_state(url, lambda s: s['params']['mu_s'] == 0.55 and
+                             s['params']['omega'] == 2.5 and s['params']['enabled'] is False,
+                             'values set from outside', timeout=1.5)
+        assert latest['ranges']['mu_k'][1] > latest['ranges']['mu_k'][0]
+        # The adaptation's state from its own /diagnostics status.
+        adapting = _wait_state(url, lambda s: s['adaptation'].get('state'), 'its state')
+        assert 'enabled' in adapting['adaptation'] and adapting['adaptation']['message']
+
+        # The robot drawn in bringup's process (read in place, not from markers) is the
+        # one odom reports: nose at odom's position, modules module_length apart.
+        from nav_msgs.msg import Odometry
+        odom = test.subscribe('odom', Odometry, keep=4)
+        test.spin_until(lambda: odom.count > 0, START_TIMEOUT, 'odom')
+        status, answer = _request(_base(url) + '/api/action', {'action': 'pause'})
+        assert answer['ok'] is True, answer
+        test.spin_for(1.0)
+        pose = odom.last.pose.pose.position
+        state = _wait_state(url, lambda s: s['state'] == 'paused', 'paused')
+        at = state['sim_time']
+        state = _wait_state(url, lambda s: s['sim_time'] == at and len(s['body']) == 11 and
+                            len(s['wheels']) == 10, 'the robot drawn while paused')
+        assert abs(at - (odom.last.header.stamp.sec + odom.last.header.stamp.nanosec * 1e-9)) \
+            < 1e-6
+        assert math.dist(state['body'][0], (pose.x, pose.y)) < 1e-4
+        assert state['trail'][-1] == state['body'][0]
+        length = sim.get_one('module_length')
+        for a, b, wheel in zip(state['body'], state['body'][1:], state['wheels']):
+            assert abs(math.dist(a, b) - length) < 2e-4
+            # each module's wheel pair sits on it, between its two ends
+            assert math.dist(a, wheel) + math.dist(wheel, b) - length < 3e-4
+        status, answer = _request(_base(url) + '/api/action', {'action': 'play'})
+        assert answer['ok'] is True, answer
+        moving = _wait_state(url, lambda s: s['sim_time'] > at + 0.5 and
+                             s['rtf'] is not None and s['rtf'] > 0.0, 'sim time going on')
+        assert moving['body'][0] != state['body'][0]
     finally:
         test.close()
         assert bringup.stop() == 0, bringup.stderr()
@@ -387,3 +428,33 @@ def test_console_page_in_a_browser(domain, tmp_path):
         test.close()
         codes = [console.stop()] + ([bringup.stop()] if bringup is not None else [])
     assert codes == [0] * len(codes), console.stderr()
+
+
+# ----------------------------------------------------------------- in process
+
+def test_adaptation_status_is_taken_from_its_own_robot_only(context):
+    """/diagnostics: the status named after this namespace's snake_adaptation, no other."""
+    diagnostic_msgs = pytest.importorskip('diagnostic_msgs.msg')
+    from snake_ros.nodes.console_node import ConsoleNode
+
+    def array(name, state, plateau):
+        return diagnostic_msgs.DiagnosticArray(status=[diagnostic_msgs.DiagnosticStatus(
+            name=name, message=f'slip 5 % ({state})', values=[
+                diagnostic_msgs.KeyValue(key='state', value=state),
+                diagnostic_msgs.KeyValue(key='plateau', value=plateau)])])
+
+    node = ConsoleNode(context=context, namespace='/a')
+    try:
+        node._on_diagnostics(array('snake_adaptation', 'bisect', '4.5'))
+        node._on_diagnostics(array('b/snake_adaptation', 'bisect', '4.5'))
+        assert node.snapshot()['adaptation'] == {}
+        node._on_diagnostics(array('a/snake_adaptation', 'hold', '3.25'))
+        state = node.snapshot()
+        assert state['adaptation']['state'] == 'hold'
+        assert state['adaptation']['message'] == 'slip 5 % (hold)'
+        assert state['plateau'] == 3.25
+        node._on_diagnostics(array('/a/snake_adaptation', 'no_grip', '-'))
+        state = node.snapshot()
+        assert state['adaptation']['state'] == 'no_grip' and state['plateau'] is None
+    finally:
+        node.destroy_node()

@@ -160,10 +160,11 @@ def main(args=None):
             report_start_up(nodes)
             if not stop.requested:
                 status = status_line.StatusLine(nodes, options.status_period, prog)
-                if console is not None:
+                if console is not None:     # read in place, spun on bringup's executor
                     from .console_node import Console
-                    console = Console(console).start(None, nodes[-1].get_namespace())
-            spin(nodes, stop)
+                    console = Console(console).start(None, nodes[-1].get_namespace(),
+                                                     nodes=nodes)
+            spin(nodes + ([console.node] if getattr(console, 'node', None) else []), stop)
     except KeyboardInterrupt:       # a signal before the flag was in place
         pass
     finally:

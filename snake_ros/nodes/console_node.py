@@ -9,8 +9,8 @@ The node joins the robot of its namespace over the ROS graph (``snake_simulator`
 with no outside asset) from the standard library's HTTP server. Everything it shows and
 changes goes through the interfaces any ROS client uses:
 
-- shown: ``markers`` (modules, wheels, head) and the head's trail, ``/clock`` (sim time
-  and the real-time factor achieved over the last seconds of wall time), the simulation
+- shown: the robot (modules, wheels, head) and the head's trail, sim time and the
+  real-time factor achieved over the last seconds of wall time, the simulation
   state (``~/get_simulation_state``), ``slip_factor`` with ``gait/omega`` and
   ``gait/celerity`` per completed cycle, the parameters in force (``mu_s``, ``mu_k``,
   ``real_time_factor``, ``friction_zones.*``, ``omega``, ``enabled``, ``strategy``,
@@ -21,12 +21,22 @@ changes goes through the interfaces any ROS client uses:
   simulator's simulation_interfaces services, or its std_srvs services where the
   interface types are not built (no step then).
 
-It is cheap by construction: the node has an executor of its own on a thread that
-wakes WAKE_PERIOD_S of wall time apart (sooner while a request of the page waits),
-its state subscriptions keep one sample, so the robot's rate of publishing does not
-set the console's work, and it subscribes to ``markers`` (which the simulator computes
-only for a subscriber) only while a page is open. In ``bringup --console`` that thread runs beside
-bringup's executor in the same process and context.
+It is cheap by construction: the node does its work WAKE_PERIOD_S of wall time apart
+(on an executor thread of its own, sooner while a request of the page waits; in
+``bringup --console`` on a timer of bringup's executor, see Console), and
+its state subscriptions keep one sample, so the robot's rate of publishing does not set
+the console's work. Where the robot and sim time come from depends on how it runs:
+
+- ``snake-console`` (its own process): ``markers`` and ``/clock``; it subscribes to
+  ``markers``, which the simulator computes only for a subscriber, only while a page is
+  open;
+- ``bringup --console`` (the robot's process and context): a SimulatorTap reads the
+  simulator's sim time, pose and joint angles at each wake of the console's thread,
+  and the three nodes' parameters in force and the simulation state every
+  POLL_PERIOD_S, in place: the simulator publishes nothing more for the console (no
+  ``markers``, no other ``/clock`` reader) and bringup's executor answers no service
+  call but the page's own requests, which go through the services as from another
+  process; so do the cycle topics and ``/diagnostics``.
 """
 
 import argparse
@@ -37,6 +47,8 @@ import time
 
 from rcl_interfaces.msg import ParameterType
 import rclpy
+from rclpy.clock import Clock as SteadyClock
+from rclpy.clock import ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -52,6 +64,7 @@ from visualization_msgs.msg import MarkerArray
 
 from . import console_server
 from ..control.strategy import STRATEGIES
+from ..model.dynamics import module_frames
 from ..model.separation import SEPARATION_THRESHOLD_PP
 
 NODE_NAME = 'snake_console'
@@ -95,6 +108,76 @@ def _value(msg):
     }.get(kind, lambda: None)()
 
 
+class SimulatorTap:
+    """
+    The robot's state read in its own process (``bringup --console``), from its nodes.
+
+    A read takes the simulator's lock (held by its tick for at most one tick budget)
+    only to copy t, the pose and the joint angles; the shape is computed outside it.
+    The simulator does nothing for the console: nothing to publish, nothing to fill.
+    """
+
+    def __init__(self, nodes):
+        self.nodes = {node.get_name(): node for node in nodes}
+        simulator = self.nodes['snake_simulator']
+        self._pacer = simulator.pacer
+        self._sim_interface = simulator.sim_interface
+
+    def read(self, shape=True):
+        """Return (sim time s, body points, wheel centres); no points unless ``shape``."""
+        pacer = self._pacer
+        with pacer.lock:
+            sim = pacer.sim
+            t = sim.t
+            if not shape:
+                return t, None, None
+            pose, q, robot = sim.pose, sim.q.copy(), sim.robot
+        return (t, *shape_points(pose, q, robot.module_length, robot.contact_offset))
+
+    def parameters(self):
+        """{name: value} of READ from the nodes of this process, as their services give."""
+        values = {}
+        for node_name, names in READ.items():
+            node = self.nodes.get(node_name)
+            if node is not None:
+                for parameter in node.get_parameters(names):
+                    values[parameter.name] = _value(parameter.get_parameter_value())
+        return values
+
+    def ranges(self):
+        """{name: [from, to]} of the READ parameters that have a range, per node."""
+        return {node_name: _ranges(self.nodes[node_name].describe_parameters(names))
+                for node_name, names in READ.items() if node_name in self.nodes}
+
+    def state(self):
+        """Return the simulator's SimulationState value now."""
+        return self._sim_interface.state()
+
+
+def shape_points(pose, q, module_length, contact_offset):
+    """
+    Return the robot as the ``markers`` topic draws it: body and wheels, [x, y] lists (m).
+
+    The body runs through the module frames' origins P_1..P_p (P_1 is the nose) and ends
+    one module length behind P_p; the wheels are the module centres G_j.
+    """
+    origins, headings, centres = module_frames(pose, q, module_length, contact_offset)
+    x, y = origins[-1].tolist()
+    heading = float(headings[-1])
+    tail = [x + module_length * math.cos(heading), y + module_length * math.sin(heading)]
+    body = [[round(x, 4), round(y, 4)] for x, y in [*origins.tolist(), tail]]
+    wheels = [[round(x, 4), round(y, 4)] for x, y in centres.tolist()]
+    return body, wheels
+
+
+def _ranges(descriptors):
+    ranges = {}
+    for descriptor in descriptors:
+        for span in list(descriptor.floating_point_range) + list(descriptor.integer_range):
+            ranges[descriptor.name] = [span.from_value, span.to_value]
+    return ranges
+
+
 def _interfaces():
     """simulation_interfaces' msg and srv modules, or None where they are not built."""
     try:
@@ -107,8 +190,9 @@ def _interfaces():
 class ConsoleNode(Node):
     """The ROS side of the console: what the page shows, and the requests it makes."""
 
-    def __init__(self, **kwargs):
+    def __init__(self, tap=None, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
+        self.tap = tap                   # a SimulatorTap in the simulator's process
         self.lock = threading.Lock()
         self.progress = 0                # new work done (the wake loop stops when idle)
         self.taken = set()               # LATEST topics taken in this wake
@@ -146,7 +230,8 @@ class ConsoleNode(Node):
             self._std = {action: self.create_client(Empty, name) for action, name in (
                 ('pause', 'pause_physics'), ('play', 'unpause_physics'),
                 ('reset', 'reset_simulation'))}
-        self.create_subscription(Clock, '/clock', self._on_clock, LATEST)
+        if tap is None:
+            self.create_subscription(Clock, '/clock', self._on_clock, LATEST)
         self._markers = None             # subscribed only while a page is open
         self.last_view = -math.inf       # wall time the page last asked for the state
         self.create_subscription(Float64, 'gait/omega', self._on_omega, LATEST)
@@ -177,8 +262,10 @@ class ConsoleNode(Node):
 
     def _on_clock(self, msg):
         self._fresh('clock')
+        self._add_clock(msg.clock.sec + msg.clock.nanosec * 1e-9)
+
+    def _add_clock(self, sim):
         now = time.monotonic()
-        sim = msg.clock.sec + msg.clock.nanosec * 1e-9
         with self.lock:
             if self._clock and sim < self._clock[-1][1]:
                 self._clock = []          # time went back: another run
@@ -195,6 +282,9 @@ class ConsoleNode(Node):
                 body = [[round(p.x, 4), round(p.y, 4)] for p in marker.points]
             elif marker.ns == 'snake' and marker.id == 1:
                 wheels = [[round(p.x, 4), round(p.y, 4)] for p in marker.points]
+        self._add_shape(body, wheels)
+
+    def _add_shape(self, body, wheels):
         with self.lock:
             if wheels:
                 self._wheels = wheels
@@ -226,9 +316,10 @@ class ConsoleNode(Node):
 
     def _on_diagnostics(self, msg):
         self.progress += 1
+        # Named after the node: its full name, with or without the leading slash.
+        wanted = self.robot['snake_adaptation'].lstrip('/')
         for status in msg.status:
-            if status.name.rstrip('/').split('/')[-1].split(':')[-1].strip() == \
-                    'snake_adaptation' or status.name == self.robot['snake_adaptation']:
+            if status.name.lstrip('/') == wanted:
                 with self.lock:
                     self._adaptation_status = {v.key: v.value for v in status.values}
                     self._adaptation_status['message'] = status.message
@@ -242,9 +333,14 @@ class ConsoleNode(Node):
     def tick(self):
         """Look for the robot and read its parameters and state (at most every period)."""
         now = time.monotonic()
-        # The simulator computes markers only for a subscriber: take them while watched.
         watched = now - self.last_view < WATCH_TIMEOUT_S
-        if watched and self._markers is None:
+        if self.tap is not None:
+            t, body, wheels = self.tap.read(shape=watched)
+            self._add_clock(t)
+            if watched:
+                self._add_shape(body, wheels)
+        # The simulator computes markers only for a subscriber: take them while watched.
+        elif watched and self._markers is None:
             self._markers = self.create_subscription(MarkerArray, 'markers',
                                                      self._on_markers, LATEST)
         elif not watched and self._markers is not None:
@@ -263,6 +359,15 @@ class ConsoleNode(Node):
         if not self._joined or now - self._last_poll < POLL_PERIOD_S:
             return
         self._last_poll = now
+        if self.tap is not None:        # in place: no service call for the robot to answer
+            params = self.tap.parameters()
+            state = self._state_name(self.tap.state()) if self._interfaces else None
+            with self.lock:
+                self._params.update(params)
+                if not self._ranges:
+                    self._ranges = self.tap.ranges()
+                self._state = state
+            return
         for node, names in READ.items():
             client = self._param_clients[node]
             if not client.services_are_ready():
@@ -291,10 +396,7 @@ class ConsoleNode(Node):
         response = future.result()
         if response is None:
             return
-        ranges = {}
-        for descriptor in response.descriptors:
-            for span in list(descriptor.floating_point_range) + list(descriptor.integer_range):
-                ranges[descriptor.name] = [span.from_value, span.to_value]
+        ranges = _ranges(response.descriptors)
         with self.lock:
             self._ranges[node] = ranges
 
@@ -303,12 +405,15 @@ class ConsoleNode(Node):
         response = future.result()
         if response is None:
             return
+        with self.lock:
+            self._state = self._state_name(response.state.state)
+
+    def _state_name(self, value):
         msg, _ = self._interfaces
         names = {msg.SimulationState.STATE_STOPPED: 'stopped',
                  msg.SimulationState.STATE_PLAYING: 'playing',
                  msg.SimulationState.STATE_PAUSED: 'paused'}
-        with self.lock:
-            self._state = names.get(response.state.state, str(response.state.state))
+        return names.get(value, str(value))
 
     # ---------------------------------------------------------------- the page's view
 
@@ -449,7 +554,16 @@ def _lowest_omega_slip(cycles):
 
 
 class Console:
-    """The console node on its own executor thread, and the page's HTTP server."""
+    """
+    The console node and the page's HTTP server.
+
+    On its own (snake-console) the node spins on an executor thread of its own; in the
+    robot's process (``nodes`` given to start, bringup --console) it has a timer instead
+    and the caller adds it to the robot's executor, so that its work runs between the
+    simulator's ticks on the same thread: a second thread taking Python's lock (GIL)
+    ten times a second stalls the simulator far more than the work itself costs when
+    the machine is busy (the thread can lose its core while it holds the lock).
+    """
 
     def __init__(self, server):
         self.server = server
@@ -458,17 +572,30 @@ class Console:
         self._thread = None
         self._stop = threading.Event()
 
-    def start(self, context=None, namespace=None):
-        """Build the node in ``context`` and start its thread and the HTTP server's."""
+    def start(self, context=None, namespace=None, nodes=None):
+        """
+        Build the node in ``context`` and start its thread and the HTTP server's.
+
+        ``nodes``: the robot's nodes in this process (``bringup --console``), which the
+        console then reads in place (see SimulatorTap) rather than over the graph; the
+        caller then spins ``self.node`` on the executor of the simulator.
+        """
         kwargs = {'context': context}
+        if nodes is not None:
+            kwargs['tap'] = SimulatorTap(nodes)
         if namespace is not None:
             kwargs['namespace'] = namespace
         self.node = ConsoleNode(**kwargs)
-        self._executor = SingleThreadedExecutor(context=self.node.context)
-        self._executor.add_node(self.node)
         self.server.attach(self.node)
-        self._thread = threading.Thread(target=self._spin, name='snake_console', daemon=True)
-        self._thread.start()
+        if nodes is not None:       # the caller spins self.node with the robot's nodes
+            self.node.create_timer(WAKE_PERIOD_S, self.node.tick,
+                                   clock=SteadyClock(clock_type=ClockType.STEADY_TIME))
+        else:
+            self._executor = SingleThreadedExecutor(context=self.node.context)
+            self._executor.add_node(self.node)
+            self._thread = threading.Thread(target=self._spin, name='snake_console',
+                                            daemon=True)
+            self._thread.start()
         self.server.start()
         return self
 
