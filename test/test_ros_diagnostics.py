@@ -1,6 +1,7 @@
 """/diagnostics from the three nodes of bringup, read over DDS."""
 
 import math
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from ros_harness import assert_clean_exit, ros_session
@@ -68,24 +69,10 @@ def test_each_node_reports_once_a_second_of_wall_time_with_its_figures():
         assert adaptation['state'] == 'measuring' and adaptation['enabled'] == 'false'
         assert statuses.last('snake_adaptation').level == DiagnosticStatus.OK
 
-        # A rejected trajectory and a refused omega command turn their node's status to WARN.
-        bad = JointTrajectory(joint_names=['no_such_joint'],
-                              points=[JointTrajectoryPoint(positions=[0.0])])
-        trajectories = ros.publisher('joint_trajectory', JointTrajectory)
-        commands = ros.publisher('gait/omega_cmd', Float64)
-        trajectories.publish(bad)
-        commands.publish(Float64(data=-1.0))
-        ros.spin_until(lambda: statuses.values('snake_simulator').get(
-            'rejected trajectories') == '1', TIMEOUT, 'the rejected trajectory counted')
-        warned = statuses.last('snake_simulator')
-        assert warned.level == DiagnosticStatus.WARN
-        assert 'joint_trajectory rejected' in warned.message
-        ros.spin_until(lambda: statuses.values('snake_gait').get('refused commands') == '1',
-                       TIMEOUT, 'the refused command counted')
-        assert statuses.last('snake_gait').level == DiagnosticStatus.WARN
-
         # Wall time paces it: with the physics paused, sim time stands still and each
-        # node goes on reporting.
+        # node goes on reporting. Paused, the gait (on sim time) publishes nothing, so the
+        # bad messages below do not queue behind its trajectories in the simulator's
+        # depth-10 queue (at real_time_factor 0 it sends hundreds a second).
         ros.call(ros.service('pause_physics', Empty), Empty.Request())
         ros.spin_until(lambda: statuses.values('snake_simulator').get('paused') == 'true',
                        TIMEOUT, 'the simulator to report paused')
@@ -95,4 +82,35 @@ def test_each_node_reports_once_a_second_of_wall_time_with_its_figures():
                        TIMEOUT, 'three more reports of each node')
         assert statuses.values('snake_simulator')['sim time'] == paused_at
         assert statuses.values('snake_simulator')['achieved real-time factor'] == '0'
+        assert statuses.last('snake_simulator').level == DiagnosticStatus.OK
+
+        # A rejected trajectory and a refused omega command turn their node's status to WARN.
+        bad = JointTrajectory(joint_names=['no_such_joint'],
+                              points=[JointTrajectoryPoint(positions=[0.0])])
+        trajectories = ros.publisher('joint_trajectory', JointTrajectory)
+        commands = ros.publisher('gait/omega_cmd', Float64)
+        # Each is sent again every 2 s until its count moves: a writer can match before
+        # the remote reader has matched it, and a sample it drops then is not the test's
+        # subject. The reports are of counts, so these are at least 1, not exactly 1.
+        sent = {'at': -math.inf}
+
+        def counted(node, key, publisher, msg):
+            if statuses.values(node).get(key, '0') not in ('0', '-'):
+                return True
+            if time.monotonic() > sent['at'] + 2.0:
+                publisher.publish(msg)
+                sent['at'] = time.monotonic()
+            return False
+
+        ros.spin_until(lambda: counted('snake_simulator', 'rejected trajectories',
+                                       trajectories, bad),
+                       TIMEOUT, 'the rejected trajectory counted')
+        warned = statuses.last('snake_simulator')
+        assert warned.level == DiagnosticStatus.WARN
+        assert 'joint_trajectory rejected' in warned.message
+        sent['at'] = -math.inf
+        ros.spin_until(lambda: counted('snake_gait', 'refused commands', commands,
+                                       Float64(data=-1.0)),
+                       TIMEOUT, 'the refused command counted')
+        assert statuses.last('snake_gait').level == DiagnosticStatus.WARN
         assert_clean_exit(bringup)
