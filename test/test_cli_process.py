@@ -235,14 +235,22 @@ def test_snake_adapt_stop_signal_during_the_reference_sweep(tmp_path, signum):
     """A stop while the closing reference sweep runs: one line, 128 + signum, CSV and figure."""
     out = tmp_path / 'out'
     log = open(tmp_path / 'log', 'wb')
+    # The step scenario with fifteen μ on its schedule (none reached in 3 cycles): the
+    # reference sweep runs fifteen μ of about 180 steady cells (about 20 s here, against
+    # 4 s for step's three), so the signal 1.5 s into it lands inside on any machine.
+    scenario = tmp_path / 'many_mu.yaml'
+    schedule = '\n'.join(f'  - {{time_s: {1000.0 + i}, mu_s: {0.3 + 0.05 * i:.2f}}}'
+                          for i in range(14))
+    scenario.write_text(f'name: many_mu\nmu_s: 0.8\nmu_k_ratio: 0.8\nschedule:\n{schedule}\n'
+                        'omega_start_deg_s: 20.0\nduration_s: 2000.0\ncycles: 400\n'
+                        'strategy: ground_adaptive\nstrategy_params: {}\n')
     with reserved_domain() as domain:
         process = subprocess.Popen(
-            [str(executable_path('snake-adapt')), '--scenario', 'step', '--engine', 'model',
-             '--cycles', '3', '--no-progress', '--out', str(out)],
+            [str(executable_path('snake-adapt')), '--scenario', str(scenario), '--engine',
+             'model', '--cycles', '3', '--no-progress', '--out', str(out)],
             env=node_environment(domain), stdout=log, stderr=subprocess.STDOUT)
         try:
-            # adapt.csv is written just before the reference sweep (three μ of about 180
-            # steady cells in a batch: about 4 s here, lightly loaded)
+            # adapt.csv is written just before the reference sweep
             wait_until(lambda: (out / 'adapt.csv').exists() or process.poll() is not None,
                        120.0, 'adapt.csv')
             assert process.poll() is None, (tmp_path / 'log').read_text()
