@@ -32,8 +32,8 @@ EXECUTABLES = {
     'study': 'snake_ros.tools.study:main',
     'snake-study': 'snake_ros.tools.study:main',
     'snake-urdf': 'snake_ros.tools.urdf_cli:main',
-    'console': 'snake_ros.nodes.console_node:main',
-    'snake-console': 'snake_ros.nodes.console_node:main',
+    'console': 'snake_ros.nodes.console:main',
+    'snake-console': 'snake_ros.nodes.console:main',
 }
 
 # Not a console_scripts wrapper: that one looks the package up in the environment first

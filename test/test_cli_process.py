@@ -239,8 +239,8 @@ def test_snake_adapt_stop_signal_during_the_reference_sweep(tmp_path, signum):
     # reference sweep runs fifteen μ of about 180 steady cells (about 20 s here, against
     # 4 s for step's three), so the signal 1.5 s into it lands inside on any machine.
     scenario = tmp_path / 'many_mu.yaml'
-    schedule = '\n'.join(f'  - {{time_s: {1000.0 + i}, mu_s: {0.3 + 0.05 * i:.2f}}}'
-                          for i in range(14))
+    rows = [f'  - {{time_s: {1000.0 + i}, mu_s: {0.3 + 0.05 * i:.2f}}}' for i in range(14)]
+    schedule = '\n'.join(rows)
     scenario.write_text(f'name: many_mu\nmu_s: 0.8\nmu_k_ratio: 0.8\nschedule:\n{schedule}\n'
                         'omega_start_deg_s: 20.0\nduration_s: 2000.0\ncycles: 400\n'
                         'strategy: ground_adaptive\nstrategy_params: {}\n')

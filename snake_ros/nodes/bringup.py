@@ -24,7 +24,7 @@ snake_recorder, subscribes to the other nodes' topics. The adaptation takes odom
 from the simulator in-process too (SimOutputs.deliver): one executor serves the nodes,
 and it takes one message per subscription per turn while the simulator publishes many
 periods per turn at real_time_factor 0. ``--console`` serves the live
-page of snake-console (snake_ros.nodes.console_node) from this process, on 127.0.0.1
+page of snake-console (snake_ros.nodes.console) from this process, on 127.0.0.1
 and ``--port``.
 
 One SingleThreadedExecutor serves the nodes (ros_process.spin: the simulator's stepping
@@ -161,7 +161,7 @@ def main(args=None):
             if not stop.requested:
                 status = status_line.StatusLine(nodes, options.status_period, prog)
                 if console is not None:     # read in place, spun on bringup's executor
-                    from .console_node import Console
+                    from .console import Console
                     console = Console(console).start(None, nodes[-1].get_namespace(),
                                                      nodes=nodes)
             spin(nodes + ([console.node] if getattr(console, 'node', None) else []), stop)

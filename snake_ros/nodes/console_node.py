@@ -4,6 +4,9 @@ Node ``snake_console``: a live page in the browser for a running robot.
     snake-console [--host 127.0.0.1] [--port 8080] [--allow-remote] [--ros-args -r __ns:=/a]
     bringup --console [--port N]
 
+(The executable and the server glue: snake_ros.nodes.console; the in-place reader:
+snake_ros.nodes.console_tap.)
+
 The node joins the robot of its namespace over the ROS graph (``snake_simulator``,
 ``snake_gait`` and ``snake_adaptation``) and serves one page (snake_ros/nodes/console.html,
 with no outside asset) from the standard library's HTTP server. Everything it shows and
@@ -23,14 +26,14 @@ changes goes through the interfaces any ROS client uses:
 
 It is cheap by construction: the node does its work WAKE_PERIOD_S of wall time apart
 (on an executor thread of its own, sooner while a request of the page waits; in
-``bringup --console`` on a timer of bringup's executor, see Console), and
+``bringup --console`` on a timer of bringup's executor, see console.Console), and
 its state subscriptions keep one sample, so the robot's rate of publishing does not set
 the console's work. Where the robot and sim time come from depends on how it runs:
 
 - ``snake-console`` (its own process): ``markers`` and ``/clock``; it subscribes to
   ``markers``, which the simulator computes only for a subscriber, only while a page is
   open;
-- ``bringup --console`` (the robot's process and context): a SimulatorTap reads the
+- ``bringup --console`` (the robot's process and context): a SimulatorTap (console_tap) reads the
   simulator's sim time, pose and joint angles at each wake of the console's thread,
   and the three nodes' parameters in force and the simulation state every
   POLL_PERIOD_S, in place: the simulator publishes nothing more for the console (no
@@ -39,32 +42,24 @@ the console's work. Where the robot and sim time come from depends on how it run
   process; so do the cycle topics and ``/diagnostics``.
 """
 
-import argparse
 import math
-import sys
 import threading
 import time
 
-from rcl_interfaces.msg import ParameterType
-import rclpy
-from rclpy.clock import Clock as SteadyClock
-from rclpy.clock import ClockType
-from rclpy.executors import ExternalShutdownException
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
-from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 from std_srvs.srv import Empty
 from visualization_msgs.msg import MarkerArray
 
-from . import console_server
+from .console_tap import parameter_ranges
+from .console_tap import parameter_value
+from .console_tap import READ
 from ..control.strategy import STRATEGIES
-from ..model.dynamics import module_frames
 from ..model.separation import SEPARATION_THRESHOLD_PP
 
 NODE_NAME = 'snake_console'
@@ -83,99 +78,11 @@ CONTROLS = {
     'real_time_factor': 'snake_simulator', 'omega': 'snake_gait',
     'enabled': 'snake_adaptation', 'strategy': 'snake_adaptation',
 }
-ZONE_PARAMETERS = ('friction_zones.x_bounds', 'friction_zones.mu_s', 'friction_zones.mu_k')
-READ = {
-    'snake_simulator': ['mu_s', 'mu_k', 'real_time_factor', 'publish_rate', *ZONE_PARAMETERS],
-    'snake_gait': ['omega'],
-    'snake_adaptation': ['enabled', 'strategy'],
-}
 ACTIONS = ('pause', 'play', 'step', 'reset')
 MAX_STEPS = 100000
 
 LATEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 CYCLE_QOS = QoSProfile(depth=100)
-
-
-def _value(msg):
-    """Python value of an rcl_interfaces ParameterValue (None when not set)."""
-    kind = msg.type
-    return {
-        ParameterType.PARAMETER_BOOL: lambda: bool(msg.bool_value),
-        ParameterType.PARAMETER_INTEGER: lambda: int(msg.integer_value),
-        ParameterType.PARAMETER_DOUBLE: lambda: float(msg.double_value),
-        ParameterType.PARAMETER_STRING: lambda: str(msg.string_value),
-        ParameterType.PARAMETER_DOUBLE_ARRAY: lambda: [float(v) for v in msg.double_array_value],
-    }.get(kind, lambda: None)()
-
-
-class SimulatorTap:
-    """
-    The robot's state read in its own process (``bringup --console``), from its nodes.
-
-    A read takes the simulator's lock (held by its tick for at most one tick budget)
-    only to copy t, the pose and the joint angles; the shape is computed outside it.
-    The simulator does nothing for the console: nothing to publish, nothing to fill.
-    """
-
-    def __init__(self, nodes):
-        self.nodes = {node.get_name(): node for node in nodes}
-        simulator = self.nodes['snake_simulator']
-        self._pacer = simulator.pacer
-        self._sim_interface = simulator.sim_interface
-
-    def read(self, shape=True):
-        """Return (sim time s, body points, wheel centres); no points unless ``shape``."""
-        pacer = self._pacer
-        with pacer.lock:
-            sim = pacer.sim
-            t = sim.t
-            if not shape:
-                return t, None, None
-            pose, q, robot = sim.pose, sim.q.copy(), sim.robot
-        return (t, *shape_points(pose, q, robot.module_length, robot.contact_offset))
-
-    def parameters(self):
-        """{name: value} of READ from the nodes of this process, as their services give."""
-        values = {}
-        for node_name, names in READ.items():
-            node = self.nodes.get(node_name)
-            if node is not None:
-                for parameter in node.get_parameters(names):
-                    values[parameter.name] = _value(parameter.get_parameter_value())
-        return values
-
-    def ranges(self):
-        """{name: [from, to]} of the READ parameters that have a range, per node."""
-        return {node_name: _ranges(self.nodes[node_name].describe_parameters(names))
-                for node_name, names in READ.items() if node_name in self.nodes}
-
-    def state(self):
-        """Return the simulator's SimulationState value now."""
-        return self._sim_interface.state()
-
-
-def shape_points(pose, q, module_length, contact_offset):
-    """
-    Return the robot as the ``markers`` topic draws it: body and wheels, [x, y] lists (m).
-
-    The body runs through the module frames' origins P_1..P_p (P_1 is the nose) and ends
-    one module length behind P_p; the wheels are the module centres G_j.
-    """
-    origins, headings, centres = module_frames(pose, q, module_length, contact_offset)
-    x, y = origins[-1].tolist()
-    heading = float(headings[-1])
-    tail = [x + module_length * math.cos(heading), y + module_length * math.sin(heading)]
-    body = [[round(x, 4), round(y, 4)] for x, y in [*origins.tolist(), tail]]
-    wheels = [[round(x, 4), round(y, 4)] for x, y in centres.tolist()]
-    return body, wheels
-
-
-def _ranges(descriptors):
-    ranges = {}
-    for descriptor in descriptors:
-        for span in list(descriptor.floating_point_range) + list(descriptor.integer_range):
-            ranges[descriptor.name] = [span.from_value, span.to_value]
-    return ranges
 
 
 def _interfaces():
@@ -389,14 +296,14 @@ class ConsoleNode(Node):
             return
         with self.lock:
             for name, value in zip(names, response.values):
-                self._params[name] = _value(value)
+                self._params[name] = parameter_value(value)
 
     def _on_describe(self, node, future):
         self.progress += 1
         response = future.result()
         if response is None:
             return
-        ranges = _ranges(response.descriptors)
+        ranges = parameter_ranges(response.descriptors)
         with self.lock:
             self._ranges[node] = ranges
 
@@ -494,7 +401,7 @@ class ConsoleNode(Node):
         got = self._wait(client.get_parameters([name]))
         if got is not None:
             with self.lock:
-                self._params[name] = _value(got.values[0])
+                self._params[name] = parameter_value(got.values[0])
         with self.lock:
             in_force = self._params.get(name)
         return {'ok': bool(result.successful), 'reason': result.reason, 'value': in_force}
@@ -551,132 +458,3 @@ def _lowest_omega_slip(cycles):
     lowest = min(c['omega'] for c in measured)
     slips = sorted(c['slip'] for c in measured if abs(c['omega'] - lowest) <= 1e-9)
     return slips[len(slips) // 2]
-
-
-class Console:
-    """
-    The console node and the page's HTTP server.
-
-    On its own (snake-console) the node spins on an executor thread of its own; in the
-    robot's process (``nodes`` given to start, bringup --console) it has a timer instead
-    and the caller adds it to the robot's executor, so that its work runs between the
-    simulator's ticks on the same thread: a second thread taking Python's lock (GIL)
-    ten times a second stalls the simulator far more than the work itself costs when
-    the machine is busy (the thread can lose its core while it holds the lock).
-    """
-
-    def __init__(self, server):
-        self.server = server
-        self.node = None
-        self._executor = None
-        self._thread = None
-        self._stop = threading.Event()
-
-    def start(self, context=None, namespace=None, nodes=None):
-        """
-        Build the node in ``context`` and start its thread and the HTTP server's.
-
-        ``nodes``: the robot's nodes in this process (``bringup --console``), which the
-        console then reads in place (see SimulatorTap) rather than over the graph; the
-        caller then spins ``self.node`` on the executor of the simulator.
-        """
-        kwargs = {'context': context}
-        if nodes is not None:
-            kwargs['tap'] = SimulatorTap(nodes)
-        if namespace is not None:
-            kwargs['namespace'] = namespace
-        self.node = ConsoleNode(**kwargs)
-        self.server.attach(self.node)
-        if nodes is not None:       # the caller spins self.node with the robot's nodes
-            self.node.create_timer(WAKE_PERIOD_S, self.node.tick,
-                                   clock=SteadyClock(clock_type=ClockType.STEADY_TIME))
-        else:
-            self._executor = SingleThreadedExecutor(context=self.node.context)
-            self._executor.add_node(self.node)
-            self._thread = threading.Thread(target=self._spin, name='snake_console',
-                                            daemon=True)
-            self._thread.start()
-        self.server.start()
-        return self
-
-    def _spin(self):
-        node, executor = self.node, self._executor
-        try:
-            while not self._stop.is_set() and node.context.ok():
-                node.tick()
-                node.taken.clear()
-                for _ in range(400):      # what is queued now, then sleep
-                    before = node.progress
-                    executor.spin_once(timeout_sec=0.0)
-                    if node.progress == before and not node.pending:
-                        break
-                if node.pending:
-                    executor.spin_once(timeout_sec=0.005)
-                else:
-                    node.wake.wait(WAKE_PERIOD_S)
-                    node.wake.clear()
-        except ExternalShutdownException:
-            pass
-        except Exception as error:    # noqa: B902 - the robot's process keeps running
-            if node.context.ok():
-                node.get_logger().error(f'console stopped: {type(error).__name__}: {error}')
-
-    def stop(self):
-        """Stop serving, end the thread, destroy the node."""
-        self.server.stop()
-        self._stop.set()
-        if self.node is not None:
-            self.node.wake.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-        if self._executor is not None:
-            self._executor.shutdown(timeout_sec=1.0)
-        if self.node is not None:
-            try:
-                self.node.destroy_node()
-            except Exception:      # noqa: B902 - context already shut down
-                pass
-
-
-def add_arguments(parser, port_only=False):
-    """Add the console's flags to ``parser`` (bringup takes --port only)."""
-    parser.add_argument('--port', type=int, default=console_server.DEFAULT_PORT,
-                        help=f'TCP port of the page (default {console_server.DEFAULT_PORT}; '
-                        '0 = any free port)')
-    if not port_only:
-        parser.add_argument('--host', default=console_server.DEFAULT_HOST,
-                            help=f'address to serve on (default {console_server.DEFAULT_HOST})')
-        parser.add_argument('--allow-remote', action='store_true',
-                            help='allow a --host other than the loopback; every request '
-                            'then needs the token printed in the URL')
-
-
-def main(args=None):
-    argv = list(sys.argv if args is None else args)
-    prog = 'snake-console'
-    parser = argparse.ArgumentParser(
-        prog=prog, description='A live page in the browser for the robot of this '
-        'ROS_DOMAIN_ID and namespace: watch it, and change mu_s, mu_k, omega, '
-        'real_time_factor and the adaptation through their parameter services.')
-    add_arguments(parser)
-    options = parser.parse_args(remove_ros_args(argv)[1:])
-    server = console_server.open_or_exit(options.host, options.port, options.allow_remote,
-                                         prog)
-    rclpy.init(args=argv)
-    console = None
-    try:
-        console = Console(server).start()
-        while rclpy.ok():
-            time.sleep(0.2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if console is not None:
-            console.stop()
-        else:
-            server.stop()
-        rclpy.try_shutdown()
-
-
-if __name__ == '__main__':
-    main()
