@@ -112,12 +112,7 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
                         help='units of work per task: K cells (K mu-ramps for the ramp '
                         "protocol) per task, to spread Dask's per-task overhead on short "
                         'cells (default 1); results do not depend on it')
-    parser.add_argument('--find', default=None, choices=study_search.FINDS,
-                        help='search omega_sep per group (bracket and bisect omega) instead '
-                        'of running every cell; the output files keep their columns')
-    parser.add_argument('--resolution', type=float, default=None, metavar='DEG',
-                        help='with --find: search omega in steps of DEG deg/s over the '
-                        "omega_deg axis's range instead of on its values")
+    study_search.add_arguments(parser, per='group', axis='the omega_deg axis')
     parser.add_argument('--dry-run', action='store_true',
                         help='print what the study will cost (cells, time, journal size) '
                         'and stop')

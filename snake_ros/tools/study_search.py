@@ -40,6 +40,16 @@ COARSE_POINTS = 16               # ω of the coarse pass per group, about
 ROUND = 2                        # coarse ω submitted at a time per group
 
 
+def add_arguments(parser, per: str, axis: str) -> None:
+    """Add --find and --resolution to a tool's ``parser`` (``per``: the group, ``axis``: ω's)."""
+    parser.add_argument('--find', default=None, choices=FINDS,
+                        help=f'search omega_sep per {per} (bracket and bisect omega) instead '
+                        'of running every cell; the output files keep their columns')
+    parser.add_argument('--resolution', type=float, default=None, metavar='DEG',
+                        help=f'with --find: search omega in steps of DEG deg/s over the '
+                        f'range of {axis} instead of on its values')
+
+
 def coarse_indices(n: int) -> list[int]:
     """Return the coarse pass on a grid of ``n`` ω: indices 0, every stride-th, n - 1."""
     stride = max(1, math.ceil((n - 1) / COARSE_POINTS))

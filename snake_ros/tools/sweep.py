@@ -245,12 +245,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "package's config/snake.yaml)")
     parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
                         help='worker processes (default: all cores)')
-    parser.add_argument('--find', default=None, choices=study_search.FINDS,
-                        help='search omega_sep per mu_s (bracket and bisect omega) instead of '
-                        'running every cell; the output files keep their columns')
-    parser.add_argument('--resolution', type=float, default=None, metavar='DEG',
-                        help='with --find: search omega in steps of DEG deg/s over the range '
-                        'of --omega-deg instead of on its values')
+    study_search.add_arguments(parser, per='mu_s', axis='--omega-deg')
     parser.add_argument('--resume', action='store_true',
                         help='finish the stopped sweep in --out: run only the cells its '
                         'journal lacks')
