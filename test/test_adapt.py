@@ -215,8 +215,11 @@ def test_the_ros_engine_leaves_this_process_environment_as_it_was(monkeypatch):
     before = dict(os.environ)
     info = {}
     with domain_id() as domain:
-        rows = ros_engine.run_ros(load_scenario('constant', 0.6), cycles=2, domain=int(domain),
-                                  info=info, timeout=300.0)
+        # From 200°/s: two cycles in 3.6 s of sim time (36 s from the default 20°/s).
+        scenario = dataclasses.replace(load_scenario('constant', 0.6),
+                                       omega_start=math.radians(200.0))
+        rows = ros_engine.run_ros(scenario, cycles=2, domain=int(domain), info=info,
+                                  timeout=300.0)
     assert dict(os.environ) == before
     assert len(rows) == 2
     assert info['exit_codes'] == {'adaptation': 0, 'gait': 0, 'simulator': 0}, info
@@ -230,7 +233,11 @@ def test_the_ros_engine_logs_go_under_out_and_nothing_to_the_temp_dir(tmp_path, 
     system_tmp = tempfile.gettempdir()      # this test's own (conftest), empty so far
     assert os.listdir(system_tmp) == []
     out = tmp_path / 'out'
-    assert adapt.main(['--scenario', 'constant', '--mu-s', '0.6', '--engine', 'ros',
+    # The constant scenario from 200°/s: two cycles in 3.6 s of sim time (36 s from 20°/s).
+    scenario = tmp_path / 'fast_start.yaml'
+    scenario.write_text('name: fast_start\nmu_s: 0.6\nomega_start_deg_s: 200.0\ncycles: 40\n'
+                        'strategy: ground_adaptive\n')
+    assert adapt.main(['--scenario', str(scenario), '--engine', 'ros',
                        '--cycles', '2', '--no-reference', '--no-progress',
                        '--out', str(out)]) == 0, capsys.readouterr().err
     logs = sorted(os.listdir(out / 'logs'))

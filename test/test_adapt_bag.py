@@ -90,10 +90,15 @@ def test_ros_run_rebuilds_from_its_bag(tmp_path):
     from domain_coordinator import domain_id
     from snake_ros.tools.adapt_bag import custom_data, rows_from_bag
 
-    scenario = load_scenario('constant', 0.6)
+    # The constant scenario from 80°/s rather than 20°/s: 8 cycles in 18 s of sim time
+    # rather than 57 s, and still the plateau's two cycles, then the ramp.
+    path = tmp_path / 'fast_start.yaml'
+    path.write_text('name: fast_start\nmu_s: 0.6\nomega_start_deg_s: 80.0\ncycles: 40\n'
+                    'strategy: ground_adaptive\n')
+    scenario = load_scenario(str(path))
     bag = tmp_path / 'bag'
-    options = adapt.build_parser().parse_args(['--scenario', 'constant', '--mu-s', '0.6',
-                                               '--engine', 'ros', '--cycles', '8'])
+    options = adapt.build_parser().parse_args(['--scenario', str(path), '--engine', 'ros',
+                                               '--cycles', '8'])
     info = {}
     with domain_id() as domain:
         live = ros_engine.run_ros(scenario, cycles=8, domain=int(domain), info=info,
@@ -118,4 +123,4 @@ def test_ros_run_rebuilds_from_its_bag(tmp_path):
     messages = read_both(str(bag))
     assert len(messages['/slip_factor']) >= 8
     odom = np.array([t for t, _ in messages['/odom']]) * 1e-9
-    assert np.allclose(np.diff(odom), 0.01, atol=1e-6)            # none lost at rtf 5
+    assert np.allclose(np.diff(odom), 0.01, atol=1e-6)            # none lost at rtf 2
