@@ -21,7 +21,7 @@ from snake_ros.tools.scenario import load_scenario
 from std_msgs.msg import Float64
 
 
-REAL_TIME_FACTOR = 2.0   # ros engine; sim time per wall time
+REAL_TIME_FACTOR = 1.0   # ros engine; sim time per wall time
 CUT_TOLERANCE = 0.5      # s of sim time between the live and the rebuilt cycle times
 
 
@@ -91,7 +91,11 @@ def test_ros_run_rebuilds_from_its_bag(tmp_path):
     from snake_ros.tools.adapt_bag import custom_data, rows_from_bag
 
     # The constant scenario from 80°/s rather than 20°/s: 8 cycles in 18 s of sim time
-    # rather than 57 s, and still the plateau's two cycles, then the ramp.
+    # rather than 57 s, and still the plateau's two cycles, then the ramp. At real time
+    # its first reading comes after 8.5 s of wall time, as from 20°/s at 2x did: the
+    # recorder's reader is matched by the adaptation's writer by
+    # then even on a loaded machine (a reading sent before that match is not recorded,
+    # as with ros2 bag record).
     path = tmp_path / 'fast_start.yaml'
     path.write_text('name: fast_start\nmu_s: 0.6\nomega_start_deg_s: 80.0\ncycles: 40\n'
                     'strategy: ground_adaptive\n')
@@ -111,7 +115,7 @@ def test_ros_run_rebuilds_from_its_bag(tmp_path):
     # slip_factor carries no stamp: live, the time of a cycle is the latest odom stamp
     # snake-adapt has when the reading arrives, in the bag the recorder's /clock then;
     # each lags the cycle's end by its own delivery latency, 5-75 ms of wall on this
-    # loaded machine. Tolerance: CUT_TOLERANCE s of sim time (250 ms of wall).
+    # loaded machine. Tolerance: CUT_TOLERANCE s of sim time (500 ms of wall).
     for a, b in zip(live, rebuilt):
         assert b.slip_percent == a.slip_percent
         assert b.omega_rad_s == a.omega_rad_s and b.state == a.state
@@ -123,4 +127,4 @@ def test_ros_run_rebuilds_from_its_bag(tmp_path):
     messages = read_both(str(bag))
     assert len(messages['/slip_factor']) >= 8
     odom = np.array([t for t, _ in messages['/odom']]) * 1e-9
-    assert np.allclose(np.diff(odom), 0.01, atol=1e-6)            # none lost at rtf 2
+    assert np.allclose(np.diff(odom), 0.01, atol=1e-6)            # none lost

@@ -165,11 +165,16 @@ def test_trajectory_seams_under_a_1khz_omega_cmd_stream():
         # Without the stream the seams are ~6.5e-8 rad (the quintic's error between
         # points); before the schedule kept its pending ramps they reached 0.64 rad.
         assert max(seams) < 1e-6, f'worst seam {max(seams):.3g} rad'
-        # Samples from the first trajectory on: before it the simulator holds its initial
-        # pose (all zeros), and the first trajectory puts the joints on the gait, which
-        # under load can be later than the first joint_states this test receives.
+        # Samples from the first trajectory in force on: before it the simulator holds its
+        # initial pose (all zeros), and the first trajectory puts the joints on the gait.
+        # Under load that is later than the first trajectory this test received (the
+        # simulator's reader can match the gait after this test's), so the samples start
+        # at the first one off the initial pose.
         q = np.array([joint_positions(m, NAMES) for m in joints.messages
                       if stamp_seconds(m.header.stamp) > plans[0].start_time + 0.01])
+        moved = np.flatnonzero(np.any(np.abs(q) > 0.0, axis=1))
+        assert moved.size, 'the joints never left the initial pose'
+        q = q[moved[0]:]
         assert len(q) > 200, f'only {len(q)} joint_states under the trajectories'
         steps = np.max(np.abs(np.diff(q, axis=0)), axis=1)
         print(f'largest joint_states step {steps.max():.3g} rad over {len(q)} samples')

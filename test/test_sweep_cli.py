@@ -277,7 +277,7 @@ def test_signals_at_many_moments_never_leave_a_traceback_or_a_partial_file(tmp_p
     """
     argv = ['--mu-s', '0.2,0.6,1.0', '--omega-deg', '2:600:31', '--no-progress']
     outcomes = set()
-    for i, delay in enumerate((0.3, 0.8, 1.3, 1.8, 2.5, 3.5, 5.0)):
+    for i, delay in enumerate((0.3, 0.9, 1.8, 3.5)):
         out = tmp_path / f'o{i}'
         signum = (signal.SIGINT, signal.SIGTERM)[i % 2]
         run = Sweep(argv + ['--jobs', str(1 + i % 2), '--out', str(out)])

@@ -190,7 +190,8 @@ class RosEngine:
                         and node.count_subscribers('gait/omega') >= 2 + recorders
                         and node.count_subscribers('joint_states') >= recorders
                         and node.count_publishers('gait/omega') >= 1
-                        and node.count_subscribers('gait/omega_cmd') >= 2
+                        and node.count_subscribers('gait/omega_cmd') >= 2 + recorders
+                        and node.count_subscribers('slip_factor') >= 1 + recorders
                         and node.count_publishers('slip_factor') >= 1,
                         'the gait and adaptation nodes')
         self._call_empty('unpause_physics')
