@@ -394,6 +394,27 @@ def test_paused_ticks_publish_the_clock_only_and_unpause_owes_nothing():
     assert stamps(hooks) == [0.01]
 
 
+def test_a_pause_suspends_the_wait_and_play_waits_afresh():
+    """Paused mid-wait, the simulator is paused, not waiting; play gives a whole wait again."""
+    clock = FakeClock()
+    pacer, hooks = make(real_time_factor=0.0, trajectory_wait=0.3, clock=clock)
+    trajectory = ramp(0.0, 0.055)
+    pacer.command(trajectory)
+    pacer.tick()
+    assert pacer.wait_started == 0.0
+    pacer.set_paused(True)
+    assert pacer.wait_started is None
+    clock.now = 5.0                                      # far past trajectory_wait
+    pacer.tick()
+    pacer.set_paused(False)
+    pacer.tick()
+    assert pacer.wait_started == 5.0 and pacer.waited_out is None
+    assert pacer.sim.t == pytest.approx(0.05) and hooks.logs == []
+    clock.now = 5.31                                     # a whole wait later: it holds
+    pacer.tick()
+    assert pacer.waited_out is trajectory and [level for level, _ in hooks.logs] == ['warning']
+
+
 def test_reset_time_shifts_the_trajectory_and_tells_the_clock():
     pacer, hooks = make()
     trajectory = ramp(0.0, 1.0)

@@ -41,6 +41,11 @@ class Statuses:
     def count(self, name):
         return len(self.by_name.get(name, []))
 
+    def first_with(self, name, key):
+        """The first status of ``name`` whose ``key`` is not 0: the report of the change."""
+        return next(status for status in self.by_name[name]
+                    if {kv.key: kv.value for kv in status.values}.get(key, '0') != '0')
+
 
 def test_text_of_values():
     assert [diagnostics.text(v) for v in (None, True, 0.1234567891, 3, 'x')] == [
@@ -105,12 +110,12 @@ def test_each_node_reports_once_a_second_of_wall_time_with_its_figures():
         ros.spin_until(lambda: counted('snake_simulator', 'rejected trajectories',
                                        trajectories, bad),
                        TIMEOUT, 'the rejected trajectory counted')
-        warned = statuses.last('snake_simulator')
+        warned = statuses.first_with('snake_simulator', 'rejected trajectories')
         assert warned.level == DiagnosticStatus.WARN
         assert 'joint_trajectory rejected' in warned.message
         sent['at'] = -math.inf
         ros.spin_until(lambda: counted('snake_gait', 'refused commands', commands,
                                        Float64(data=-1.0)),
                        TIMEOUT, 'the refused command counted')
-        assert statuses.last('snake_gait').level == DiagnosticStatus.WARN
+        assert statuses.first_with('snake_gait', 'refused commands').level == DiagnosticStatus.WARN
         assert_clean_exit(bringup)

@@ -296,6 +296,15 @@ def test_stamp_zero_means_now_and_stale_trajectories():
     check_not_stale(points, start_time=12.2, now=12.5)          # ends at 12.7: fine
     with pytest.raises(ValueError, match='in the past'):
         check_not_stale(points, start_time=11.0, now=12.5)
+    # One that ends now is not in the past, whatever the rounding of the sums: 4.6 s +
+    # 0.5 s against the sim time of 510 periods of 0.01 s (5.1000000000000005 s). Bringup
+    # at real_time_factor 0 met it, waiting at the end of a trajectory, and logged
+    # "ends at 5.100000 s, before the current time 5.100000 s".
+    now = 510 * 0.01
+    assert 4.6 + points.duration < now
+    check_not_stale(points, start_time=4.6, now=now)
+    with pytest.raises(ValueError, match='in the past'):
+        check_not_stale(points, start_time=4.6 - 1e-6, now=now)
 
 
 def test_trajectory_points_is_what_validation_returns():

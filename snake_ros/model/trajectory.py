@@ -249,6 +249,10 @@ def resolve_start_time(stamp: float, received: float) -> float:
     return received if stamp == 0.0 else stamp
 
 
+# A trajectory that ends less than this before now (s) ends now, not in the past.
+STALE_TOLERANCE_S = 1e-9
+
+
 def check_not_stale(points: TrajectoryPoints, start_time: float, now: float) -> None:
     """
     Raise ValueError if a trajectory with a non-zero stamp ends before ``now``.
@@ -257,7 +261,9 @@ def check_not_stale(points: TrajectoryPoints, start_time: float, now: float) -> 
     which would replace a trajectory that is still useful.
     """
     end = start_time + points.duration
-    if end < now:
+    # Ending now is not in the past: the sums of the stamp, the times from start and
+    # the sim time round apart by ~1e-15 s per second of sim time.
+    if end < now - STALE_TOLERANCE_S:
         raise ValueError(f'trajectory ends at {end:.6f} s, before the current time {now:.6f} s '
                          '(header.stamp + last time_from_start is in the past)')
 

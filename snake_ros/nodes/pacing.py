@@ -177,6 +177,10 @@ class Pacer:
             if self._paused == paused:
                 return
             self._paused = paused
+            # A pause suspends a wait for a trajectory: paused, the simulator is not
+            # waiting, and the wall time paused is no part of trajectory_wait (play starts
+            # a whole wait again if one is still needed).
+            self._wait_started = None
             self._retime()
             if not paused:
                 self.restart()
