@@ -14,7 +14,7 @@ It listens on the ROS_DOMAIN_ID of the environment (0 if unset, as every ROS 2 t
 with localhost-only discovery.  ``--start-bringup`` runs the installed ``bringup`` on
 that domain (or, when ROS_DOMAIN_ID is unset, on a free one from domain_coordinator)
 and stops it before it exits.  ``--out`` is checked before anything starts, and the
-figure is written atomically.  Ctrl-C (SIGINT, SIGTERM, SIGHUP) stops the recording:
+figure is written atomically.  Ctrl-C (SIGINT) or SIGTERM stops the recording:
 what arrived so far is drawn, exit code 0.  On a machine with RViz, ``markers``
 (visualization_msgs/MarkerArray in frame ``odom``) draws the same robot live.
 """
@@ -198,7 +198,10 @@ def start_bringup(domain: str):
 
 def stop_bringup(process) -> int:
     import signal
-    for sig, wait in ((signal.SIGINT, 30.0), (signal.SIGKILL, 10.0)):
+    # SIGTERM, which bringup takes as it takes Ctrl-C; one that comes while bringup's
+    # interpreter still starts (a stop right after --start-bringup) ends it silently,
+    # where SIGINT would print a KeyboardInterrupt traceback.
+    for sig, wait in ((signal.SIGTERM, 30.0), (signal.SIGKILL, 10.0)):
         if process.poll() is not None:
             break
         process.send_signal(sig)
