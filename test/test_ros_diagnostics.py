@@ -42,7 +42,7 @@ class Statuses:
         return len(self.by_name.get(name, []))
 
     def first_with(self, name, key):
-        """Return the first status of ``name`` whose ``key`` is not 0 (the report of the change)."""
+        """Return the first status of ``name`` whose ``key`` is not 0 (the change's report)."""
         return next(status for status in self.by_name[name]
                     if {kv.key: kv.value for kv in status.values}.get(key, '0') != '0')
 
