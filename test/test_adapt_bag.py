@@ -30,45 +30,67 @@ def read_rows(path):
         return list(csv.DictReader(stream))
 
 
-def test_model_run_rebuilds_from_its_bag(tmp_path, capsys):
+@pytest.mark.parametrize('scenario, cycles', [('step', 30), ('fastest_step', 40)])
+def test_model_run_rebuilds_from_its_bag(tmp_path, capsys, scenario, cycles):
+    """
+    The rows again from the bag; with fastest_step, the winding angle it tuned too.
+
+    fastest_gait steers by the CoM speed of each cycle, which the model engine takes at
+    every step and a bag holds at 100 Hz (as the ROS engine has it live): the speeds
+    rebuilt differ by up to 1 %, and so can the rebuilt twin's decisions. So every
+    column is compared for the step scenario (ground_adaptive: ω and slip only), and
+    for fastest_step the winding angles: each one the run used is in the bag, and
+    the rebuilt rows carry them.
+    """
     live, bag, rebuilt = tmp_path / 'live', tmp_path / 'bag', tmp_path / 'rebuilt'
-    assert adapt.main(['--scenario', 'step', '--engine', 'model', '--cycles', '30',
+    assert adapt.main(['--scenario', scenario, '--engine', 'model', '--cycles', str(cycles),
                        '--out', str(live), '--bag', str(bag), '--no-reference',
                        '--no-progress']) == 0
     assert adapt.main(['--from-bag', str(bag), '--out', str(rebuilt),
                        '--no-reference']) == 0
     assert (rebuilt / 'adapt.png').stat().st_size > 0
     a, b = read_rows(live / 'adapt.csv'), read_rows(rebuilt / 'adapt.csv')
-    assert len(a) == len(b) == 30
-    for row_a, row_b in zip(a, b):
-        assert row_a['state'] == row_b['state']
-        for column in CSV_COLUMNS[:6]:     # the measured columns (state compared above)
-            assert format_float(float(row_a[column])) == format_float(float(row_b[column])), (
-                column, row_a, row_b)
-    states = {r['state'] for r in a}
-    assert len(states) >= 2          # the run did adapt, so the state column is tested
+    assert len(a) == len(b) == cycles
+    windings = {r['winding_angle_rad'] for r in a}
+    if scenario == 'step':
+        for row_a, row_b in zip(a, b):
+            assert row_a['state'] == row_b['state']
+            # the measured columns and the winding angle (state compared above)
+            for column in CSV_COLUMNS[:6] + ['winding_angle_rad']:
+                assert format_float(float(row_a[column])) == format_float(
+                    float(row_b[column])), (column, row_a, row_b)
+        states = {r['state'] for r in a}
+        assert len(states) >= 2          # the run did adapt, so the state column is tested
+    else:
+        assert len(windings) >= 2, windings       # fastest_gait tuned it (from cycle 32)
+        assert windings <= {r['winding_angle_rad'] for r in b}, (windings, b)
 
     # The bag: the nodes' topics and types, at their rates, monotonic sim-time stamps.
     info = metadata(str(bag))
-    assert info['custom_data']['snake_adapt.scenario'] == 'step'
+    assert info['custom_data']['snake_adapt.scenario'] == scenario
     topics = {t['topic_metadata']['name']: t['topic_metadata']['type']
               for t in info['topics_with_message_count']}
     assert topics == {'/joint_states': 'sensor_msgs/msg/JointState',
                       '/odom': 'nav_msgs/msg/Odometry', '/com': 'geometry_msgs/msg/PointStamped',
                       '/gait/omega': 'std_msgs/msg/Float64',
                       '/gait/celerity': 'std_msgs/msg/Float64',
+                      '/gait/winding_angle': 'std_msgs/msg/Float64',
                       '/slip_factor': 'std_msgs/msg/Float64'}
     messages = read_both(str(bag))
     end = float(a[-1]['time_s'])
     for topic, rate in (('/joint_states', 100.0), ('/odom', 100.0), ('/com', 100.0),
-                        ('/gait/omega', 10.0), ('/gait/celerity', 10.0)):
+                        ('/gait/omega', 10.0), ('/gait/celerity', 10.0),
+                        ('/gait/winding_angle', 10.0)):
         times = np.array([t for t, _ in messages[topic]]) * 1e-9
         assert times[0] == pytest.approx(1.0 / rate)
         assert np.all(np.diff(times) > 0), topic
         assert len(times) == math.floor(end * rate + 1e-6), (topic, len(times), end)
     slips = [t for t, _ in messages['/slip_factor']]
-    assert len(slips) == 30
+    assert len(slips) == cycles
     from rclpy.serialization import deserialize_message
+    recorded = {format_float(deserialize_message(raw, Float64).data)
+                for _, raw in messages['/gait/winding_angle']}
+    assert {format_float(float(w)) for w in windings} <= recorded
     # the CSV holds 12 significant digits (output.format_float), the bag every bit
     assert [format_float(deserialize_message(raw, Float64).data)
             for _, raw in messages['/slip_factor']] \
@@ -119,6 +141,7 @@ def test_ros_run_rebuilds_from_its_bag(tmp_path):
     for a, b in zip(live, rebuilt):
         assert b.slip_percent == a.slip_percent
         assert b.omega_rad_s == a.omega_rad_s and b.state == a.state
+        assert b.winding_angle_rad == a.winding_angle_rad
         period = 2.0 * math.pi / a.omega_rad_s
         print(f'cycle end live {a.time_s:.3f} s, from the bag {b.time_s:.3f} s '
               f'(period {period:.3f} s)')

@@ -36,6 +36,7 @@ PACKAGE_TOPICS = {
     'gait/omega': 'std_msgs/msg/Float64',
     'gait/celerity': 'std_msgs/msg/Float64',
     'gait/omega_cmd': 'std_msgs/msg/Float64',
+    'gait/winding_angle': 'std_msgs/msg/Float64',
     'slip_factor': 'std_msgs/msg/Float64',
     'robot_description': 'std_msgs/msg/String',
 }

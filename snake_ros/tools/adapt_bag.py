@@ -20,6 +20,7 @@ No rclpy.
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import replace
 import math
 import struct
@@ -107,6 +108,7 @@ class ModelBagRecorder:
                 ('/com', 'geometry_msgs/msg/PointStamped', _STATE),
                 ('/gait/omega', 'std_msgs/msg/Float64', _COMMAND),
                 ('/gait/celerity', 'std_msgs/msg/Float64', _COMMAND),
+                ('/gait/winding_angle', 'std_msgs/msg/Float64', _COMMAND),
                 ('/slip_factor', 'std_msgs/msg/Float64', _COMMAND)):
             self._bag.add_topic(topic, msgtype, [qos])
 
@@ -156,12 +158,12 @@ class ModelBagRecorder:
     def _float(self, topic: str, t: float, value: float):
         self._bag.write(topic, _ns(t), self._scalar.fill(t, data=float(value)))
 
-    def steps(self, record, q, qd, qdd, omega, robot) -> None:
+    def steps(self, record, q, qd, qdd, omega, robot, winding) -> None:
         """
         Publish the states of the steps of ``record`` that end a publish period.
 
-        ``record`` is from SnakeSimulation.advance; ``q``, ``q̇``, ``q̈``, ``omega`` are the
-        steps' joint motion and ω.
+        ``record`` is from SnakeSimulation.advance; ``q``, ``q̇``, ``q̈``, ``omega`` and
+        ``winding`` are the steps' joint motion, ω and α_o.
         """
         times = np.asarray(record.t, dtype=float)
         periods = times / self._period
@@ -185,6 +187,7 @@ class ModelBagRecorder:
             if n % self._gait_every == 0:
                 self._float('/gait/omega', t, omega[i])
                 self._float('/gait/celerity', t, self._serpenoid.celerity(float(omega[i])))
+                self._float('/gait/winding_angle', t, winding[i])
 
     def cycle(self, t: float, slip_percent: float) -> None:
         """slip_factor of the cycle that ended at sim time ``t`` (s)."""
@@ -231,7 +234,8 @@ def rows_from_bag(path: str, robot=None, gait=None, contact_offset: Optional[flo
     from ..nodes.parameters import default_config_path, load_param_file
     from ..control.strategy import CycleMeasurement
 
-    topics = ('/slip_factor', '/gait/omega', '/odom', '/com', '/clock', '/joint_states')
+    topics = ('/slip_factor', '/gait/omega', '/gait/winding_angle', '/odom', '/com', '/clock',
+              '/joint_states')
     custom, messages = read_messages(path, topics)
     scenario, options = scenario_from_custom(custom)
     if robot is None or gait is None:
@@ -246,14 +250,16 @@ def rows_from_bag(path: str, robot=None, gait=None, contact_offset: Optional[flo
     total = int(options['cycles']) if options.get('cycles') else scenario.cycles
     schedule = list(scenario.schedule)
     mu_now = scenario.mu_s
-    live = {'omega': None, 'seen': set(), 't': None, 'x': 0.0}
-    com = []
+    live = {'omega': None, 'seen': set(), 't': None, 'x': 0.0, 'winding': math.nan}
+    com, com_times = [], []
     rows = []
     for item in messages:
         msg, t = item.message, item.log_time_ns * 1e-9
         if item.topic == '/gait/omega':
             live['omega'] = float(msg.data)
             live['seen'].add(float(msg.data))
+        elif item.topic == '/gait/winding_angle':       # bags from before it: NaN
+            live['winding'] = float(msg.data)
         elif item.topic == '/odom':
             pose = msg.pose.pose
             yaw = 2.0 * math.atan2(pose.orientation.z, pose.orientation.w)
@@ -261,6 +267,7 @@ def rows_from_bag(path: str, robot=None, gait=None, contact_offset: Optional[flo
             live['t'] = t
         elif item.topic == '/com':
             com.append((t, msg.point.x, msg.point.y))
+            com_times.append(t)
         elif item.topic == '/slip_factor':
             if live['omega'] is None or len(rows) >= total:
                 continue
@@ -273,20 +280,27 @@ def rows_from_bag(path: str, robot=None, gait=None, contact_offset: Optional[flo
             time_s = t if options.get('engine') == 'model' or live['t'] is None \
                 else max(live['t'], t)
             state = twin.state
-            measurement = CycleMeasurement(time_s, omega, celerity, v1x)
+            period = 2.0 * math.pi / omega
+            # The strategy's inputs as the live run had them: CoM speed over the cycle
+            # (fastest_gait steers by it) and the winding angle in use.
+            start = bisect.bisect_left(com_times, time_s - 2.0 * period)
+            com_speed = com_speed_between(com[max(start - 1, 0):], time_s - period, time_s)
+            alpha = live['winding'] if math.isfinite(live['winding']) else twin.winding_angle
+            alpha = math.nan if alpha is None else alpha
+            measurement = CycleMeasurement(time_s, omega, celerity, v1x, com_speed=com_speed,
+                                           winding_angle=alpha)
             decision = twin.update(hook(measurement) if hook else measurement)
             if decision.omega != omega:
                 live['seen'] = set()
             head_x = live['x']
             mu_head = (scenario.zones.lookup(head_x)[0] if not scenario.zones.is_uniform
                        else mu_now)
-            period = 2.0 * math.pi / omega
             rows.append(CycleRow(
                 time_s=time_s, omega_rad_s=omega, celerity_m_s=celerity, v1x_m_s=v1x,
                 slip_percent=slip,
                 mu_s_head=mu_head, state=state, t_start=time_s - period,
-                head_x=head_x, next_omega=decision.omega, next_state=decision.state))
-    rows = [replace(r, com_speed=com_speed_between(com, r.t_start, r.time_s)) for r in rows]
+                head_x=head_x, next_omega=decision.omega, next_state=decision.state,
+                winding_angle_rad=alpha, com_speed=com_speed))
     return scenario, options, rows
 
 

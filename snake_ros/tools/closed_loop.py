@@ -131,8 +131,9 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
         count = end - begin
         times = sim.t + dt * np.arange(1, count + 1)
         phase, omega_now, omega_dot = omegas.sample(times)
+        winding = windings.sample(times)
         q, qd, qdd = serpenoid.joint_motion(phase, omega_now, omega_dot,   # Eqs. 16-18
-                                            winding=windings.sample(times))
+                                            winding=winding)
         speeds = []
         start = 0
         while start < count:
@@ -146,7 +147,8 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
                 speeds.append(record.eta[:, 0])
                 if bag is not None:
                     bag.steps(record, q[start:stop], qd[start:stop], qdd[start:stop],
-                              np.broadcast_to(omega_now, (count,))[start:stop], sim.robot)
+                              np.broadcast_to(omega_now, (count,))[start:stop], sim.robot,
+                              np.broadcast_to(winding[0], (count,))[start:stop])
             while schedule and sim.t >= schedule[0][0] - 1e-6 * dt:
                 _, mu = schedule.pop(0)
                 sim.set_robot(sim.robot.replace(mu_s=mu, mu_k=scenario.mu_k(mu)))
