@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The whole test suite: scripts/setup.sh --test (venv with requirements-test.txt + build), then pytest on test/ in the ROS
-# environment of scripts/ros_env.sh. Extra arguments go to pytest (pytest.ini: test/ when no path
-# is given), e.g. scripts/test.sh -k sweep, scripts/test.sh test/test_sweep.py, -m "not slow".
+# environment of scripts/ros_env.sh, in two processes (pytest-xdist, -n 2: the machine's two
+# cores). Extra arguments go to pytest (pytest.ini: test/ when no path is given), e.g.
+# scripts/test.sh -k sweep, scripts/test.sh test/test_sweep.py, -m "not slow"; -n 0 runs in one.
 # Exits non-zero when pytest collects no test (its exit code 5).
 set -euo pipefail
 
@@ -31,7 +32,7 @@ bash "$ROOT/scripts/setup.sh" --test
 
 cd "$ROOT"
 status=0
-python -m pytest -q "$@" || status=$?
+python -m pytest -q -n 2 "$@" || status=$?
 if [ "$status" -eq 5 ]; then
     echo "test.sh: pytest ran no test; counting that as a failure" >&2
     exit 1
