@@ -97,6 +97,30 @@ def test_model_run_rebuilds_from_its_bag(tmp_path, capsys, scenario, cycles):
         == [format_float(float(r['slip_percent'])) for r in a]
 
 
+def test_a_bag_rebuilds_without_its_scenario_and_params_files(tmp_path):
+    """The texts of --scenario FILE and --params FILE travel in the bag's custom_data."""
+    scenario = tmp_path / 'mine.yaml'
+    scenario.write_text('name: mine\nmu_s: 0.4\nomega_start_deg_s: 60.0\ncycles: 40\n'
+                        'schedule:\n  - {time_s: 15.0, mu_s: 0.9}\n'
+                        'strategy: ground_adaptive\n')
+    params = tmp_path / 'params.yaml'
+    params.write_text('snake_gait:\n  ros__parameters:\n    winding_angle: 0.4\n')
+    live, bag, rebuilt = tmp_path / 'live', tmp_path / 'bag', tmp_path / 'rebuilt'
+    assert adapt.main(['--scenario', str(scenario), '--params', str(params), '--engine',
+                       'model', '--cycles', '12', '--out', str(live), '--bag', str(bag),
+                       '--no-reference', '--no-progress']) == 0
+    scenario.unlink()
+    params.unlink()
+    assert adapt.main(['--from-bag', str(bag), '--out', str(rebuilt), '--no-reference']) == 0
+    a, b = read_rows(live / 'adapt.csv'), read_rows(rebuilt / 'adapt.csv')
+    assert len(a) == len(b) == 12
+    assert {r['winding_angle_rad'] for r in a} == {format_float(0.4)}     # the params file's
+    assert {r['mu_s_head'] for r in a} == {format_float(0.4), format_float(0.9)}
+    columns = CSV_COLUMNS[:-1]      # all but the CoM speed (the bag's com is at 100 Hz)
+    for row_a, row_b in zip(a, b):
+        assert [row_a[c] for c in columns] == [row_b[c] for c in columns], (row_a, row_b)
+
+
 def test_from_bag_refuses_a_directory_without_a_bag(tmp_path):
     with pytest.raises(SystemExit) as error:
         adapt.main(['--from-bag', str(tmp_path), '--out', str(tmp_path / 'out')])

@@ -198,12 +198,38 @@ class ModelBagRecorder:
 
 
 def custom_data(args, engine: str) -> dict:
-    """Return the snake-adapt options that rebuild a run's rows (custom_data, no prefix)."""
-    return {'engine': engine, 'scenario': str(args.scenario),
+    """
+    Return the snake-adapt options that rebuild a run's rows (custom_data, no prefix).
+
+    The texts of the scenario file and of the ``--params`` file go in too, so that the
+    bag rebuilds where those files are not (another machine, a file since changed).
+    """
+    from .scenario import scenario_path
+    data = {'engine': engine, 'scenario': str(args.scenario),
             'mu_s': '' if args.mu_s is None else repr(float(args.mu_s)),
             'strategy': args.strategy or '', 'cycles': '' if args.cycles is None else
             str(args.cycles), 'noise_pp': repr(float(args.noise_pp)),
             'seed': str(int(args.seed)), 'params': args.params or ''}
+    data['scenario_yaml'] = _text(scenario_path(str(args.scenario)))
+    if args.params:
+        data['params_yaml'] = _text(args.params)
+    return data
+
+
+def _text(path: str) -> str:
+    with open(path, encoding='utf-8') as stream:
+        return stream.read()
+
+
+def _param_values(options: dict) -> dict:
+    """The run's parameters: its --params file's copy, else the file, else the package's."""
+    import yaml
+
+    from ..nodes.parameters import default_config_path, load_param_file
+    if options.get('params_yaml'):
+        document = yaml.safe_load(options['params_yaml'])
+        return load_param_file(document, 'params file (from the bag)') if document else {}
+    return load_param_file(options.get('params') or default_config_path())
 
 
 def scenario_from_custom(custom: dict):
@@ -214,7 +240,8 @@ def scenario_from_custom(custom: dict):
         raise ValueError('the bag has no snake_adapt.scenario in its custom_data: it was not '
                          'recorded by snake-adapt --bag')
     scenario = load_scenario(options['scenario'],
-                             float(options['mu_s']) if options.get('mu_s') else None)
+                             float(options['mu_s']) if options.get('mu_s') else None,
+                             text=options.get('scenario_yaml') or None)
     if options.get('strategy'):
         scenario = replace(scenario, strategy=options['strategy'])
         build_strategy(scenario)
@@ -231,7 +258,6 @@ def rows_from_bag(path: str, robot=None, gait=None, contact_offset: Optional[flo
     from .scenario import build_strategy
     from ..model.gait import SerpenoidGait
     from ..model.params import gait_params_from, robot_params_from
-    from ..nodes.parameters import default_config_path, load_param_file
     from ..control.strategy import CycleMeasurement
 
     topics = ('/slip_factor', '/gait/omega', '/gait/winding_angle', '/odom', '/com', '/clock',
@@ -239,7 +265,7 @@ def rows_from_bag(path: str, robot=None, gait=None, contact_offset: Optional[flo
     custom, messages = read_messages(path, topics)
     scenario, options = scenario_from_custom(custom)
     if robot is None or gait is None:
-        values = load_param_file(options.get('params') or default_config_path())
+        values = _param_values(options)
         robot = robot or robot_params_from(values)
         gait = gait or gait_params_from(values)
     serpenoid = SerpenoidGait(robot, gait)
@@ -340,8 +366,7 @@ def replay_main(parser, args) -> int:
 
 def _robot_gait(options):
     from ..model.params import gait_params_from, robot_params_from
-    from ..nodes.parameters import default_config_path, load_param_file
-    values = load_param_file(options.get('params') or default_config_path())
+    values = _param_values(options)
     return robot_params_from(values), gait_params_from(values)
 
 

@@ -97,16 +97,21 @@ def scenario_path(name: str) -> str:
     return next((path for path in candidates if os.path.isfile(path)), candidates[-1])
 
 
-def load_scenario(name: str, mu_s: Optional[float] = None) -> Scenario:
+def load_scenario(name: str, mu_s: Optional[float] = None,
+                  text: Optional[str] = None) -> Scenario:
     """
     Read and check a scenario; ``mu_s`` replaces the uniform μ_s (constant only).
 
+    ``text``: the scenario file's YAML (a bag's copy), read instead of the file.
     Raises ValueError naming the scenario, the key and what is allowed.
     """
     path = scenario_path(name)
     try:
-        with open(path, encoding='utf-8') as stream:
-            doc = yaml.safe_load(stream) or {}
+        if text is not None:
+            doc = yaml.safe_load(text) or {}
+        else:
+            with open(path, encoding='utf-8') as stream:
+                doc = yaml.safe_load(stream) or {}
     except OSError as error:
         raise ValueError(f'scenario {name!r}: {path} cannot be read ({error.strerror}); '
                          f"known scenarios: {', '.join(SCENARIOS)}") from None
