@@ -39,6 +39,9 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,  # noqa: E40
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from snake_ros.tools import node_process  # noqa: E402
 
+# Wall time after which a parameter get or set with no answer goes again (ParameterClient).
+RESEND_S = 5.0
+
 
 # --------------------------------------------------------------------------- locate
 
@@ -364,19 +367,40 @@ class ParameterClient:
         test_node.spin_until(self.client.services_are_ready, timeout,
                              f'parameter services of {remote_node}', processes)
 
+    def _answer(self, send, timeout, what):
+        """
+        Spin until the request ``send()`` makes is answered; sent again every RESEND_S.
+
+        Fast DDS drops a response whose client reader has not matched within 100 ms
+        (ros2/rmw_fastrtps#390), which a loaded machine makes happen; a get, or a set to
+        the same value, may go again.
+        """
+        state = {'future': send(), 'sent': time.monotonic()}
+
+        def answered():
+            if state['future'].done():
+                return True
+            if time.monotonic() - state['sent'] > RESEND_S:
+                state['future'], state['sent'] = send(), time.monotonic()
+            return False
+
+        self.test_node.spin_until(answered, timeout, what, self.processes)
+        return state['future'].result()
+
     # The name mirrors ``ros2 param set`` and the tests call it; renaming it would change the
     # harness's interface, so the builtin-shadowing check is waived here.
     def set(self, name, value, timeout=30.0):  # noqa: A003
         """Set one parameter; returns its rcl_interfaces SetParametersResult."""
-        future = self.client.set_parameters([Parameter(name, value=value)])
-        response = self.test_node.wait_future(future, timeout, f'set {name}', self.processes)
+        response = self._answer(
+            lambda: self.client.set_parameters([Parameter(name, value=value)]), timeout,
+            f'set {name}')
         assert len(response.results) == 1
         return response.results[0]
 
     def get(self, *names, timeout=30.0):
         """Values of ``names`` as Python values (one per name)."""
-        future = self.client.get_parameters(list(names))
-        response = self.test_node.wait_future(future, timeout, f'get {names}', self.processes)
+        response = self._answer(lambda: self.client.get_parameters(list(names)), timeout,
+                                f'get {names}')
         return [parameter_value_to_python(v) for v in response.values]
 
     def get_one(self, name, timeout=30.0):

@@ -246,6 +246,34 @@ def test_the_ros_engine_logs_go_under_out_and_nothing_to_the_temp_dir(tmp_path, 
     assert os.listdir(system_tmp) == []
 
 
+def test_the_ros_engine_sends_an_unanswered_request_again(monkeypatch):
+    """A request whose answer is lost goes again each RESEND_S, until the deadline."""
+    import time
+    import types
+
+    from rclpy.task import Future
+    monkeypatch.setattr(ros_engine, 'RESEND_S', 0.02)
+    engine = ros_engine.RosEngine.__new__(ros_engine.RosEngine)
+    engine.processes = []
+    engine.executor = types.SimpleNamespace(spin_once=lambda timeout_sec: time.sleep(0.002))
+    sent = []
+
+    def send(answer_at=3):
+        sent.append(Future())
+        if len(sent) == answer_at:
+            sent[-1].set_result('answered')
+        return sent[-1]
+
+    engine.deadline = time.monotonic() + 30.0
+    assert engine.answer(send, 'the answer') == 'answered'
+    assert len(sent) == 3                 # two lost, the third answered
+    sent.clear()
+    engine.deadline = time.monotonic() + 0.2
+    with pytest.raises(RuntimeError, match='timed out waiting for the answer'):
+        engine.answer(lambda: send(answer_at=None), 'the answer')
+    assert len(sent) >= 5
+
+
 @pytest.mark.ros
 @pytest.mark.slow
 def test_ros_engine_matches_the_model_engine():

@@ -222,7 +222,7 @@ def _text(path: str) -> str:
 
 
 def _param_values(options: dict) -> dict:
-    """The run's parameters: its --params file's copy, else the file, else the package's."""
+    """Return the run's parameters: its --params file's copy, else the file, else the package's."""
     import yaml
 
     from ..nodes.parameters import default_config_path, load_param_file

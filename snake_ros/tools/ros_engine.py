@@ -33,6 +33,11 @@ from ..nodes.parameters import default_config_path, load_param_file
 from ..runtime.stop import check_stop
 
 SPIN_STEP = 0.05              # s wall of one executor.spin_once while waiting
+# Wall time after which an unanswered request that can be repeated (std_srvs/Empty, a
+# SetParameters of one value) is sent again: Fast DDS drops a service's response when
+# the client's response reader has not matched within 100 ms (ros2/rmw_fastrtps#390),
+# which a loaded machine can make happen, and the request would wait for ever.
+RESEND_S = 2.0
 
 
 def installed_prefix() -> str:
@@ -120,6 +125,7 @@ class RosEngine:
         self.log_dir: Optional[str] = log_dir
         self._temporary_log_dir = log_dir is None
         self.deadline: Optional[float] = None    # time.monotonic() the run must end by
+        self._set_sent = 0.0            # time.monotonic() the pending μ set was sent
         self.context = self.node = self.executor = None
         self.log: Optional[CycleLog] = None
         self._domain_holder = None
@@ -263,14 +269,31 @@ class RosEngine:
             check_stop()
             self.executor.spin_once(timeout_sec=SPIN_STEP)
 
+    def answer(self, send, what: str):
+        """
+        Return the result of the request that ``send()`` makes, sent again each RESEND_S.
+
+        Only for requests that may be repeated. RuntimeError at the deadline or if a
+        node exits.
+        """
+        future, sent = send(), time.monotonic()
+        while not future.done():
+            if time.monotonic() - sent > RESEND_S:
+                future, sent = send(), time.monotonic()
+            if time.monotonic() > self.deadline:
+                raise RuntimeError(f'--engine ros: timed out waiting for {what}')
+            self.check_alive()
+            check_stop()
+            self.executor.spin_once(timeout_sec=SPIN_STEP)
+        return future.result()
+
     def _call_empty(self, service: str) -> None:
         """Call a std_srvs/Empty service of the simulator and wait for the answer."""
         from std_srvs.srv import Empty
         client = self.node.create_client(Empty, service)
         try:
             self.spin_until(client.service_is_ready, service)
-            future = client.call_async(Empty.Request())
-            self.spin_until(future.done, f'{service} to answer')
+            self.answer(lambda: client.call_async(Empty.Request()), f'{service} to answer')
         finally:
             self.node.destroy_client(client)
 
@@ -315,12 +338,16 @@ class RosEngine:
     def _set_next(self, parameters, changes: list, future):
         """Advance the μ change: send its next parameter, or take the reply to it."""
         from rclpy.parameter import Parameter
+        name, value = changes[0]
         if future is None:
             if not parameters.wait_for_services(timeout_sec=5.0):
                 raise RuntimeError('snake_simulator offers no parameter services')
-            name, value = changes[0]
+            self._set_sent = time.monotonic()
             return parameters.set_parameters([Parameter(name, value=float(value))])
         if not future.done():
+            if time.monotonic() - self._set_sent > RESEND_S:     # see RESEND_S
+                self._set_sent = time.monotonic()
+                return parameters.set_parameters([Parameter(name, value=float(value))])
             return future
         result = future.result().results[0]
         if not result.successful:
