@@ -336,9 +336,32 @@ class TestNode:
         self.spin_until(client.service_is_ready, timeout, f'service {name}', processes)
         return client
 
-    def call(self, client, request, timeout=30.0, processes=()):
-        return self.wait_future(client.call_async(request), timeout,
-                                f'reply of {client.srv_name}', processes)
+    def call(self, client, request, timeout=30.0, processes=(), repeatable=False):
+        """
+        Return the reply to ``request``; a ``repeatable`` one goes again every RESEND_S.
+
+        Fast DDS drops a response whose client reader has not matched within 100 ms
+        (ros2/rmw_fastrtps#390), which a loaded machine makes happen; only a request
+        that may be repeated (a get, an Empty pause) is sent again.
+        """
+        what = f'reply of {client.srv_name}'
+        if repeatable:
+            return self.answer(lambda: client.call_async(request), timeout, what, processes)
+        return self.wait_future(client.call_async(request), timeout, what, processes)
+
+    def answer(self, send, timeout, what, processes=()):
+        """Spin until the request ``send()`` makes is answered; sent again every RESEND_S."""
+        state = {'future': send(), 'sent': time.monotonic()}
+
+        def answered():
+            if state['future'].done():
+                return True
+            if time.monotonic() - state['sent'] > RESEND_S:
+                state['future'], state['sent'] = send(), time.monotonic()
+            return False
+
+        self.spin_until(answered, timeout, what, processes)
+        return state['future'].result()
 
     def parameters(self, remote_node, timeout=60.0, processes=()):
         return ParameterClient(self, remote_node, timeout, processes)
@@ -368,24 +391,8 @@ class ParameterClient:
                              f'parameter services of {remote_node}', processes)
 
     def _answer(self, send, timeout, what):
-        """
-        Spin until the request ``send()`` makes is answered; sent again every RESEND_S.
-
-        Fast DDS drops a response whose client reader has not matched within 100 ms
-        (ros2/rmw_fastrtps#390), which a loaded machine makes happen; a get, or a set to
-        the same value, may go again.
-        """
-        state = {'future': send(), 'sent': time.monotonic()}
-
-        def answered():
-            if state['future'].done():
-                return True
-            if time.monotonic() - state['sent'] > RESEND_S:
-                state['future'], state['sent'] = send(), time.monotonic()
-            return False
-
-        self.test_node.spin_until(answered, timeout, what, self.processes)
-        return state['future'].result()
+        # A get, or a set to the same value, may go again (see TestNode.call).
+        return self.test_node.answer(send, timeout, what, self.processes)
 
     # The name mirrors ``ros2 param set`` and the tests call it; renaming it would change the
     # harness's interface, so the builtin-shadowing check is waived here.
@@ -445,8 +452,8 @@ class RosSession:
         kwargs.setdefault('processes', self._running())
         return self.node.service(name, srv_type, **kwargs)
 
-    def call(self, client, request, timeout=30.0):
-        return self.node.call(client, request, timeout, self._running())
+    def call(self, client, request, timeout=30.0, repeatable=False):
+        return self.node.call(client, request, timeout, self._running(), repeatable)
 
     def parameters(self, remote_node, timeout=60.0):
         return self.node.parameters(remote_node, timeout, self._running())

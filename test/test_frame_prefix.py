@@ -69,7 +69,7 @@ def test_simulator_prefixes_every_frame_it_publishes():
         assert all(name.startswith(PREFIX) for name in model.link_map)
         # The entity state is in the prefixed odom, and a state given in it is taken.
         get = ros.service('/snake_simulator/get_entity_state', srv.GetEntityState)
-        response = ros.call(get, srv.GetEntityState.Request(entity='snake'))
+        response = ros.call(get, srv.GetEntityState.Request(entity='snake'), repeatable=True)
         assert response.state.header.frame_id == PREFIX + 'odom'
         put = ros.service('/snake_simulator/set_entity_state', srv.SetEntityState)
         request = srv.SetEntityState.Request(entity='snake')

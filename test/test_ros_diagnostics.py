@@ -78,7 +78,7 @@ def test_each_node_reports_once_a_second_of_wall_time_with_its_figures():
         # node goes on reporting. Paused, the gait (on sim time) publishes nothing, so the
         # bad messages below do not queue behind its trajectories in the simulator's
         # depth-10 queue (at real_time_factor 0 it sends hundreds a second).
-        ros.call(ros.service('pause_physics', Empty), Empty.Request())
+        ros.call(ros.service('pause_physics', Empty), Empty.Request(), repeatable=True)
         ros.spin_until(lambda: statuses.values('snake_simulator').get('paused') == 'true',
                        TIMEOUT, 'the simulator to report paused')
         mark = {name: statuses.count(name) for name in KEYS}

@@ -74,7 +74,7 @@ def test_reset_and_pause():
                        'motion after the reset')
 
         # Pause: /clock keeps coming, the robot stays where it is.
-        ros.call(pause, Empty.Request())
+        ros.call(pause, Empty.Request(), repeatable=True)
         paused = time.monotonic()
         pose_at_pause = head(odom.last)
         ros.spin_until(lambda: len(clock.since(paused)) >= PAUSED_CLOCKS
@@ -91,7 +91,7 @@ def test_reset_and_pause():
         clocks = [stamp_seconds(m.clock) for m in clock.messages]
         assert all(b >= a for a, b in zip(clocks, clocks[1:])), '/clock went backwards'
         unpause_asked = time.monotonic()
-        ros.call(unpause, Empty.Request())
+        ros.call(unpause, Empty.Request(), repeatable=True)
         ros.spin_until(lambda: len(odom.since(unpause_asked)) > 0, TIMEOUT,
                        'odom after unpause_physics')
         first_after = head(odom.since(unpause_asked)[0])

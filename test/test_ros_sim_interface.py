@@ -47,7 +47,8 @@ class Standard:
             ('set_entity_state', srv.SetEntityState))}
 
     def call(self, name, request):
-        return self.ros.call(self.clients[name], request, timeout=TIMEOUT)
+        return self.ros.call(self.clients[name], request, timeout=TIMEOUT,
+                             repeatable=name.startswith('get_'))
 
     def state(self):
         reply = self.call('get_simulation_state', srv.GetSimulationState.Request())
