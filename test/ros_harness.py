@@ -390,24 +390,21 @@ class ParameterClient:
         test_node.spin_until(self.client.services_are_ready, timeout,
                              f'parameter services of {remote_node}', processes)
 
-    def _answer(self, send, timeout, what):
-        # A get, or a set to the same value, may go again (see TestNode.call).
-        return self.test_node.answer(send, timeout, what, self.processes)
-
     # The name mirrors ``ros2 param set`` and the tests call it; renaming it would change the
     # harness's interface, so the builtin-shadowing check is waived here.
     def set(self, name, value, timeout=30.0):  # noqa: A003
         """Set one parameter; returns its rcl_interfaces SetParametersResult."""
-        response = self._answer(
+        # A set to the same value may go again (see TestNode.call).
+        response = self.test_node.answer(
             lambda: self.client.set_parameters([Parameter(name, value=value)]), timeout,
-            f'set {name}')
+            f'set {name}', self.processes)
         assert len(response.results) == 1
         return response.results[0]
 
     def get(self, *names, timeout=30.0):
         """Values of ``names`` as Python values (one per name)."""
-        response = self._answer(lambda: self.client.get_parameters(list(names)), timeout,
-                                f'get {names}')
+        response = self.test_node.answer(lambda: self.client.get_parameters(list(names)),
+                                         timeout, f'get {names}', self.processes)
         return [parameter_value_to_python(v) for v in response.values]
 
     def get_one(self, name, timeout=30.0):

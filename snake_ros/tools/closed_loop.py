@@ -148,7 +148,7 @@ def run_model(scenario: Scenario, robot: RobotParams | None = None,
                 if bag is not None:
                     bag.steps(record, q[start:stop], qd[start:stop], qdd[start:stop],
                               np.broadcast_to(omega_now, (count,))[start:stop], sim.robot,
-                              np.broadcast_to(winding[0], (count,))[start:stop])
+                              winding[0][start:stop])
             while schedule and sim.t >= schedule[0][0] - 1e-6 * dt:
                 _, mu = schedule.pop(0)
                 sim.set_robot(sim.robot.replace(mu_s=mu, mu_k=scenario.mu_k(mu)))

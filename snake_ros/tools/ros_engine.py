@@ -34,9 +34,10 @@ from ..runtime.stop import check_stop
 
 SPIN_STEP = 0.05              # s wall of one executor.spin_once while waiting
 # Wall time after which an unanswered request that can be repeated (std_srvs/Empty, a
-# SetParameters of one value) is sent again: Fast DDS drops a service's response when
-# the client's response reader has not matched within 100 ms (ros2/rmw_fastrtps#390),
-# which a loaded machine can make happen, and the request would wait for ever.
+# SetParameters of one value; RosEngine.answer) is sent again: Fast DDS drops a service's
+# response when the client's response reader has not matched within 100 ms
+# (ros2/rmw_fastrtps#390), which a loaded machine can make happen, and the request
+# would wait for ever.
 RESEND_S = 2.0
 
 
@@ -125,7 +126,6 @@ class RosEngine:
         self.log_dir: Optional[str] = log_dir
         self._temporary_log_dir = log_dir is None
         self.deadline: Optional[float] = None    # time.monotonic() the run must end by
-        self._set_sent = 0.0            # time.monotonic() the pending μ set was sent
         self.context = self.node = self.executor = None
         self.log: Optional[CycleLog] = None
         self._domain_holder = None
@@ -311,7 +311,6 @@ class RosEngine:
         log, scenario = self.log, self.scenario
         schedule = list(scenario.schedule)
         parameters = AsyncParameterClient(self.node, 'snake_simulator')
-        changes = None                 # [(name, value), ...] of the μ change under way
         while not log.done():
             if time.monotonic() > self.deadline:
                 raise RuntimeError(f'--engine ros: {len(self.rows)} of {self.total} cycles '
@@ -319,41 +318,29 @@ class RosEngine:
             self.check_alive()
             check_stop()
             self.executor.spin_once(timeout_sec=SPIN_STEP)
-            if changes is None and schedule and log.t is not None and log.t >= schedule[0][0]:
+            if schedule and log.t is not None and log.t >= schedule[0][0]:
                 _, mu = schedule.pop(0)
                 mu_k = ('mu_k', scenario.mu_k(mu))
-                changes = [mu_k, ('mu_s', mu)] if mu < log.mu_s else [('mu_s', mu), mu_k]
-                future = None
-            if changes is not None:
-                future = self._set_next(parameters, changes, future)
-                if not changes:
-                    self.info['param_sets'].append((log.t, mu))
-                    log.mu_s = mu
-                    changes = None
+                for name, value in ([mu_k, ('mu_s', mu)] if mu < log.mu_s
+                                    else [('mu_s', mu), mu_k]):
+                    self._set(parameters, name, value)
+                self.info['param_sets'].append((log.t, mu))
+                log.mu_s = mu
         self._compare_commands()
         log.finish()
         self.info['winding_mismatches'] = log.winding_mismatches
         return self.rows
 
-    def _set_next(self, parameters, changes: list, future):
-        """Advance the μ change: send its next parameter, or take the reply to it."""
+    def _set(self, parameters, name: str, value: float) -> None:
+        """Set one simulator parameter and wait for its answer (spinning meanwhile)."""
         from rclpy.parameter import Parameter
-        name, value = changes[0]
-        if future is None:
-            if not parameters.wait_for_services(timeout_sec=5.0):
-                raise RuntimeError('snake_simulator offers no parameter services')
-            self._set_sent = time.monotonic()
-            return parameters.set_parameters([Parameter(name, value=float(value))])
-        if not future.done():
-            if time.monotonic() - self._set_sent > RESEND_S:     # see RESEND_S
-                self._set_sent = time.monotonic()
-                return parameters.set_parameters([Parameter(name, value=float(value))])
-            return future
-        result = future.result().results[0]
+        if not parameters.wait_for_services(timeout_sec=5.0):
+            raise RuntimeError('snake_simulator offers no parameter services')
+        result = self.answer(
+            lambda: parameters.set_parameters([Parameter(name, value=float(value))]),
+            f'snake_simulator to set {name}').results[0]
         if not result.successful:
-            raise RuntimeError(f'snake_simulator refused {changes[0]}: {result.reason}')
-        changes.pop(0)
-        return None
+            raise RuntimeError(f'snake_simulator refused {(name, value)}: {result.reason}')
 
     def _compare_commands(self) -> None:
         """
