@@ -39,7 +39,8 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,  # noqa: E40
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from snake_ros.tools import node_process  # noqa: E402
 
-# Wall time after which a parameter get or set with no answer goes again (ParameterClient).
+# Wall time after which a request that may be repeated goes again when unanswered
+# (TestNode.answer: parameter gets and sets, repeatable service calls).
 RESEND_S = 5.0
 
 
